@@ -1,0 +1,26 @@
+"""mjdob: disturbance observers and flatness-based control tested against real physics.
+
+After Kaldmäe & Kotta (2020), "A brief tutorial overview of disturbance observers for
+nonlinear systems: application to flatness-based control".
+"""
+__version__ = "0.1.0"
+
+from .errors import ConfigError, PlantFailure  # noqa: E402
+from .results import Result  # noqa: E402
+from .scenario import Scenario, apply_overrides, from_spec, load_toml, save_toml  # noqa: E402
+
+
+def run(scenario, progress=None):
+    """Run a :class:`Scenario` (see :func:`mjdob.sim.run`)."""
+    from .sim import run as _run
+    return _run(scenario, progress)
+
+
+def get_scenario(name: str) -> Scenario:
+    """A named scenario from the registry (see ``mjdob list``)."""
+    from .scenarios import get
+    return get(name)
+
+
+__all__ = ["ConfigError", "PlantFailure", "Result", "Scenario", "apply_overrides",
+           "from_spec", "get_scenario", "load_toml", "run", "save_toml"]

@@ -1,0 +1,207 @@
+"""Disturbance signals and where they enter.
+
+A scenario lists disturbance *terms*; each term names the plant channel it enters through
+(``w`` for HVAC eq. (21), ``force`` for the AMB rotor, ``wrench`` for U-CAT) and adds its
+signal to that channel. Values are in the channel's units (see the plant's ``channels``);
+a scalar is broadcast over the channel's components.
+
+Kinds: ``constant``, ``step``, ``ramp``, ``sine``, ``white`` (seeded, held over each
+physics step), ``ou`` (seeded Ornstein-Uhlenbeck, exact discretization).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Union
+
+import numpy as np
+
+from .errors import ConfigError
+from .plants.base import Channel
+from .validation import check_choice, check_finite, from_dict
+
+
+def _vec(field: str, value, n: int) -> np.ndarray:
+    arr = check_finite(field, value).reshape(-1)
+    if arr.size == 1:
+        return np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise ConfigError(f"{field}: expected 1 or {n} values for this channel, got {arr.size}")
+    return arr
+
+
+Num = Union[float, tuple[float, ...]]
+
+
+@dataclass(frozen=True)
+class Constant:
+    channel: str
+    value: Num = 0.0
+
+    def validate(self, where):
+        check_finite(f"{where}.value", self.value)
+
+
+@dataclass(frozen=True)
+class Step:
+    """``value`` for t >= ``time`` (zero before)."""
+    channel: str
+    time: float = 0.0
+    value: Num = 0.0
+
+    def validate(self, where):
+        check_finite(f"{where}.value", self.value)
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """Zero before ``start``, then ``slope`` per second, held after ``stop`` if given."""
+    channel: str
+    start: float = 0.0
+    slope: Num = 0.0
+    stop: float | None = None
+
+    def validate(self, where):
+        check_finite(f"{where}.slope", self.slope)
+        if self.stop is not None and self.stop < self.start:
+            raise ConfigError(f"{where}.stop: must be >= start ({self.start}), got {self.stop}")
+
+
+@dataclass(frozen=True)
+class Sine:
+    """``amplitude * sin(2 pi frequency t + phase)``; frequency in Hz, phase in rad."""
+    channel: str
+    amplitude: Num = 0.0
+    frequency: float = 1.0
+    phase: Num = 0.0
+
+    def validate(self, where):
+        check_finite(f"{where}.amplitude", self.amplitude)
+        if self.frequency < 0:
+            raise ConfigError(f"{where}.frequency: must be >= 0 Hz, got {self.frequency}")
+
+
+@dataclass(frozen=True)
+class White:
+    """Zero-mean Gaussian noise of standard deviation ``std``, held over each physics step."""
+    channel: str
+    std: Num = 0.0
+
+    def validate(self, where):
+        if np.any(check_finite(f"{where}.std", self.std) < 0):
+            raise ConfigError(f"{where}.std: must be >= 0, got {self.std}")
+
+
+@dataclass(frozen=True)
+class OU:
+    """Ornstein-Uhlenbeck noise: stationary std ``std``, correlation time ``tau`` s."""
+    channel: str
+    std: Num = 0.0
+    tau: float = 1.0
+
+    def validate(self, where):
+        if np.any(check_finite(f"{where}.std", self.std) < 0):
+            raise ConfigError(f"{where}.std: must be >= 0, got {self.std}")
+        if not self.tau > 0:
+            raise ConfigError(f"{where}.tau: must be > 0 s, got {self.tau}")
+
+
+KINDS = {"constant": Constant, "step": Step, "ramp": Ramp, "sine": Sine, "white": White,
+         "ou": OU}
+KIND_OF = {cls: name for name, cls in KINDS.items()}
+
+
+def term_from_dict(data: dict, where: str):
+    """One disturbance term from its table; ``kind`` selects the signal type."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a table with a 'kind', got {data!r}")
+    if "kind" not in data:
+        raise ConfigError(f"{where}.kind: missing; allowed: {', '.join(sorted(KINDS))}")
+    kind = check_choice(f"{where}.kind", data["kind"], KINDS)
+    rest = {k: v for k, v in data.items() if k != "kind"}
+    return from_dict(KINDS[kind], rest, where)
+
+
+def term_to_dict(term) -> dict:
+    from .validation import to_plain
+    return {"kind": KIND_OF[type(term)], **to_plain(term)}
+
+
+class DisturbanceSignals:
+    """All terms of a scenario, prepared for one run on the physics grid.
+
+    ``value(n, t)`` gives each channel's value over physics step ``n`` (starting at ``t``);
+    ``derivative(t)`` the analytic time derivative of the deterministic part (noise terms
+    contribute nothing; the derivative is then not the true one and is flagged ``noisy``).
+    """
+
+    def __init__(self, terms, channels: tuple[Channel, ...], horizon: float, dt: float,
+                 rng: np.random.Generator):
+        self.channels = {c.name: len(c.signals) for c in channels}
+        self.noisy = False
+        self._det = []
+        self._noise = {name: None for name in self.channels}
+        n_steps = int(round(horizon / dt)) + 2
+        for i, term in enumerate(terms):
+            where = f"disturbances[{i}]"
+            ch = check_choice(f"{where}.channel", term.channel, self.channels)
+            n = self.channels[ch]
+            if isinstance(term, (White, OU)):
+                self.noisy = True
+                samples = self._noise_samples(term, n, n_steps, dt, rng, where)
+                prev = self._noise[ch]
+                self._noise[ch] = samples if prev is None else prev + samples
+            else:
+                self._det.append((ch, self._compile(term, n, where)))
+
+    @staticmethod
+    def _noise_samples(term, n, n_steps, dt, rng, where):
+        std = _vec(f"{where}.std", term.std, n)
+        white = rng.standard_normal((n_steps, n))
+        if isinstance(term, White):
+            return white * std
+        a = np.exp(-dt / term.tau)
+        b = np.sqrt(1.0 - a * a)
+        out = np.empty((n_steps, n))
+        out[0] = white[0]  # start from the stationary distribution
+        for k in range(1, n_steps):
+            out[k] = a * out[k - 1] + b * white[k]
+        return out * std
+
+    @staticmethod
+    def _compile(term, n, where):
+        """(value(t), derivative(t)) closures for one deterministic term."""
+        if isinstance(term, Constant):
+            v = _vec(f"{where}.value", term.value, n)
+            return (lambda t: v), (lambda t: 0.0 * v)
+        if isinstance(term, Step):
+            v = _vec(f"{where}.value", term.value, n)
+            return (lambda t: v if t >= term.time else 0.0 * v), (lambda t: 0.0 * v)
+        if isinstance(term, Ramp):
+            s = _vec(f"{where}.slope", term.slope, n)
+            stop = np.inf if term.stop is None else term.stop
+
+            def val(t):
+                return s * (min(max(t, term.start), stop) - term.start)
+
+            return val, (lambda t: s if term.start <= t < stop else 0.0 * s)
+        if isinstance(term, Sine):
+            amp = _vec(f"{where}.amplitude", term.amplitude, n)
+            ph = _vec(f"{where}.phase", term.phase, n)
+            om = 2 * np.pi * term.frequency
+            return (lambda t: amp * np.sin(om * t + ph)), (lambda t: amp * om * np.cos(om * t + ph))
+        raise ConfigError(f"{where}: unsupported disturbance term {term!r}")
+
+    def value(self, n: int, t: float) -> dict[str, np.ndarray]:
+        out = {ch: np.zeros(k) for ch, k in self.channels.items()}
+        for ch, (val, _) in self._det:
+            out[ch] = out[ch] + val(t)
+        for ch, samples in self._noise.items():
+            if samples is not None:
+                out[ch] = out[ch] + samples[n]
+        return out
+
+    def derivative(self, t: float) -> dict[str, np.ndarray]:
+        out = {ch: np.zeros(k) for ch, k in self.channels.items()}
+        for ch, (_, der) in self._det:
+            out[ch] = out[ch] + der(t)
+        return out

@@ -1,0 +1,103 @@
+"""Extended state observer, eqs. (7), (22)-(23), for extended systems in observer form.
+
+The nominal model supplies ``extended_system(order)``: ``x_bar' = A x_bar + g(y, u)``,
+``y = C x_bar``, with ``x_bar = (x, w, w', ..., w^(order-1))``. The observer is the
+Luenberger observer (23): ``x_hat' = A x_hat + g(y, u) + L (y - C x_hat)`` with ``L`` placing
+the poles of ``A - L C``. An unobservable extended system is refused (rank named).
+
+Discrete form: between ticks the observer is linear in ``x_hat`` with ``u`` held and ``y``
+taken at the midpoint of the last two samples, so it is advanced exactly
+(``x_hat <- Phi x_hat + Gamma (g(y_m, u) + L y_m)``, ``Phi = exp((A - LC) T)``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import ConfigError
+from ..plants.base import NominalModel, Signals
+from .base import Estimate, Observer
+from .gains import place_observer
+
+
+@dataclass(frozen=True)
+class ExtendedSystem:
+    """``x_bar' = A x_bar + g(y, u)``, ``y = C x_bar``; ``n`` states then ``rho*order``
+    disturbance states (w, then w', ...)."""
+
+    A: np.ndarray
+    C: np.ndarray
+    g: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    n: int
+    rho: int
+    order: int
+    signals: Signals
+
+
+class ESO(Observer):
+    def __init__(self, system: ExtendedSystem, poles, x0=None):
+        self.sys = system
+        self.L = place_observer(system.A, system.C, poles)
+        self.ALC = system.A - self.L @ system.C
+        N = system.A.shape[0]
+        self.x0 = np.zeros(N) if x0 is None else np.asarray(x0, float)
+        if self.x0.size != N:
+            raise ConfigError(f"observer.x0: expected {N} values ({', '.join(system.signals.labels)}),"
+                              f" got {self.x0.size}")
+        self._T = None
+        n, rho, k = system.n, system.rho, system.order
+        labels, units = system.signals.labels, system.signals.units
+        self.signals = Signals(tuple(labels[n:n + rho * k]), tuple(units[n:n + rho * k]))
+        self.state_signals = Signals(tuple(labels[:n]), tuple(units[:n]))
+
+    def _discretize(self, T: float) -> None:
+        N = self.ALC.shape[0]
+        M = np.zeros((2 * N, 2 * N))
+        M[:N, :N] = self.ALC * T
+        M[:N, N:] = np.eye(N) * T
+        E = scipy.linalg.expm(M)
+        self.Phi, self.Gamma, self._T = E[:N, :N], E[:N, N:], T
+
+    def reset(self, y0, u0):
+        self.x_hat = self.x0.copy()
+        self.y_prev = np.asarray(y0, float)
+
+    def update(self, y, u, dt):
+        if dt != self._T:
+            self._discretize(dt)
+        y = np.asarray(y, float)
+        y_mid = 0.5 * (self.y_prev + y)
+        self.x_hat = self.Phi @ self.x_hat + self.Gamma @ (self.sys.g(y_mid, u) + self.L @ y_mid)
+        self.y_prev = y
+
+    def estimate(self) -> Estimate:
+        s = self.sys
+        xh = self.x_hat
+        w = xh[s.n:s.n + s.rho]
+        ders = tuple(xh[s.n + i * s.rho:s.n + (i + 1) * s.rho] for i in range(1, s.order))
+        return Estimate(w=w.copy(), derivatives=tuple(d.copy() for d in ders), x=xh[:s.n].copy())
+
+
+def build_eso(spec, nominal: NominalModel, scenario) -> ESO:
+    make = getattr(nominal, "extended_system", None)
+    if make is None:
+        raise ConfigError(f"observer.type: 'eso' needs a nominal model in observer form; "
+                          f"{type(nominal).__name__} provides no extended_system()")
+    return ESO(make(spec.order), spec.poles, spec.x0)
+
+
+def build_bdo(spec, nominal: NominalModel, scenario) -> BDO:
+    from .bdo import BDO
+    return BDO(nominal, spec.poles, spec.order, spec.x0)
+
+
+def _register() -> None:
+    from ..registry import Component, register_observer
+    from ..scenario import ObserverSpec
+    register_observer("none", Component(ObserverSpec, lambda spec, nominal, sc: None,
+                                        "no observer: the controller gets w_hat = 0"))
+    register_observer("eso", Component(ObserverSpec, build_eso, "extended state observer (23)"))
+    register_observer("bdo", Component(ObserverSpec, build_bdo, "generalized BDO (4)"))

@@ -1,0 +1,21 @@
+"""Where the project's files are, in a checkout and in an installed package alike."""
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+
+def xml_models_dir() -> Path:
+    """Folder holding the MJCF models (``xml_models/`` of the checkout, or the installed copy)."""
+    try:
+        return Path(str(resources.files("mjdob.xml_models")))
+    except ModuleNotFoundError:  # running from a checkout that was never installed
+        return Path(__file__).resolve().parent.parent / "xml_models"
+
+
+def model_path(*parts: str) -> Path:
+    """Path of one MJCF file, e.g. ``model_path("ucat", "scene.xml")``; clear error if absent."""
+    path = xml_models_dir().joinpath(*parts)
+    if not path.is_file():
+        raise FileNotFoundError(f"MJCF file {'/'.join(parts)!r} not found under {xml_models_dir()}")
+    return path

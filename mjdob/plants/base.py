@@ -1,0 +1,112 @@
+"""The two sides of every example: the true :class:`Plant` and the :class:`NominalModel`.
+
+A plant is the truth (MuJoCo physics or an ODE side model) with its true parameters. The
+nominal model is what the engineer believes: the paper's equations with nominal parameters.
+Observers and controllers receive only the nominal model; only :func:`mjdob.sim.run`
+touches a plant.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Signals:
+    """Labels and units of the columns of one recorded array."""
+
+    labels: tuple[str, ...]
+    units: tuple[str, ...]
+
+    def __post_init__(self):
+        if len(self.labels) != len(self.units):
+            raise ValueError("Signals: labels and units differ in length")
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+
+@dataclass(frozen=True)
+class Channel:
+    """Where a disturbance enters the plant, e.g. ``wrench`` (Fx, Fy, Mz) in N and N m."""
+
+    name: str
+    signals: Signals
+
+
+class NominalModel(ABC):
+    """The paper's equations with nominal parameters: ``x' = f(x) + g1(x) u + g2 w``, eq. (1).
+
+    Subclasses give ``dynamics``; disturbance-affine models with constant ``g2`` also set
+    :attr:`g2` (n x rho), which the generalized BDO (4) needs.
+    """
+
+    state: Signals
+    inputs: Signals
+    disturbance: Signals
+    g2: np.ndarray | None = None
+
+    @abstractmethod
+    def dynamics(self, x: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Right-hand side ``x'`` of the nominal model for state, input and disturbance."""
+
+
+class Plant(ABC):
+    """The truth. Stepped by the simulation loop only.
+
+    ``measure()`` returns the noiseless measurement; the loop adds seeded sensor noise.
+    ``state()`` is the true state in the nominal model's order and units, for recording.
+    """
+
+    dt: float                 # physics / integration step, s
+    state_signals: Signals     # columns of state(), in the nominal model's order and units
+    output_signals: Signals    # columns of measure()
+    input_signals: Signals     # columns of u
+    controlled_signals: Signals  # columns of controlled(): what the reference is for
+    channels: tuple[Channel, ...]  # where disturbances may enter
+    input_low: np.ndarray      # actuator limits (-inf / inf where none)
+    input_high: np.ndarray
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Return to the initial state of the scenario."""
+
+    @abstractmethod
+    def step(self, u: np.ndarray, d: dict[str, np.ndarray]) -> None:
+        """Advance one physics step ``dt`` with input ``u`` held and disturbances ``d``.
+
+        ``d`` maps each channel name to its value over this step (the channel's units).
+        """
+
+    @abstractmethod
+    def state(self) -> np.ndarray:
+        """True state in the nominal model's order and units."""
+
+    @abstractmethod
+    def measure(self) -> np.ndarray:
+        """Noiseless measurement."""
+
+    @abstractmethod
+    def controlled(self) -> np.ndarray:
+        """True values of the controlled outputs (the ones the reference is for)."""
+
+    @abstractmethod
+    def nominal_disturbance(self, d: dict[str, np.ndarray]) -> np.ndarray:
+        """The injected disturbances expressed as the nominal model's ``w`` (its units)."""
+
+    @property
+    @abstractmethod
+    def time(self) -> float:
+        """Plant time in s."""
+
+    def extras(self) -> dict[str, float]:
+        """Per-tick plant-specific values to record (e.g. touchdown flag); none by default."""
+        return {}
+
+    def extra_signals(self) -> Signals:
+        return Signals((), ())
+
+    def close(self) -> None:
+        """Release resources (viewer handles, files); nothing by default."""

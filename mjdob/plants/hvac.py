@@ -1,0 +1,229 @@
+"""One-zone HVAC, paper Sec. 4.1, eq. (21) with Table 2 — an ODE side model (no MJCF).
+
+All quantities SI: time s, temperatures °C, mass flow kg/s, heat capacities J/K, thermal
+resistances K/W, the load ``w`` in K/s (the paper's units are kWh, h, kg/h and K/h; see
+the reading notes for the conversion).
+
+State ``x = (x1, x2)``: zone air and thermal mass (walls, furniture) temperatures.
+Only ``x1`` is measured. Input ``u``: supply air mass flow, ``0 <= u <= u_max``.
+Flat output ``y = x2`` (eq. (18) controls it; ``x1 = y + C2 R y'``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..observers.base import Estimate
+from ..observers.eso import ExtendedSystem
+from .base import Channel, NominalModel, Plant, Signals
+
+HOUR = 3600.0
+
+
+@dataclass(frozen=True)
+class HVACParams:
+    """Table 2 in SI. ``x0`` is the initial (x1, x2) in °C."""
+
+    cp: float = 1011.6            # J/(kg K)  (0.000281 kWh/(kg K))
+    C1: float = 9900.0            # J/K       (0.00275 kWh/K)
+    C2: float = 6.7584e6          # J/K       (1.87733 kWh/K)
+    R: float = 2.08e-3            # K/W       (2.08 K/kW)
+    Ro: float = 1.1849e-2         # K/W       (11.849 K/kW)
+    Ts: float = 17.0              # °C supply air
+    To: float = 27.0              # °C outside air
+    u_max: float = 5000.0 / HOUR  # kg/s      (5000 kg/h)
+    x0: tuple[float, float] = (27.0, 27.0)
+
+    def validate(self, where):
+        for name in ("cp", "C1", "C2", "R", "Ro", "u_max"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{where}.{name}: must be > 0, got {getattr(self, name)}")
+
+
+STATE = Signals(("x1", "x2"), ("degC", "degC"))
+INPUT = Signals(("u",), ("kg/s",))
+LOAD = Signals(("w",), ("K/s",))
+
+
+def rhs(p: HVACParams, x1: float, x2: float, u: float, w: float) -> tuple[float, float]:
+    """Eq. (21)."""
+    dx1 = (p.cp / p.C1 * (p.Ts - x1) * u + (x2 - x1) / (p.C1 * p.R)
+           + (p.To - x1) / (p.C1 * p.Ro) + w)
+    return dx1, (x1 - x2) / (p.C2 * p.R)
+
+
+class HVACModel(NominalModel):
+    """Eq. (21) with nominal parameters; extended system (22) for the ESO; flatness maps."""
+
+    state, inputs, disturbance = STATE, INPUT, LOAD
+
+    def __init__(self, p: HVACParams):
+        self.p = p
+        self.g2 = np.array([[1.0], [0.0]])
+
+    def dynamics(self, x, u, w):
+        return np.array(rhs(self.p, x[0], x[1], u[0], w[0]))
+
+    def extended_system(self, order: int = 1) -> ExtendedSystem:
+        """Eq. (22) (order 1: ``x3 = w``), or with ``w, w', ..`` chained for higher order."""
+        p = self.p
+        N = 2 + order
+        A = np.zeros((N, N))
+        A[0, 0] = -1 / (p.C1 * p.R) - 1 / (p.C1 * p.Ro)
+        A[0, 1] = 1 / (p.C1 * p.R)
+        A[0, 2] = 1.0
+        A[1, 0] = 1 / (p.C2 * p.R)
+        A[1, 1] = -1 / (p.C2 * p.R)
+        for i in range(2, N - 1):
+            A[i, i + 1] = 1.0
+        C = np.zeros((1, N))
+        C[0, 0] = 1.0
+        a, b = p.cp / p.C1, p.To / (p.C1 * p.Ro)
+
+        def g(y, u):
+            out = np.zeros(N)
+            out[0] = a * (p.Ts - y[0]) * u[0] + b
+            return out
+
+        labels = ("x1", "x2", "w") + tuple("w" + "'" * i for i in range(1, order))
+        units = ("degC", "degC", "K/s") + tuple(f"K/s^{i + 1}" for i in range(1, order))
+        return ExtendedSystem(A, C, g, 2, 1, order, Signals(labels, units))
+
+    # flatness maps for eq. (18), y = x2
+    def flat_outputs(self, x, est: Estimate):
+        p = self.p
+        return [np.array([x[1], (x[0] - x[1]) / (p.C2 * p.R)])]
+
+    def flat_input(self, x, v, est: Estimate):
+        """u with y'' = v: x1' = C2 R v + y' (from x1 = y + C2 R y'), then solve (21) for u.
+
+        Near ``x1 = Ts`` the supply air has no effect; the divisor is kept from crossing
+        zero (the actuator limits then decide).
+        """
+        p = self.p
+        x1, x2 = x[0], x[1]
+        dy = (x1 - x2) / (p.C2 * p.R)
+        dx1 = p.C2 * p.R * v[0] + dy
+        rest = (x2 - x1) / (p.C1 * p.R) + (p.To - x1) / (p.C1 * p.Ro) + est.w[0]
+        gain = p.cp / p.C1 * (p.Ts - x1)
+        if abs(gain) < 1e-9:
+            gain = -1e-9
+        return np.array([(dx1 - rest) / gain])
+
+
+class HVACPlant(Plant):
+    """Eq. (21) with the true parameters, RK4 over each step (``u`` and ``w`` held)."""
+
+    state_signals = STATE
+    output_signals = Signals(("x1",), ("degC",))
+    input_signals = INPUT
+    controlled_signals = Signals(("x2",), ("degC",))
+    channels = (Channel("w", LOAD),)
+
+    def __init__(self, p: HVACParams, dt: float):
+        self.p, self.dt = p, dt
+        self.input_low = np.array([0.0])
+        self.input_high = np.array([p.u_max])
+        self.reset()
+
+    def reset(self):
+        self.x1, self.x2 = self.p.x0
+        self.t = 0.0
+        self.k = 0
+
+    @property
+    def time(self):
+        return self.t
+
+    def step(self, u, d):
+        p, h = self.p, self.dt
+        uu, w = float(u[0]), float(d["w"][0])
+        x1, x2 = self.x1, self.x2
+        a1, a2 = rhs(p, x1, x2, uu, w)
+        b1, b2 = rhs(p, x1 + 0.5 * h * a1, x2 + 0.5 * h * a2, uu, w)
+        c1, c2 = rhs(p, x1 + 0.5 * h * b1, x2 + 0.5 * h * b2, uu, w)
+        d1, d2 = rhs(p, x1 + h * c1, x2 + h * c2, uu, w)
+        self.x1 = x1 + h / 6 * (a1 + 2 * b1 + 2 * c1 + d1)
+        self.x2 = x2 + h / 6 * (a2 + 2 * b2 + 2 * c2 + d2)
+        self.k += 1
+        self.t = self.k * h
+
+    def state(self):
+        return np.array([self.x1, self.x2])
+
+    def measure(self):
+        return np.array([self.x1])
+
+    def controlled(self):
+        return np.array([self.x2])
+
+    def nominal_disturbance(self, d):
+        return d["w"]
+
+
+# ---- registration ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class HVACFlatnessParams:
+    """Eq. (18) on y = x2. poles: error poles in 1/s (paper: (s + 2)^2 in 1/h).
+    use_estimate: none or continuous."""
+
+    poles: tuple[float, ...] = (-2.0 / HOUR, -2.0 / HOUR)
+    use_estimate: str = "continuous"
+
+    def validate(self, where):
+        if len(self.poles) != 2:
+            raise ConfigError(f"{where}.poles: y = x2 has relative degree 2, so 2 poles are "
+                              f"needed, got {len(self.poles)}")
+
+
+@dataclass(frozen=True)
+class HVACQuinticParams:
+    """Reference for x2: quintic from ``start`` to ``end`` °C over ``duration`` s, then held."""
+
+    start: float = 27.0
+    end: float = 20.0
+    duration: float = 10 * HOUR
+
+    def validate(self, where):
+        if self.duration <= 0:
+            raise ConfigError(f"{where}.duration: must be > 0 s, got {self.duration}")
+
+
+def _state_from(y, est: Estimate):
+    # Room air x1 is measured; walls x2 come from the ESO, as a building controller would.
+    return np.array([y[0], est.x[1]])
+
+
+def _build_controller(params, nominal, reference, scenario):
+    from ..controllers.flatness import FeedbackLinearization, gains_from_poles
+    if scenario.observer.type != "eso":
+        raise ConfigError("observer.type: the HVAC flatness controller needs the ESO ('eso'): "
+                          "x2 is not measured and is taken from the ESO's state estimate; "
+                          "use controller.use_estimate = 'none' to ignore the load estimate")
+    q = gains_from_poles("controller.poles", params.poles)
+    return FeedbackLinearization(nominal, reference, [q], params.use_estimate, _state_from)
+
+
+def _build_reference(params, scenario):
+    from ..references import Quintic
+    return Quintic(params.start, params.end, params.duration)
+
+
+def _build(scenario):
+    return HVACPlant(scenario.true_params(), scenario.dt_physics), HVACModel(scenario.params)
+
+
+def _register():
+    from ..registry import Component, PlantKind, register_plant
+    register_plant(PlantKind(
+        "hvac", HVACParams, _build,
+        controllers={"flatness": Component(HVACFlatnessParams, _build_controller,
+                                           "feedback linearization (18) on y = x2")},
+        references={"quintic": Component(HVACQuinticParams, _build_reference,
+                                         "rest-to-rest quintic for x2")},
+        doc="one-zone HVAC, eq. (21), ODE side model"))
+
+
+_register()

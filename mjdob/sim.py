@@ -1,0 +1,179 @@
+"""The sampled-data closed loop. The only code that touches both the plant and the
+observer/controller side.
+
+Every controller tick k (t_k = k * dt_control)::
+
+    y_k   = plant.measure() + seeded sensor noise
+    obs.update(y_k, u_{k-1}, dt_control); est_k = obs.estimate()
+    u_k   = clip(controller.step(t_k, y_k, est_k).u, plant limits)     # held until t_{k+1}
+    record t_k, x(t_k), y_k, u_k, d(t_k), w(t_k), est_k, z(t_k), r(t_k)
+    for each physics substep n: plant.step(u_k, disturbances.value(n, t_n))
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from .disturbances import DisturbanceSignals
+from .errors import PlantFailure
+from .observers.base import Estimate, NoEstimate, Observer
+from .plants.base import NominalModel, Plant, Signals
+from .registry import OBSERVERS
+from .results import Result, versions
+from .scenario import Scenario
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass
+class Parts:
+    """Everything one run needs, built from a scenario."""
+
+    plant: Plant
+    nominal: NominalModel
+    observer: Observer | None
+    controller: Any
+    reference: Any
+    disturbances: DisturbanceSignals
+    noise_rng: np.random.Generator
+
+
+def build(scenario: Scenario) -> Parts:
+    """Build plant, nominal model, observer, controller, reference and disturbances."""
+    kind = scenario.kind
+    dist_seed, noise_seed = np.random.SeedSequence(scenario.seed).spawn(2)
+    plant, nominal = kind.build(scenario)
+    observer = OBSERVERS[scenario.observer.type].build(scenario.observer, nominal, scenario)
+    ref_comp = kind.references[scenario.reference_type]
+    reference = ref_comp.build(scenario.reference, scenario)
+    ctrl_comp = kind.controllers[scenario.controller_type]
+    controller = ctrl_comp.build(scenario.controller, nominal, reference, scenario)
+    dist = DisturbanceSignals(scenario.disturbances, plant.channels, scenario.horizon,
+                              plant.dt, np.random.default_rng(dist_seed))
+    return Parts(plant, nominal, observer, controller, reference, dist,
+                 np.random.default_rng(noise_seed))
+
+
+class _Recorder:
+    """Preallocated arrays, one row per tick; truncated to the ticks reached."""
+
+    def __init__(self, n: int, sizes: dict[str, int]):
+        self.arrays = {k: np.full((n, s), np.nan) for k, s in sizes.items()}
+        self.arrays["t"] = np.full(n, np.nan)
+        self.arrays["event"] = np.zeros(n)
+        self.rows = 0
+
+    def put(self, k: int, **values) -> None:
+        for key, v in values.items():
+            self.arrays[key][k] = v
+        self.rows = k + 1
+
+    def finish(self) -> dict[str, np.ndarray]:
+        return {k: v[: self.rows] for k, v in self.arrays.items()}
+
+
+def _concat(d: dict[str, np.ndarray]) -> np.ndarray:
+    return np.concatenate([d[k] for k in d]) if d else np.zeros(0)
+
+
+def _signals(parts: Parts, scenario: Scenario) -> dict[str, Signals]:
+    plant, obs = parts.plant, parts.observer
+    d_labels, d_units = [], []
+    for ch in plant.channels:
+        d_labels += list(ch.signals.labels)
+        d_units += list(ch.signals.units)
+    d_sig = Signals(tuple(d_labels), tuple(d_units))
+    dd = Signals(tuple(f"d({lab})/dt" for lab in d_labels), tuple(f"{u}/s" for u in d_units))
+    return {
+        "t": Signals(("t",), ("s",)), "x": plant.state_signals, "y": plant.output_signals,
+        "u": plant.input_signals, "saturated": plant.input_signals, "d": d_sig, "d_dot": dd,
+        "w": parts.nominal.disturbance,
+        "w_hat": obs.signals if obs is not None else Signals((), ()),
+        "x_hat": obs.state_signals if obs is not None else Signals((), ()),
+        "z": plant.controlled_signals, "y_ref": plant.controlled_signals,
+        "event": Signals(("event",), ("1",)), "extra": plant.extra_signals(),
+    }
+
+
+def run(scenario: Scenario, progress: Progress | None = None) -> Result:
+    """Run one scenario to its horizon; a diverging run comes back with ``status='failed'``
+    and everything recorded up to the failure."""
+    parts = build(scenario)
+    try:
+        return _loop(scenario, parts, progress)
+    finally:
+        parts.plant.close()
+
+
+def _loop(scenario: Scenario, parts: Parts, progress: Progress | None) -> Result:
+    plant, obs, ctrl, ref, dist = (parts.plant, parts.observer, parts.controller,
+                                   parts.reference, parts.disturbances)
+    signals = _signals(parts, scenario)
+    n_ticks = scenario.n_ticks + 1
+    sizes = {k: len(s) for k, s in signals.items() if k not in ("t", "event")}
+    rec = _Recorder(n_ticks, sizes)
+    noise = np.asarray(scenario.noise, dtype=float)
+    p = len(plant.output_signals)
+    if noise.size not in (0, 1, p):
+        from .errors import ConfigError
+        raise ConfigError(f"noise: expected 0, 1 or {p} standard deviations "
+                          f"(one per output {', '.join(plant.output_signals.labels)}), "
+                          f"got {noise.size}")
+    T, sub, dt = scenario.dt_control, scenario.substeps, plant.dt
+    rho = len(parts.nominal.disturbance)
+    lo, hi = plant.input_low, plant.input_high
+    status, failure = "ok", ""
+    plant.reset()
+    u = np.zeros(len(plant.input_signals))
+    n = 0
+    every = max(1, n_ticks // 100)
+    with np.errstate(all="raise"):
+        try:
+            for k in range(n_ticks):
+                t = k * T
+                y = plant.measure()
+                if noise.size:
+                    y = y + noise * parts.noise_rng.standard_normal(p)
+                if obs is None:
+                    est = NoEstimate(np.zeros(rho))
+                elif k == 0:
+                    obs.reset(y, u)
+                    est = obs.estimate()
+                else:
+                    obs.update(y, u, T)
+                    est = obs.estimate()
+                if k == 0:
+                    ctrl.reset(t, y, est)
+                out = ctrl.step(t, y, est)
+                u_cmd = np.asarray(out.u, dtype=float)
+                if not np.all(np.isfinite(u_cmd)):
+                    raise PlantFailure(f"controller returned a non-finite input {u_cmd} at "
+                                       f"t = {t:.6g} s")
+                u = np.clip(u_cmd, lo, hi)
+                d = dist.value(n, t)
+                x = plant.state()
+                if not np.all(np.isfinite(x)):
+                    raise PlantFailure(f"plant state is not finite at t = {t:.6g} s")
+                rec.put(k, t=t, x=x, y=y, u=u, saturated=(u != u_cmd) | (u <= lo) | (u >= hi),
+                        d=_concat(d), d_dot=_concat(dist.derivative(t)),
+                        w=plant.nominal_disturbance(d),
+                        w_hat=est.flat() if obs is not None else np.zeros(0),
+                        x_hat=est.x if (obs is not None and est.x is not None) else np.zeros(0),
+                        z=plant.controlled(), y_ref=ref(t), event=float(out.event),
+                        extra=np.array(list(plant.extras().values()), dtype=float))
+                if progress is not None and (k % every == 0 or k == n_ticks - 1):
+                    progress(k + 1, n_ticks)
+                if k == n_ticks - 1:
+                    break
+                for _ in range(sub):
+                    plant.step(u, dist.value(n, plant.time))
+                    n += 1
+        except (PlantFailure, FloatingPointError, np.linalg.LinAlgError) as err:
+            status, failure = "failed", f"{type(err).__name__}: {err}"
+    res = Result(arrays=rec.finish(), signals=signals, spec=scenario.to_dict(), status=status,
+                 failure=failure, versions=versions())
+    from .metrics import compute_all
+    res.metrics = compute_all(res)
+    return res
