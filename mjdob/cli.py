@@ -1,0 +1,159 @@
+"""Command line: ``mjdob list | run | reproduce | ...`` — a thin layer over the library."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .errors import ConfigError
+
+
+def load_scenario(ref: str, overrides: list[str] | None = None):
+    """A scenario by registry name or TOML path, with ``--set`` overrides applied."""
+    from .scenario import apply_overrides, load_toml
+    from .scenarios import get
+    sc = load_toml(ref) if ref.endswith(".toml") else get(ref)
+    return apply_overrides(sc, overrides or [])
+
+
+class ProgressLine:
+    """A one-line progress report on stderr: percentage, elapsed and remaining time."""
+
+    def __init__(self, label: str, stream=sys.stderr):
+        self.label, self.stream, self.t0 = label, stream, time.perf_counter()
+        self.tty = getattr(stream, "isatty", lambda: False)()
+        self.last = -1.0
+
+    def __call__(self, done: int, total: int) -> None:
+        el = time.perf_counter() - self.t0
+        # a terminal gets a live line twice a second; a log file a line every ~10 s
+        if done < total and el - self.last < (0.5 if self.tty else 10.0):
+            return
+        self.last = el
+        eta = el / done * (total - done) if done else 0.0
+        end = "\n" if done >= total or not self.tty else ""
+        self.stream.write(f"{chr(13) if self.tty else ''}{self.label}: {100 * done / total:5.1f}%  {el:6.1f} s elapsed, "
+                          f"~{eta:5.1f} s left{end}")
+        self.stream.flush()
+
+
+def run_one(sc, out: Path, quiet: bool = False):
+    from .sim import run
+    res = run(sc, progress=None if quiet else ProgressLine(sc.name))
+    res.save(out)
+    return res
+
+
+def _print_metrics(res) -> None:
+    for k, v in res.metrics.items():
+        print(f"  {k:22s} {v}")
+
+
+def cmd_list(args) -> int:
+    from .scenarios import _SCENARIOS, names
+    for n in names(args.tag):
+        spec = _SCENARIOS[n]()
+        print(f"{n:28s} [{', '.join(spec.get('tags', ()))}]  {spec.get('description', '')}")
+    return 0
+
+
+def cmd_run(args) -> int:
+    sc = load_scenario(args.scenario, args.set)
+    out = Path(args.out or Path("out") / sc.name)
+    res = run_one(sc, out, args.quiet)
+    print(f"{sc.name}: {res.status}{' (' + res.failure + ')' if res.failure else ''}; "
+          f"wrote {out / 'result.npz'} and {out / 'summary.json'}")
+    _print_metrics(res)
+    return 0 if res.ok else 1
+
+
+def cmd_show(args) -> int:
+    from .scenario import dumps_toml
+    print(dumps_toml(load_scenario(args.scenario, args.set)), end="")
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    from .scenarios import get, names, reports
+    out = Path(args.out)
+    wanted = names("paper")
+    if args.only:
+        wanted = [n for n in wanted if any(n.startswith(p) for p in args.only)]
+    results, failed = {}, []
+    for i, name in enumerate(wanted, 1):
+        print(f"[{i}/{len(wanted)}] {name}", file=sys.stderr)
+        res = run_one(get(name), out / name, args.quiet)
+        results[name] = res
+        if not res.ok:
+            failed.append(f"{name}: {res.failure}")
+    for rep in reports():
+        if all(n in results for n in rep.scenarios):
+            for path in rep.make(results, out):
+                print(f"wrote {path}")
+    for extra in _REPRODUCE_HOOKS:
+        extra(results, out)
+    if failed:
+        print("failed runs:\n  " + "\n  ".join(failed), file=sys.stderr)
+        return 1
+    return 0
+
+
+#: extra steps of ``mjdob reproduce`` after the reports, ``hook(results, out_dir)``
+_REPRODUCE_HOOKS: list = []
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="mjdob", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("list", help="list the named scenarios and their tags")
+    s.add_argument("--tag", help="only scenarios with this tag")
+    s.set_defaults(fn=cmd_list)
+
+    def scenario_args(s):
+        s.add_argument("scenario", help="scenario name (see 'mjdob list') or a .toml file")
+        s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a field, e.g. --set observer.poles=[-30,-35,-40]")
+
+    s = sub.add_parser("run", help="run one scenario; writes result.npz and summary.json")
+    scenario_args(s)
+    s.add_argument("--out", help="output folder (default out/NAME)")
+    s.add_argument("--quiet", action="store_true", help="no progress output")
+    s.set_defaults(fn=cmd_run)
+
+    s = sub.add_parser("show", help="print a scenario as TOML (after --set overrides)")
+    scenario_args(s)
+    s.set_defaults(fn=cmd_show)
+
+    s = sub.add_parser("reproduce", help="run every scenario tagged 'paper'; write figures "
+                                         "and tables")
+    s.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
+    s.add_argument("--only", action="append", metavar="PREFIX",
+                   help="only scenarios whose name starts with PREFIX (repeatable)")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(fn=cmd_reproduce)
+
+    for add in _SUBCOMMANDS:
+        add(sub)
+    return p
+
+
+#: further subcommands, ``add(subparsers)``, registered by other modules
+_SUBCOMMANDS: list = []
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except ConfigError as err:
+        print(f"mjdob: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mjdob: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Plots (matplotlib) and 3D views (meshcat)."""
