@@ -24,8 +24,8 @@ def timeit(fn, repeat: int = 5) -> float:
 
 
 def bench_hvac() -> None:
-    from mjdob.bench_hvac import report
-    report()
+    """Cost of one controller tick of hvac-paper; the 24-h run next to solve_ivp."""
+    raise NotImplementedError("written with the HVAC issue")
 
 
 SECTIONS = {"hvac": bench_hvac}
