@@ -34,6 +34,12 @@ class PlantKind:
     controllers: dict[str, Component] = field(default_factory=dict)
     references: dict[str, Component] = field(default_factory=dict)
     doc: str = ""
+    #: MJCF scene for 3D views, as parts of a path under xml_models/ (None: no MJCF plant)
+    scene: tuple[str, ...] | None = None
+    #: ``qpos_from_result(model, x_row, extra_row) -> qpos``: pose the MJCF model from one
+    #: recorded row of a Result (true state ``x`` and plant ``extra``), so a saved run can
+    #: be replayed in 3D without the plant
+    qpos_from_result: Callable[..., Any] | None = None
 
 
 PLANTS: dict[str, PlantKind] = {}
