@@ -84,6 +84,7 @@ def compute_all(res: Result) -> dict:
     """Every metric over the whole run, as plain lists/numbers for summary.json."""
     out = {}
     for name, fn in ALL.items():
-        value = fn(res)
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverged run may overflow
+            value = fn(res)
         out[name] = value.tolist() if isinstance(value, np.ndarray) else value
     return out

@@ -28,16 +28,23 @@ def quintic_coefficients(y0: float, y1: float, duration: float) -> np.ndarray:
     return np.array([y0, 0.0, 0.0, 10 * d / T**3, -15 * d / T**4, 6 * d / T**5])
 
 
-def polynomial_derivatives(coeffs: np.ndarray, s: float, order: int) -> np.ndarray:
-    """Values of p, p', ..., p^(order) of sum c_j s^j at ``s``."""
-    out = np.zeros(order + 1)
+def derivative_coefficients(coeffs, order: int) -> list[list[float]]:
+    """Coefficients (lowest power first) of p, p', ..., p^(order) for p = sum c_j s^j."""
     n = len(coeffs)
-    for i in range(order + 1):
-        acc = 0.0
-        for j in range(i, n):
-            acc += coeffs[j] * factorial(j) / factorial(j - i) * s ** (j - i)
-        out[i] = acc
-    return out
+    return [[float(coeffs[j]) * factorial(j) / factorial(j - i) for j in range(i, n)]
+            for i in range(order + 1)]
+
+
+def _horner(c: list[float], s: float) -> float:
+    acc = 0.0
+    for cj in reversed(c):
+        acc = acc * s + cj
+    return acc
+
+
+def polynomial_derivatives(coeffs, s: float, order: int) -> np.ndarray:
+    """Values of p, p', ..., p^(order) of sum c_j s^j at ``s``."""
+    return np.array([_horner(c, s) for c in derivative_coefficients(coeffs, order)])
 
 
 @dataclass(frozen=True)
@@ -48,14 +55,18 @@ class Quintic(Reference):
     end: float
     duration: float
 
+    def __post_init__(self):
+        c = quintic_coefficients(self.start, self.end, self.duration)
+        object.__setattr__(self, "_dc", derivative_coefficients(c, 5))
+
     def derivatives(self, t: float, order: int) -> np.ndarray:
         out = np.zeros((order + 1, 1))
         if t >= self.duration:
             out[0, 0] = self.end
             return out
         s = max(t, 0.0)
-        c = quintic_coefficients(self.start, self.end, self.duration)
-        out[:, 0] = polynomial_derivatives(c, s, order)
+        for i in range(min(order, 5) + 1):
+            out[i, 0] = _horner(self._dc[i], s)
         return out
 
 

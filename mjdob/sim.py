@@ -152,7 +152,7 @@ def _loop(scenario: Scenario, parts: Parts, progress: Progress | None) -> Result
                     raise PlantFailure(f"controller returned a non-finite input {u_cmd} at "
                                        f"t = {t:.6g} s")
                 u = np.clip(u_cmd, lo, hi)
-                d = dist.value(n, t)
+                d = dist.value(n, plant.time)  # held over the first physics step too
                 x = plant.state()
                 if not np.all(np.isfinite(x)):
                     raise PlantFailure(f"plant state is not finite at t = {t:.6g} s")
@@ -167,8 +167,8 @@ def _loop(scenario: Scenario, parts: Parts, progress: Progress | None) -> Result
                     progress(k + 1, n_ticks)
                 if k == n_ticks - 1:
                     break
-                for _ in range(sub):
-                    plant.step(u, dist.value(n, plant.time))
+                for j in range(sub):
+                    plant.step(u, d if j == 0 else dist.value(n, plant.time))
                     n += 1
         except (PlantFailure, FloatingPointError, np.linalg.LinAlgError) as err:
             status, failure = "failed", f"{type(err).__name__}: {err}"

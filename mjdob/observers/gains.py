@@ -68,10 +68,15 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles) -> np.ndarray:
         L = phi @ np.linalg.solve(observability_matrix(A, C), e_n)
     else:
         L = scipy.signal.place_poles(A.T, C.T, p).gain_matrix.T
-    got = np.sort_complex(np.linalg.eigvals(A - L @ C))
-    if not np.allclose(got, np.sort_complex(p), rtol=1e-6, atol=1e-9 * max(1, np.abs(p).max())):
+    # Compare characteristic polynomials, not eigenvalues: repeated poles are legitimate
+    # but their computed eigenvalues scatter by eps^(1/multiplicity).
+    got = np.real(np.poly(A - L @ C))
+    want = char_poly(p)
+    scale = np.abs(want) + np.abs(got) + 1e-300
+    if np.max(np.abs(got - want) / scale) > 1e-6:
         raise ConfigError(f"observer.poles: placement is ill-conditioned (asked {list(p)}, "
-                          f"got {list(got)}); choose poles further apart")
+                          f"got {list(np.linalg.eigvals(A - L @ C))}); "
+                          "choose poles further apart or better scaled")
     return L
 
 

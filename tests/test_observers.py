@@ -1,0 +1,167 @@
+"""Gain design, observability and the ESO, checked against linear-algebra answers."""
+import numpy as np
+import pytest
+import scipy.linalg
+
+import mjdob
+from mjdob.errors import ConfigError
+from mjdob.observers.eso import ESO, ExtendedSystem
+from mjdob.observers.gains import (bdo_error_matrix, bdo_gains, check_observable,
+                                   observability_matrix, place_observer)
+from mjdob.plants.base import Signals
+from mjdob.plants.hvac import HVACModel, HVACParams
+
+
+def double_integrator(extend_d1=True, extend_d2=True, model10=False):
+    """x1' = x2 + d1, x2' = u + d2, y = x1 (the reading notes' eqs. (8)-(9)), extended with
+    d1' = d2' = 0, or with the disturbance model (10): xi1' = xi2, d1 = xi1, d2 = xi2."""
+    if model10:
+        A = np.zeros((4, 4))
+        A[0, 1] = A[0, 2] = 1.0   # x1' = x2 + xi1
+        A[1, 3] = 1.0             # x2' = u + xi2
+        A[2, 3] = 1.0             # xi1' = xi2
+        return A, np.array([[1.0, 0, 0, 0]])
+    cols = [c for c, keep in ((0, extend_d1), (1, extend_d2)) if keep]
+    n = 2 + len(cols)
+    A = np.zeros((n, n))
+    A[0, 1] = 1.0
+    for j, c in enumerate(cols):
+        A[c, 2 + j] = 1.0
+    C = np.zeros((1, n))
+    C[0, 0] = 1.0
+    return A, C
+
+
+@pytest.mark.parametrize("kw, rank, n", [
+    ({}, 3, 4),                          # both disturbances: rank 3 of 4 (paper)
+    ({"extend_d1": True, "extend_d2": False}, 2, 3),   # d2 = 0: still unobservable
+    ({"extend_d1": False, "extend_d2": True}, 3, 3),   # d1 = 0: observable (matched)
+    ({"model10": True}, 3, 4),           # disturbance model (10): still unobservable
+])
+def test_double_integrator_observability_matches_the_paper(kw, rank, n):
+    A, C = double_integrator(**kw)
+    assert A.shape == (n, n)
+    assert np.linalg.matrix_rank(observability_matrix(A, C)) == rank
+    if rank < n:
+        with pytest.raises(ConfigError, match=f"rank {rank}, but there are {n}"):
+            check_observable(A, C)
+        with pytest.raises(ConfigError, match="not observable"):
+            place_observer(A, C, -np.arange(1.0, n + 1))
+    else:
+        check_observable(A, C)
+
+
+@pytest.mark.parametrize("poles", [[-1, -2, -3], [-2, -2, -2], [-1 + 1j, -1 - 1j, -4]])
+def test_place_observer_puts_the_poles_where_asked(poles):
+    A, C = double_integrator(extend_d1=False, extend_d2=True)
+    L = place_observer(A, C, poles)
+    got = np.sort_complex(np.linalg.eigvals(A - L @ C))
+    assert np.allclose(got, np.sort_complex(np.array(poles, complex)), atol=1e-6)
+
+
+def test_unpaired_complex_pole_is_refused():
+    A, C = double_integrator(extend_d1=False)
+    with pytest.raises(ConfigError, match="conjugate pairs"):
+        place_observer(A, C, [-1 + 1j, -2, -3])
+
+
+def test_bdo_gains_give_the_error_polynomial_of_eq6():
+    g2 = np.array([[0.0], [1 / 2.5], [0.0], [0.0]])   # AMB: w enters x2' as w / m
+    L = bdo_gains(g2, [-40.0, -160.0])
+    assert np.allclose(L[0], [[0, 500, 0, 0]]) and np.allclose(L[1], [[0, 16000, 0, 0]])
+    eig = np.sort(np.linalg.eigvals(bdo_error_matrix(L, g2)).real)
+    assert np.allclose(eig, [-160, -40])
+
+
+def hvac_eso(poles=(-60 / 3600, -70 / 3600, -80 / 3600), order=1):
+    model = HVACModel(HVACParams())
+    return model, ESO(model.extended_system(order), list(poles)[: 2 + order])
+
+
+def test_eso_gain_places_hvac_poles():
+    model, eso = hvac_eso()
+    eig = np.sort(np.linalg.eigvals(eso.ALC).real)
+    assert np.allclose(eig * 3600, [-80, -70, -60])
+
+
+def equilibrium(model, u, w):
+    """Steady state of eq. (21) for constant u and w (linear solve, independent of the code)."""
+    p = model.p
+    a = p.cp / p.C1 * u
+    M = np.array([[-a - 1 / (p.C1 * p.R) - 1 / (p.C1 * p.Ro), 1 / (p.C1 * p.R)],
+                  [1 / (p.C2 * p.R), -1 / (p.C2 * p.R)]])
+    b = np.array([a * p.Ts + p.To / (p.C1 * p.Ro) + w, 0.0])
+    return np.linalg.solve(M, -b)
+
+
+def simulate_eso(eso, model, w_of_t, T=1.0, hours=12.0, u=0.2):
+    """Run the nominal HVAC open loop (fine RK4) with load w(t), feeding x1 to the ESO;
+    the plant starts at its equilibrium for the initial load."""
+    x = equilibrium(model, u, w_of_t(0.0))
+    eso.reset(x[:1], np.array([u]))
+    n = int(hours * 3600 / T)
+    err = np.empty(n)
+    for k in range(n):
+        t = k * T
+        h = T / 10
+        for j in range(10):  # plant: RK4 with w evaluated at each stage time
+            tt = t + j * h
+            f = lambda s, xx: model.dynamics(xx, np.array([u]), np.array([w_of_t(s)]))  # noqa
+            k1 = f(tt, x)
+            k2 = f(tt + h / 2, x + h / 2 * k1)
+            k3 = f(tt + h / 2, x + h / 2 * k2)
+            k4 = f(tt + h, x + h * k3)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        eso.update(x[:1], np.array([u]), T)
+        err[k] = w_of_t(t + T) - eso.estimate().w[0]
+    return err
+
+
+def test_eso_estimates_a_constant_load_exactly():
+    model, eso = hvac_eso()
+    err = simulate_eso(eso, model, lambda t: 40 / 3600)
+    assert abs(err[-1]) < 1e-6 * 40 / 3600 + 1e-12
+
+
+def test_eso_lag_on_a_ramp_matches_the_linear_prediction():
+    """For w = a t the error settles at e = -(A - LC)^-1 (0, 0, a): the weak observability
+    the reading notes describe, predicted by linear algebra, not by the code under test."""
+    model, eso = hvac_eso()
+    a = 10 / 3600 / 3600   # 10 K/h per hour
+    err = simulate_eso(eso, model, lambda t: a * t)
+    predicted = -np.linalg.solve(eso.ALC, np.array([0, 0, a]))[2]
+    assert err[-1] == pytest.approx(predicted, rel=0.02)
+    assert abs(err[-1]) > 1e-4  # the lag is real and visible, K/s
+
+
+def test_eso_discretization_is_exact_for_linear_part():
+    model, eso = hvac_eso()
+    eso._discretize(60.0)
+    assert np.allclose(eso.Phi, scipy.linalg.expm(eso.ALC * 60.0))
+
+
+def test_eso_refuses_wrong_x0_size():
+    model = HVACModel(HVACParams())
+    with pytest.raises(ConfigError, match="observer.x0: expected 3 values"):
+        ESO(model.extended_system(1), [-1, -2, -3], x0=[1.0, 2.0])
+
+
+def test_bdo_refuses_partial_state_measurement():
+    from mjdob.observers.bdo import BDO
+    bdo = BDO(HVACModel(HVACParams()), [-0.01], 1)
+    with pytest.raises(ConfigError, match="needs the full state measured"):
+        bdo.reset(np.array([27.0]), np.zeros(1))   # HVAC measures x1 only
+
+
+def test_hvac_controller_refuses_to_run_without_the_eso():
+    sc = mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"),
+                               ["observer.type=none"])
+    from mjdob.sim import build
+    with pytest.raises(ConfigError, match="needs the ESO"):
+        build(sc)
+
+
+def test_extended_system_signals_for_higher_order():
+    sys2 = HVACModel(HVACParams()).extended_system(2)
+    assert sys2.signals.labels == ("x1", "x2", "w", "w'")
+    assert isinstance(sys2, ExtendedSystem) and isinstance(sys2.signals, Signals)
