@@ -15,7 +15,7 @@ from ..errors import ConfigError
 from ..scenario import Scenario, from_spec
 
 #: scenario modules, one per plant family
-MODULES = ("hvac",)
+MODULES = ("hvac", "ucat")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,398 @@
+"""U-CAT underwater robot, paper Sec. 4.3, eq. (28) with Table 4 — a MuJoCo plant.
+
+State ``x = (X, u, Y, v, psi, r)`` = (x1, ..., x6) of eq. (28): world position X, Y (m),
+body surge and sway velocities u, v (m/s), heading psi (rad), yaw rate r (rad/s).
+Inputs ``(u1, u2, u3)``: body-frame surge force, sway force (N), yaw moment (N m).
+Disturbance of the nominal model ``w = (w1, w2, w3)``: body-frame accelerations (m/s^2,
+m/s^2, rad/s^2) added to x2', x4', x6'. The plant's disturbance channel ``wrench`` is a
+world-frame force and moment (Fx, Fy in N, Mz in N m) at the centre of mass.
+
+Eq. (28), with the reading notes' fix (``u1/C2``, i.e. ``u1/m11``) and constants decoded
+(``m11 = C2 = C3``, ``m22 = C4 = -C1``, ``m33 = C6``, ``C5 = m22 - m11``)::
+
+    m11 u' =  m22 v r - Xuu u|u| + u1 + m11 w1
+    m22 v' = -m11 u r - Yvv v|v| + u2 + m22 w2
+    m33 r' = -(m22 - m11) u v - Nrr r|r| + u3 + m33 w3
+
+with ``m11 = m + a11``, ``m22 = m + a22``, ``m33 = Iz + a33`` (rigid body plus added mass).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError, PlantFailure
+from ..observers.base import Estimate
+from .base import Channel, NominalModel, Plant, Signals
+
+
+@dataclass(frozen=True)
+class UCATParams:
+    """Rigid-body and hydrodynamic parameters (SI). Defaults: Table 4 with the public U-CAT
+    split into rigid body and added mass (reading notes); see xml_models/ucat/README.md.
+
+    ``x0`` is the initial state in the order (X, u, Y, v, psi, r).
+    A mismatch on ``m11``/``m22``/``m33`` is expressed on the added masses, see
+    :func:`total_mass_mismatch`.
+    """
+
+    m: float = 19.0          # kg, rigid-body mass
+    Iz: float = 0.5115       # kg m^2, rigid-body yaw inertia
+    a11: float = 40.0        # kg, added mass in surge (-X_u')
+    a22: float = 21.0        # kg, added mass in sway (-Y_v')
+    a33: float = 2.3064      # kg m^2, added yaw inertia (-N_r')
+    Xuu: float = 56.0        # N s^2/m^2
+    Yvv: float = 551.0       # N s^2/m^2
+    Nrr: float = 0.7226      # N m s^2
+    x0: tuple[float, float, float, float, float, float] = (-4.0, 0.0, 4.0, 0.0, 0.0, 0.0)
+
+    @property
+    def m11(self) -> float:
+        return self.m + self.a11
+
+    @property
+    def m22(self) -> float:
+        return self.m + self.a22
+
+    @property
+    def m33(self) -> float:
+        return self.Iz + self.a33
+
+    def validate(self, where):
+        for name in ("m", "Iz"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"{where}.{name}: must be > 0, got {getattr(self, name)}")
+        for name in ("a11", "a22", "a33", "Xuu", "Yvv", "Nrr"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{where}.{name}: must be >= 0, got {getattr(self, name)}")
+        if len(self.x0) != 6:
+            raise ConfigError(f"{where}.x0: expected 6 values (X, u, Y, v, psi, r), "
+                              f"got {len(self.x0)}")
+
+
+def total_mass_mismatch(params: UCATParams, name: str, rel: float) -> dict[str, float]:
+    """The ``mismatch`` entry that changes ``m11``, ``m22`` or ``m33`` by ``rel`` (relative),
+    expressed on the added mass (the rigid body stays as built)."""
+    rigid, added = {"m11": ("m", "a11"), "m22": ("m", "a22"), "m33": ("Iz", "a33")}[name]
+    a = getattr(params, added)
+    total = getattr(params, rigid) + a
+    return {added: (total * (1.0 + rel) - getattr(params, rigid)) / a - 1.0}
+
+
+STATE = Signals(("X", "u", "Y", "v", "psi", "r"), ("m", "m/s", "m", "m/s", "rad", "rad/s"))
+INPUT = Signals(("u1", "u2", "u3"), ("N", "N", "N m"))
+ACCEL = Signals(("w1", "w2", "w3"), ("m/s^2", "m/s^2", "rad/s^2"))
+WRENCH = Signals(("Fx", "Fy", "Mz"), ("N", "N", "N m"))
+FLAT = Signals(("X", "Y", "psi"), ("m", "m", "rad"))
+
+
+def body_accel(p: UCATParams, u, v, r, tau1, tau2, tau3):
+    """Eq. (28) body-frame accelerations (u', v', r') for total body-frame forces ``tau``
+    (thrust plus disturbance); works on floats and numpy arrays alike."""
+    m11, m22, m33 = p.m11, p.m22, p.m33
+    du = (m22 * v * r - p.Xuu * u * abs(u) + tau1) / m11
+    dv = (-m11 * u * r - p.Yvv * v * abs(v) + tau2) / m22
+    dr = (-(m22 - m11) * u * v - p.Nrr * r * abs(r) + tau3) / m33
+    return du, dv, dr
+
+
+class UCATModel(NominalModel):
+    """Eq. (28) with nominal parameters, and its flatness maps (flat outputs X, Y, psi)."""
+
+    state, inputs, disturbance = STATE, INPUT, ACCEL
+    #: relative degree of each flat output (X, Y, psi)
+    flat_orders = (2, 2, 2)
+
+    def __init__(self, p: UCATParams):
+        self.p = p
+        g2 = np.zeros((6, 3))
+        g2[1, 0] = g2[3, 1] = g2[5, 2] = 1.0
+        self.g2 = g2
+
+    def dynamics(self, x, u, w):
+        X, uu, Y, v, psi, r = x
+        c, s = math.cos(psi), math.sin(psi)
+        du, dv, dr = body_accel(self.p, uu, v, r, u[0], u[1], u[2])
+        return np.array([c * uu - s * v, du + w[0], s * uu + c * v, dv + w[1], r, dr + w[2]])
+
+    # ---- flatness maps (13)/(14) and (16)/(17); w enters (17) only, no derivatives -------
+    def flat_outputs(self, x, est: Estimate):
+        """[(X, X'), (Y, Y'), (psi, psi')] from the state (relations (16) need no w)."""
+        X, uu, Y, v, psi, r = x
+        c, s = math.cos(psi), math.sin(psi)
+        return [np.array([X, c * uu - s * v]), np.array([Y, s * uu + c * v]),
+                np.array([psi, r])]
+
+    def flat_state(self, ys, est: Estimate) -> np.ndarray:
+        """phi_x, eq. (13)/(16): the state from (y_i, y_i') of the three flat outputs."""
+        (X, dX), (Y, dY), (psi, r) = (ys[0][:2], ys[1][:2], ys[2][:2])
+        c, s = math.cos(psi), math.sin(psi)
+        return np.array([X, c * dX + s * dY, Y, -s * dX + c * dY, psi, r])
+
+    def flat_input(self, x, v, est: Estimate) -> np.ndarray:
+        """phi_u, eq. (14)/(17): the input giving (X'', Y'', psi'') = ``v`` from state ``x``
+        with disturbance estimate ``est.w``."""
+        p = self.p
+        X, uu, Y, vv, psi, r = x
+        c, s = math.cos(psi), math.sin(psi)
+        # body accelerations from world ones: d/dt R^T = r [[0, 1], [-1, 0]] R^T
+        du = c * v[0] + s * v[1] + r * vv
+        dv = -s * v[0] + c * v[1] - r * uu
+        dr = v[2]
+        w = est.w
+        return np.array([
+            p.m11 * (du - w[0]) - p.m22 * vv * r + p.Xuu * uu * abs(uu),
+            p.m22 * (dv - w[1]) + p.m11 * uu * r + p.Yvv * vv * abs(vv),
+            p.m33 * (dr - w[2]) + (p.m22 - p.m11) * uu * vv + p.Nrr * r * abs(r),
+        ])
+
+    def flat_rates(self, x, u, est: Estimate) -> np.ndarray:
+        """(X'', Y'', psi'') that input ``u`` produces at state ``x`` with ``est.w`` — the
+        inverse of :meth:`flat_input`, used to keep the input continuous at events."""
+        X, uu, Y, vv, psi, r = x
+        c, s = math.cos(psi), math.sin(psi)
+        du, dv, dr = body_accel(self.p, uu, vv, r, u[0], u[1], u[2])
+        du, dv, dr = du + est.w[0], dv + est.w[1], dr + est.w[2]
+        # d/dt R(psi) (u, v) = R (u', v') + r (-Y', X')
+        return np.array([c * du - s * dv - r * (s * uu + c * vv),
+                         s * du + c * dv + r * (c * uu - s * vv), dr])
+
+
+class UCATPlant(Plant):
+    """The MuJoCo U-CAT (xml_models/ucat) with exact added-mass hydrodynamics.
+
+    Each :meth:`step` solves the full-inertia body-frame equation (28) for the acceleration
+    from forces known at the start of the step (thrust = ctrl x gear, the injected wrench,
+    damping and Coriolis/Munk terms), and writes into ``qfrc_applied`` the generalized force
+    that gives MuJoCo's rigid body (mass matrix ``diag(m, m, Iz)``, zero bias in the planar
+    joints) exactly that acceleration. No lagged-acceleration feedback: stable for any
+    added-to-rigid mass ratio (here 40/19 in surge). MuJoCo's fluid model stays off.
+    """
+
+    state_signals = STATE
+    output_signals = STATE         # the full state is measured, as the BDO needs
+    input_signals = INPUT
+    controlled_signals = FLAT
+    channels = (Channel("wrench", WRENCH),)
+
+    def __init__(self, p: UCATParams, dt: float, xml: tuple[str, ...] = ("ucat", "scene.xml")):
+        import mujoco
+
+        from ..paths import model_path
+        self._mj = mujoco
+        self.p, self.dt = p, dt
+        self.model = mujoco.MjModel.from_xml_path(str(model_path(*xml)))
+        m = self.model
+        if m.opt.density != 0 or m.opt.viscosity != 0:
+            # its drag would double the damping and it has no added-mass acceleration term
+            raise ConfigError(f"ucat MJCF {'/'.join(xml)}: MuJoCo's fluid model must stay off "
+                              "(option density = viscosity = 0)")
+        m.opt.timestep = dt
+        m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        self.body = m.body("hull").id
+        m.body_mass[self.body] = p.m
+        m.body_inertia[self.body, 2] = p.Iz
+        self.data = mujoco.MjData(m)
+        # body-frame (Fx, Fy, Mz) per unit ctrl of each actuator, from the MJCF gears
+        self.B = np.array(m.actuator_gear[:, [0, 1, 5]]).T.copy()
+        self.input_low = np.full(3, -np.inf)
+        self.input_high = np.full(3, np.inf)
+        self.reset()
+
+    def reset(self):
+        mj, d = self._mj, self.data
+        mj.mj_resetData(self.model, d)
+        X, uu, Y, v, psi, r = self.p.x0
+        c, s = math.cos(psi), math.sin(psi)
+        d.qpos[:] = (X, Y, psi)
+        d.qvel[:] = (c * uu - s * v, s * uu + c * v, r)
+        mj.mj_forward(self.model, d)
+        self.k = 0
+        self.t = 0.0
+
+    @property
+    def time(self):
+        return self.t
+
+    def hydro_qacc(self, u, F):
+        """World-frame joint accelerations (X'', Y'', psi'') of eq. (28) for thrust
+        ``B @ u`` (body frame) and world wrench ``F`` at the current state."""
+        d, p = self.data, self.p
+        Xd, Yd, r = d.qvel
+        psi = d.qpos[2]
+        c, s = math.cos(psi), math.sin(psi)
+        uu, vv = c * Xd + s * Yd, -s * Xd + c * Yd
+        t1, t2, t3 = self.B @ u
+        du, dv, dr = body_accel(p, uu, vv, r, t1 + c * F[0] + s * F[1],
+                                t2 - s * F[0] + c * F[1], t3 + F[2])
+        return c * du - s * dv - r * Yd, s * du + c * dv + r * Xd, dr, (t1, t2, t3, c, s)
+
+    def step(self, u, d):
+        data, p = self.data, self.p
+        F = d["wrench"]
+        ax, ay, ar, (t1, t2, t3, c, s) = self.hydro_qacc(u, F)
+        if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(ar)):
+            raise PlantFailure(f"ucat: non-finite acceleration at t = {self.t:.6g} s")
+        data.ctrl[:] = u
+        data.xfrc_applied[self.body, :] = (F[0], F[1], 0.0, 0.0, 0.0, F[2])
+        # what MuJoCo adds itself (actuators, xfrc_applied) is removed from M_RB qdd
+        data.qfrc_applied[:] = (p.m * ax - (c * t1 - s * t2) - F[0],
+                                p.m * ay - (s * t1 + c * t2) - F[1],
+                                p.Iz * ar - t3 - F[2])
+        self._mj.mj_step(self.model, data)
+        self.k += 1
+        self.t = self.k * self.dt
+        if abs(data.qvel[0]) + abs(data.qvel[1]) > 1e3 or abs(data.qvel[2]) > 1e4:
+            raise PlantFailure(f"ucat: velocity diverged ({data.qvel}) at t = {self.t:.6g} s")
+
+    def state(self):
+        d = self.data
+        Xd, Yd, r = d.qvel
+        psi = d.qpos[2]
+        c, s = math.cos(psi), math.sin(psi)
+        return np.array([d.qpos[0], c * Xd + s * Yd, d.qpos[1], -s * Xd + c * Yd, psi, r])
+
+    def measure(self):
+        return self.state()
+
+    def controlled(self):
+        q = self.data.qpos
+        return np.array([q[0], q[1], q[2]])
+
+    def nominal_disturbance(self, d):
+        """The wrench as eq. (28)'s w: body-frame force over the true m11, m22, moment over
+        the true m33 (the acceleration it causes in the plant)."""
+        F = d["wrench"]
+        psi = self.data.qpos[2]
+        c, s = math.cos(psi), math.sin(psi)
+        p = self.p
+        return np.array([(c * F[0] + s * F[1]) / p.m11, (-s * F[0] + c * F[1]) / p.m22,
+                         F[2] / p.m33])
+
+
+def qpos_from_result(model, x_row, extra_row=None) -> np.ndarray:
+    """Pose the MJCF model from one recorded state row (X, u, Y, v, psi, r): qpos = (X, Y, psi)."""
+    x = np.asarray(x_row, float)
+    return np.array([x[0], x[2], x[4]])
+
+
+# ---- reference: circle for (X, Y), quintic for psi ---------------------------------------
+@dataclass(frozen=True)
+class CircleParams:
+    """(X, Y) on a circle of ``radius`` m about ``center`` at ``omega`` rad/s, starting at
+    angle ``phase`` rad; psi a rest-to-rest quintic from ``psi_start`` to ``psi_end`` rad
+    over ``psi_duration`` s, then held."""
+
+    radius: float = 2.0
+    omega: float = 0.2
+    phase: float = 3 * math.pi / 4
+    center: tuple[float, float] = (0.0, 0.0)
+    psi_start: float = 0.0
+    psi_end: float = math.pi / 2
+    psi_duration: float = 10.0
+
+    def validate(self, where):
+        if self.radius < 0:
+            raise ConfigError(f"{where}.radius: must be >= 0 m, got {self.radius}")
+        if self.psi_duration <= 0:
+            raise ConfigError(f"{where}.psi_duration: must be > 0 s, got {self.psi_duration}")
+        if len(self.center) != 2:
+            raise ConfigError(f"{where}.center: expected 2 values (X, Y), got {len(self.center)}")
+
+
+class CircleReference:
+    """Reference for (X, Y, psi) with analytic derivatives (rows r, r', ..)."""
+
+    def __init__(self, p: CircleParams):
+        from ..references import Quintic
+        self.p = p
+        self.psi = Quintic(p.psi_start, p.psi_end, p.psi_duration)
+
+    def derivatives(self, t: float, order: int) -> np.ndarray:
+        p = self.p
+        out = np.empty((order + 1, 3))
+        th = p.phase + p.omega * t
+        for k in range(order + 1):
+            # d^k/dt^k cos(th) = omega^k cos(th + k pi/2)
+            a = p.radius * p.omega**k
+            out[k, 0] = a * math.cos(th + k * math.pi / 2)
+            out[k, 1] = a * math.sin(th + k * math.pi / 2)
+        out[0, 0] += p.center[0]
+        out[0, 1] += p.center[1]
+        out[:, 2] = self.psi.derivatives(t, order)[:, 0]
+        return out
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self.derivatives(t, 0)[0]
+
+
+# ---- controllers --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class UCATEventParams:
+    """Event-based flatness control (19)-(20) on (X, Y, psi). K: decay rates K_i in 1/s;
+    eps: event threshold on ||(X, Y, psi) - planned|| (m and rad mixed, as in the paper);
+    use_estimate: none, continuous or events."""
+
+    K: tuple[float, float, float] = (2.0, 2.0, 2.0)
+    eps: float = 0.05
+    use_estimate: str = "continuous"
+
+    def validate(self, where):
+        from ..controllers.base import ESTIMATE_USES
+        if self.use_estimate not in ESTIMATE_USES:
+            raise ConfigError(f"{where}.use_estimate: allowed: {', '.join(ESTIMATE_USES)}; "
+                              f"got {self.use_estimate!r}")
+        if len(self.K) != 3 or min(self.K) <= 0:
+            raise ConfigError(f"{where}.K: expected 3 rates > 0 (X, Y, psi), got {list(self.K)}")
+        if not self.eps > 0:
+            raise ConfigError(f"{where}.eps: must be > 0, got {self.eps}")
+
+
+@dataclass(frozen=True)
+class UCATFlatnessParams:
+    """Continuous feedback linearization (18) on X, Y, psi (baseline). poles: the two error
+    poles of every output, 1/s; use_estimate: none or continuous."""
+
+    poles: tuple[float, float] = (-2.0, -2.0)
+    use_estimate: str = "continuous"
+
+    def validate(self, where):
+        if len(self.poles) != 2:
+            raise ConfigError(f"{where}.poles: each flat output has relative degree 2, so 2 "
+                              f"poles are needed, got {len(self.poles)}")
+
+
+def _build_event(params, nominal, reference, scenario):
+    from ..controllers.event import EventFlatness
+    return EventFlatness(nominal, reference, params.K, params.eps, params.use_estimate)
+
+
+def _build_flatness(params, nominal, reference, scenario):
+    from ..controllers.flatness import FeedbackLinearization, gains_from_poles
+    q = gains_from_poles("controller.poles", params.poles)
+    return FeedbackLinearization(nominal, reference, [q, q, q], params.use_estimate,
+                                 lambda y, est: np.asarray(y, float))
+
+
+def _build(scenario):
+    return UCATPlant(scenario.true_params(), scenario.dt_physics), UCATModel(scenario.params)
+
+
+def _register():
+    from ..registry import Component, PlantKind, register_plant
+    register_plant(PlantKind(
+        "ucat", UCATParams, _build,
+        controllers={
+            "event": Component(UCATEventParams, _build_event,
+                               "event-based flatness control (19)-(20) on X, Y, psi"),
+            "flatness": Component(UCATFlatnessParams, _build_flatness,
+                                  "feedback linearization (18) on X, Y, psi (baseline)")},
+        references={"circle": Component(CircleParams, lambda p, sc: CircleReference(p),
+                                        "circle for (X, Y), quintic for psi")},
+        doc="U-CAT underwater robot, eq. (28), MuJoCo with exact added mass",
+        scene=("ucat", "scene.xml"), qpos_from_result=qpos_from_result))
+
+
+_register()
