@@ -99,6 +99,26 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def cmd_identify(args) -> int:
+    """Fit eq. (28) to open-loop runs of the scenario's plant (see :mod:`mjdob.identify`)."""
+    import json
+
+    from .identify import identify
+    sc = load_scenario(args.scenario, args.set)
+    idr = identify(sc, duration=args.duration, tolerance=args.tolerance)
+    print(f"{sc.name}: eq. (28) fitted to {idr.samples} physics steps x 3 equations "
+          f"(mismatch: {dict(sc.mismatch) or 'none'})")
+    print(idr.table())
+    changed = idr.changed()
+    print(f"changed by more than {100 * args.tolerance:g} %: {', '.join(changed) or 'none'}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(
+            {"values": idr.values, "nominal": idr.nominal, "rel_error": idr.rel_error(),
+             "changed": changed, "residual_rms": idr.residual_rms}, indent=2))
+        print(f"wrote {args.json}")
+    return 0
+
+
 #: extra steps of ``mjdob reproduce`` after the reports, ``hook(results, out_dir)``
 _REPRODUCE_HOOKS: list = []
 
@@ -133,6 +153,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only scenarios whose name starts with PREFIX (repeatable)")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(fn=cmd_reproduce)
+
+    s = sub.add_parser("identify", help="fit m11, m22, m33, Xuu, Yvv, Nrr of eq. (28) to "
+                                        "open-loop runs of a U-CAT scenario's plant")
+    s.add_argument("scenario", nargs="?", default="ucat-paper",
+                   help="scenario name or .toml file (default ucat-paper)")
+    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a field, e.g. --set mismatch.a22=0.2")
+    s.add_argument("--duration", type=float, default=20.0, help="s per excitation profile")
+    s.add_argument("--tolerance", type=float, default=0.03,
+                   help="relative change reported as 'changed' (default 0.03)")
+    s.add_argument("--json", metavar="PATH", help="also write the fit as JSON")
+    s.set_defaults(fn=cmd_identify)
 
     for add in _SUBCOMMANDS:
         add(sub)

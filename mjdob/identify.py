@@ -1,0 +1,173 @@
+"""System identification: fit the parameters of the paper's eq. (28) to open-loop runs of
+the MuJoCo U-CAT plant.
+
+This is what shows the MuJoCo plant is the U-CAT the paper models (no mismatch: Table 4
+comes back), and what a user runs on a variant (a mismatch, an edited MJCF) to see what
+changed. Eq. (28) is linear in ``theta = (m11, m22, m33, Xuu, Yvv, Nrr)``::
+
+    m11 u' - m22 v r + Xuu u|u|                 = tau1
+    m22 v' + m11 u r + Yvv v|v|                 = tau2
+    m33 r' + (m22 - m11) u v + Nrr r|r|         = tau3
+
+so ordinary least squares on the logged state, input and acceleration fits it. The
+acceleration comes from forward differences of the world-frame velocities over one physics
+step — exact for MuJoCo's semi-implicit Euler, so the fit is limited only by the excitation.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .errors import ConfigError
+
+NAMES = ("m11", "m22", "m33", "Xuu", "Yvv", "Nrr")
+UNITS = ("kg", "kg", "kg m^2", "N s^2/m^2", "N s^2/m^2", "N m s^2")
+#: which added mass each total belongs to, and its rigid-body part
+_ADDED = {"m11": ("a11", "m"), "m22": ("a22", "m"), "m33": ("a33", "Iz")}
+
+Profile = Callable[[float], tuple[float, float, float]]
+
+
+def _multisine(amps, freqs, phases, offset=0.0) -> Callable[[float], float]:
+    return lambda t: offset + sum(a * math.sin(w * t + p) for a, w, p in zip(amps, freqs, phases))
+
+
+def default_profiles() -> list[Profile]:
+    """Three open-loop thrust profiles (u1 N, u2 N, u3 N m) that excite every term: surge,
+    sway and yaw each at two frequencies (different per profile) with offsets, so that the
+    products u r, v r, u v of the Coriolis/Munk terms vary too."""
+    #          u1: amps, rad/s, offset    u2: amps, rad/s, offset   u3: amps, rad/s, offset
+    specs = [(((30, 15), (0.6, 1.7), 5.0), ((20, 8), (0.8, 2.3), 0.0), ((0.8, 0.3), (0.45, 1.3), 0.2)),
+             (((20, 10), (0.35, 1.1), 0.0), ((60, 25), (0.55, 1.6), 5.0), ((0.5, 0.2), (0.7, 1.9), 0.0)),
+             (((25, 10), (0.5, 1.9), -5.0), ((40, 20), (0.3, 1.2), -3.0), ((0.7, 0.35), (0.25, 1.0), -0.3))]
+    out = []
+    for spec in specs:
+        fns = [_multisine(a, w, (0.3 * i, 1.0 + i), off) for i, (a, w, off) in enumerate(spec)]
+        out.append(lambda t, f=fns: (f[0](t), f[1](t), f[2](t)))
+    return out
+
+
+@dataclass
+class Identification:
+    """Fitted eq. (28) parameters next to the nominal ones."""
+
+    values: dict[str, float]
+    nominal: dict[str, float]
+    rigid: dict[str, float]            # nominal rigid-body m, Iz (for the added masses)
+    residual_rms: tuple[float, float, float]  # N, N, N m
+    samples: int
+    tolerance: float = 0.03
+    notes: list[str] = field(default_factory=list)
+
+    def rel_error(self) -> dict[str, float]:
+        """(identified - nominal) / nominal per parameter."""
+        return {k: self.values[k] / self.nominal[k] - 1.0 for k in NAMES}
+
+    def changed(self) -> list[str]:
+        """Parameters whose identified value differs from the nominal by more than tolerance."""
+        return [k for k, e in self.rel_error().items() if abs(e) > self.tolerance]
+
+    def added_mass(self) -> dict[str, tuple[float, float]]:
+        """(identified, nominal) added masses a11, a22, a33 given the nominal rigid body."""
+        out = {}
+        for total, (added, rigid) in _ADDED.items():
+            r = self.rigid[rigid]
+            out[added] = (self.values[total] - r, self.nominal[total] - r)
+        return out
+
+    def table(self) -> str:
+        """A markdown table: parameter, nominal, identified, relative change."""
+        rows = ["| parameter | unit | nominal | identified | change |", "|---|---|---|---|---|"]
+        rel = self.rel_error()
+        for k, u in zip(NAMES, UNITS):
+            flag = "  **changed**" if k in self.changed() else ""
+            rows.append(f"| {k} | {u} | {self.nominal[k]:.6g} | {self.values[k]:.6g} | "
+                        f"{100 * rel[k]:+.2f} %{flag} |")
+        for a, (ident, nom) in self.added_mass().items():
+            rows.append(f"| {a} (= total - rigid) | {'kg m^2' if a == 'a33' else 'kg'} | "
+                        f"{nom:.6g} | {ident:.6g} | {100 * (ident / nom - 1):+.2f} % |")
+        return "\n".join(rows)
+
+
+def log_open_loop(plant, profile: Profile, duration: float):
+    """Run ``plant`` open loop with thrust ``profile(t)``; return states (N+1, 6), inputs (N, 3)."""
+    n = int(round(duration / plant.dt))
+    plant.reset()
+    xs = np.empty((n + 1, 6))
+    us = np.empty((n, 3))
+    zero = {ch.name: np.zeros(len(ch.signals)) for ch in plant.channels}
+    xs[0] = plant.state()
+    for k in range(n):
+        us[k] = profile(k * plant.dt)
+        plant.step(us[k], zero)
+        xs[k + 1] = plant.state()
+    return xs, us
+
+
+def regressors(xs: np.ndarray, us: np.ndarray, dt: float):
+    """Rows of eq. (28) in linear-regression form: (A (3N, 6), b (3N,))."""
+    X, u, Y, v, psi, r = xs[:-1].T
+    c, s = np.cos(psi), np.sin(psi)
+    # world velocities and their exact one-step accelerations
+    Xd, Yd = c * u - s * v, s * u + c * v
+    psi1 = xs[1:, 4]
+    Xd1 = np.cos(psi1) * xs[1:, 1] - np.sin(psi1) * xs[1:, 3]
+    Yd1 = np.sin(psi1) * xs[1:, 1] + np.cos(psi1) * xs[1:, 3]
+    ax, ay, dr = (Xd1 - Xd) / dt, (Yd1 - Yd) / dt, (xs[1:, 5] - r) / dt
+    # (X'', Y'') = R nu' + r (-Y', X')  =>  nu' = R^T ((X'', Y'') - r (-Y', X'))
+    bx, by = ax + r * Yd, ay - r * Xd
+    du, dv = c * bx + s * by, -s * bx + c * by
+    z = np.zeros_like(u)
+    A1 = np.stack([du, -v * r, z, u * np.abs(u), z, z], axis=1)
+    A2 = np.stack([u * r, dv, z, z, v * np.abs(v), z], axis=1)
+    A3 = np.stack([-u * v, u * v, dr, z, z, r * np.abs(r)], axis=1)
+    return (A1, A2, A3), (us[:, 0], us[:, 1], us[:, 2])
+
+
+def fit(blocks_A, blocks_b) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """Least squares with each equation scaled by its input's RMS (N against N m)."""
+    rows, rhs, scales = [], [], []
+    for A, b in zip(blocks_A, blocks_b):
+        sc = 1.0 / max(float(np.sqrt(np.mean(b**2))), 1e-12)
+        rows.append(A * sc)
+        rhs.append(b * sc)
+        scales.append(sc)
+    theta, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
+    res = tuple(float(np.sqrt(np.mean((A @ theta - b) ** 2))) for A, b in zip(blocks_A, blocks_b))
+    return theta, res
+
+
+def identify_ucat(plant, nominal_params, profiles: list[Profile] | None = None,
+                  duration: float = 20.0, tolerance: float = 0.03) -> Identification:
+    """Fit m11, m22, m33, Xuu, Yvv, Nrr of eq. (28) to open-loop runs of ``plant``."""
+    if not duration > 0:
+        raise ConfigError(f"duration: must be > 0 s, got {duration}")
+    profiles = default_profiles() if profiles is None else profiles
+    As, bs = [[], [], []], [[], [], []]
+    for prof in profiles:
+        xs, us = log_open_loop(plant, prof, duration)
+        (A1, A2, A3), (b1, b2, b3) = regressors(xs, us, plant.dt)
+        for i, (A, b) in enumerate(((A1, b1), (A2, b2), (A3, b3))):
+            As[i].append(A)
+            bs[i].append(b)
+    theta, res = fit([np.vstack(a) for a in As], [np.concatenate(b) for b in bs])
+    p = nominal_params
+    nominal = {"m11": p.m11, "m22": p.m22, "m33": p.m33, "Xuu": p.Xuu, "Yvv": p.Yvv,
+               "Nrr": p.Nrr}
+    return Identification(dict(zip(NAMES, map(float, theta))), nominal,
+                          {"m": p.m, "Iz": p.Iz}, res, sum(len(b) for b in bs[0]), tolerance)
+
+
+def identify(scenario, duration: float = 20.0, tolerance: float = 0.03) -> Identification:
+    """Identify the plant of ``scenario`` (its true parameters, i.e. with its mismatch) against
+    the scenario's nominal parameters. Only the U-CAT plant kind is supported."""
+    if scenario.plant != "ucat":
+        raise ConfigError(f"plant: identification is available for: ucat; got {scenario.plant!r}")
+    plant, _ = scenario.kind.build(scenario)
+    try:
+        return identify_ucat(plant, scenario.params, duration=duration, tolerance=tolerance)
+    finally:
+        plant.close()
