@@ -15,7 +15,7 @@ from ..errors import ConfigError
 from ..scenario import Scenario, from_spec
 
 #: scenario modules, one per plant family
-MODULES = ("hvac", "ucat")
+MODULES = ("hvac", "ucat", "amb")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,457 @@
+"""Active magnetic bearing (AMB), paper Sec. 4.2, eq. (24), Table 3 — MuJoCo rotor plus a
+flux side model.
+
+State ``x = (x1, x2, x3, x4)``: rotor position (m) and speed (m/s) on the radial axis, and
+the fluxes ``x3 = phi1 + phi2``, ``x4 = phi1 - phi2`` (Wb) of the two opposite magnets
+(magnet 1 at +x with air gap ``s0 - x1``, magnet 2 at -x with ``s0 + x1``). Inputs
+``u = (u1, u2)`` (V) with ``u1 = ua + ub``, ``u2 = ua - ub`` for the coil voltages ua, ub.
+Disturbance ``w`` (N): a radial force on the rotor. The full state is measured (the BDO
+(27) needs it, as in the paper). Controlled (flat) outputs ``(x1, x4)``.
+
+Eq. (24)::
+
+    x1' = x2
+    x2' = th1 x3 x4 + w / m
+    x3' = u1 / N + th2 x3 + th3 x1 x4
+    x4' = u2 / N + th2 x4 + th3 x1 x3
+
+``th1 = kf / (mu0 m A)``, ``th2 = -2 s0 R / (mu0 N^2 A)``, ``th3 = 2 R / (mu0 N^2 A)``;
+``kf = 1`` is the paper's ideal magnet (a factor so that a scenario can make the true force
+constant differ from the nominal one).
+
+Two true plants:
+
+* ``engine = "mujoco"`` (default): the rotor is the MJCF body of ``xml_models/amb`` on a
+  radial slide ``x1`` with a spin hinge; the fluxes are integrated at each physics step
+  from the rotor position MuJoCo computes (exactly, per magnet, with the gap held at its
+  mid-step value), and the magnetic force ``m th1 x3 x4`` is written into ``qfrc_applied``
+  of ``x1``. The disturbance force enters through ``xfrc_applied`` (world frame, at the
+  rotor's centre of mass). Touchdown bearings are the joint limit ``|x1| <= clearance``.
+  An optional mass unbalance spins with the rotor and makes the physics produce a
+  sinusoidal radial force at the spin frequency.
+* ``engine = "ode"``: eq. (24) itself, RK4 per physics step, touchdown as an inelastic
+  stop — the nominal model as a plant, for tests of the observer against analytic answers.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..controllers.base import Controller
+from ..errors import ConfigError, PlantFailure
+from ..observers.base import Estimate
+from .base import Channel, NominalModel, Plant, Signals
+
+ENGINES = ("mujoco", "ode")
+#: initial spin angle: the unbalance starts at -y, so its radial force is
+#: ``m_u e Omega^2 sin(Omega t)``, the paper's sine
+SPIN_ANGLE0 = -0.5 * math.pi
+
+
+@dataclass(frozen=True)
+class AMBParams:
+    """Table 3 in SI (see the reading notes), the initial state and the plant options.
+
+    ``kf``: magnetic force constant relative to the ideal ``1 / (mu0 A)``.
+    ``clearance``: radial clearance of the touchdown bearings, m (half the air gap).
+    ``unbalance_mass`` (kg) at ``unbalance_radius`` (m), spinning at ``spin_speed`` rad/s
+    (MuJoCo engine only). ``x0``: initial (x1, x2, x3, x4) in m, m/s, Wb, Wb.
+    """
+
+    s0: float = 4e-4          # m, nominal air gap
+    m: float = 2.5            # kg, rotor mass
+    R: float = 0.5            # Ohm, coil resistance
+    N: float = 108.0          # turns per coil
+    mu0: float = 1.25e-6      # H/m, as printed in Table 3 (not 4 pi 1e-7)
+    A: float = 0.0014         # m^2, pole area
+    kf: float = 1.0
+    clearance: float = 2e-4   # m
+    x0: tuple[float, float, float, float] = (1e-4, 0.0, 0.0, 5e-4)
+    unbalance_mass: float = 0.0
+    unbalance_radius: float = 0.045
+    spin_speed: float = 0.0
+    engine: str = "mujoco"
+
+    @property
+    def theta1(self) -> float:
+        return self.kf / (self.mu0 * self.m * self.A)
+
+    @property
+    def theta2(self) -> float:
+        return -2.0 * self.s0 * self.R / (self.mu0 * self.N**2 * self.A)
+
+    @property
+    def theta3(self) -> float:
+        return 2.0 * self.R / (self.mu0 * self.N**2 * self.A)
+
+    def validate(self, where):
+        for name in ("s0", "m", "R", "N", "mu0", "A", "kf", "clearance", "unbalance_radius"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{where}.{name}: must be > 0, got {getattr(self, name)}")
+        if self.clearance >= self.s0:
+            raise ConfigError(f"{where}.clearance: the touchdown clearance must be smaller than "
+                              f"the air gap s0 = {self.s0} m, got {self.clearance} m")
+        if abs(self.x0[0]) > self.clearance:
+            raise ConfigError(f"{where}.x0: x1(0) = {self.x0[0]} m is outside the touchdown "
+                              f"clearance +-{self.clearance} m")
+        if not 0 <= self.unbalance_mass < self.m:
+            raise ConfigError(f"{where}.unbalance_mass: must be in [0, m = {self.m}) kg, "
+                              f"got {self.unbalance_mass}")
+        if self.engine not in ENGINES:
+            raise ConfigError(f"{where}.engine: unknown value {self.engine!r}; allowed: "
+                              f"{', '.join(ENGINES)}")
+        if self.engine == "ode" and (self.unbalance_mass > 0 or self.spin_speed != 0):
+            raise ConfigError(f"{where}.engine: the mass unbalance and spin need the rigid "
+                              "rotor of engine = 'mujoco'; 'ode' is eq. (24) alone")
+
+
+STATE = Signals(("x1", "x2", "x3", "x4"), ("m", "m/s", "Wb", "Wb"))
+INPUT = Signals(("u1", "u2"), ("V", "V"))
+FORCE = Signals(("w",), ("N",))
+CHANNELS = (Channel("force", Signals(("Fx",), ("N",))),)
+#: per-tick plant values recorded in Result.extra (cumulative counters end with the totals)
+EXTRA = Signals(("spin", "spin_rate", "F_mag", "contact", "touchdowns", "touchdown_time"),
+                ("rad", "rad/s", "N", "1", "1", "s"))
+
+
+def rhs(th1, th2, th3, m, N, x, u1, u2, w):
+    """Eq. (24) on floats; returns (x1', x2', x3', x4')."""
+    x1, x2, x3, x4 = x
+    return (x2, th1 * x3 * x4 + w / m, u1 / N + th2 * x3 + th3 * x1 * x4,
+            u2 / N + th2 * x4 + th3 * x1 * x3)
+
+
+class AMBModel(NominalModel):
+    """Eq. (24) with nominal parameters and the flatness maps of (25)-(26), y = (x1, x4)."""
+
+    state, inputs, disturbance = STATE, INPUT, FORCE
+
+    def __init__(self, p: AMBParams):
+        self.p = p
+        self.th = (p.theta1, p.theta2, p.theta3)
+        self.g2 = np.array([[0.0], [1.0 / p.m], [0.0], [0.0]])
+
+    def dynamics(self, x, u, w):
+        th1, th2, th3 = self.th
+        return np.array(rhs(th1, th2, th3, self.p.m, self.p.N, x, u[0], u[1], w[0]))
+
+    def flat_outputs(self, x, est: Estimate):
+        """(y1, y1', y1'') = (x1, x2, th1 x3 x4 + w_hat / m) and y2 = x4, eq. (26)."""
+        th1 = self.th[0]
+        return [np.array([x[0], x[1], th1 * x[2] * x[3] + est.w[0] / self.p.m]),
+                np.array([x[3]])]
+
+    def flat_input(self, x, v, est: Estimate):
+        """Eq. (25): y1''' = v1, y2' = v2. Divides by x4: the caller guards x4 = 0."""
+        th1, th2, th3 = self.th
+        N, m = self.p.N, self.p.m
+        x1, _, x3, x4 = x
+        w_dot = est.derivatives[0][0] if est.derivatives else 0.0
+        u1 = N * (v[0] / (th1 * x4) - th2 * x3 - th3 * x1 * x4 - x3 * v[1] / x4
+                  - w_dot / (m * th1 * x4))
+        u2 = N * (v[1] - th2 * x4 - th3 * x1 * x3)
+        return np.array([u1, u2])
+
+
+class _AMBPlantBase(Plant):
+    state_signals = STATE
+    output_signals = STATE
+    input_signals = INPUT
+    controlled_signals = Signals(("x1", "x4"), ("m", "Wb"))
+    channels = CHANNELS
+
+    def __init__(self, p: AMBParams, dt: float):
+        self.p, self.dt = p, dt
+        self.th = (p.theta1, p.theta2, p.theta3)
+        self.input_low = np.full(2, -np.inf)
+        self.input_high = np.full(2, np.inf)
+
+    def _reset_counters(self):
+        self.k = 0
+        self.touchdowns = 0
+        self.contact_steps = 0
+        self.in_contact = False
+
+    def _count_contact(self, x1: float) -> None:
+        touching = abs(x1) >= self.p.clearance
+        if touching and not self.in_contact:
+            self.touchdowns += 1
+        if touching:
+            self.contact_steps += 1
+        self.in_contact = touching
+
+    @property
+    def time(self):
+        return self.k * self.dt
+
+    def measure(self):
+        return self.state()
+
+    def controlled(self):
+        x = self.state()
+        return np.array([x[0], x[3]])
+
+    def extra_signals(self):
+        return EXTRA
+
+
+class AMBPlant(_AMBPlantBase):
+    """The MuJoCo rotor with the flux side model of eq. (24); see the module docstring."""
+
+    def __init__(self, p: AMBParams, dt: float):
+        super().__init__(p, dt)
+        import mujoco
+        self._mj = mujoco
+        self.model = load_model(p, dt)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._rotor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "rotor")
+        jx = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "x1")
+        js = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "spin")
+        self._qx, self._vx = m.jnt_qposadr[jx], m.jnt_dofadr[jx]
+        self._qs, self._vs = m.jnt_qposadr[js], m.jnt_dofadr[js]
+        self._kforce = p.kf / (p.mu0 * p.A)      # F = kf x3 x4 / (mu0 A) = m th1 x3 x4
+        self.reset()
+
+    def reset(self):
+        mj, d, p = self._mj, self.data, self.p
+        mj.mj_resetData(self.model, d)
+        d.qpos[self._qx], d.qvel[self._vx] = p.x0[0], p.x0[1]
+        d.qpos[self._qs], d.qvel[self._vs] = SPIN_ANGLE0, p.spin_speed
+        d.ctrl[0] = p.spin_speed
+        # per-magnet fluxes: x3 = phi1 + phi2, x4 = phi1 - phi2
+        self.phi1 = 0.5 * (p.x0[2] + p.x0[3])
+        self.phi2 = 0.5 * (p.x0[2] - p.x0[3])
+        self.force = self._kforce * (self.phi1 + self.phi2) * (self.phi1 - self.phi2)
+        mj.mj_forward(self.model, d)
+        self._reset_counters()
+
+    def step(self, u, d):
+        data, p = self.data, self.p
+        qpos = data.qpos
+        x1 = float(qpos[self._qx])
+        x3, x4 = self.phi1 + self.phi2, self.phi1 - self.phi2
+        self.force = self._kforce * x3 * x4
+        data.qfrc_applied[self._vx] = self.force
+        data.xfrc_applied[self._rotor, 0] = d["force"][0]
+        self._mj.mj_step(self.model, data)
+        x1n = float(qpos[self._qx])
+        # flux of each magnet over the step with the gap at its mid-step value: linear with
+        # constant coefficients, so exact: phi' = a phi + u/N, a = th2 -+ th3 x1
+        _, th2, th3 = self.th
+        xm = 0.5 * (x1 + x1n)
+        h, N = self.dt, p.N
+        ua, ub = 0.5 * (u[0] + u[1]), 0.5 * (u[0] - u[1])
+        self.phi1 = _linear_step(th2 + th3 * xm, self.phi1, ua / N, h)
+        self.phi2 = _linear_step(th2 - th3 * xm, self.phi2, ub / N, h)
+        self.k += 1
+        self._count_contact(x1n)
+
+    def state(self):
+        d = self.data
+        return np.array([d.qpos[self._qx], d.qvel[self._vx], self.phi1 + self.phi2,
+                         self.phi1 - self.phi2])
+
+    def unbalance_force(self) -> float:
+        """Radial force the spinning unbalance exerts on the rotor's geometric centre, N:
+        ``m_u e (theta'^2 cos theta + theta'' sin theta)`` (from the total momentum)."""
+        p, d = self.p, self.data
+        if p.unbalance_mass == 0:
+            return 0.0
+        th, om, al = d.qpos[self._qs], d.qvel[self._vs], d.qacc[self._vs]
+        return p.unbalance_mass * p.unbalance_radius * (om * om * math.cos(th)
+                                                        + al * math.sin(th))
+
+    def nominal_disturbance(self, d):
+        """Injected force plus the unbalance's radial force: the w of eq. (24), N."""
+        return np.array([d["force"][0] + self.unbalance_force()])
+
+    def extras(self):
+        d = self.data
+        return {"spin": float(d.qpos[self._qs]), "spin_rate": float(d.qvel[self._vs]),
+                "F_mag": self.force, "contact": float(self.in_contact),
+                "touchdowns": float(self.touchdowns),
+                "touchdown_time": self.contact_steps * self.dt}
+
+
+def _linear_step(a: float, y: float, b: float, h: float) -> float:
+    """Exact solution of y' = a y + b after h (b held)."""
+    if abs(a * h) < 1e-12:
+        return y + h * b
+    e = math.exp(a * h)
+    return e * y + (e - 1.0) / a * b
+
+
+class AMBODEPlant(_AMBPlantBase):
+    """Eq. (24) with the true parameters, RK4 per step (u, w held); touchdown stops the rotor
+    (position clamped to the clearance, outward speed removed)."""
+
+    def __init__(self, p: AMBParams, dt: float):
+        super().__init__(p, dt)
+        self.reset()
+
+    def reset(self):
+        self.x = tuple(float(v) for v in self.p.x0)
+        self._reset_counters()
+
+    def step(self, u, d):
+        th1, th2, th3 = self.th
+        m, N, h = self.p.m, self.p.N, self.dt
+        u1, u2, w = float(u[0]), float(u[1]), float(d["force"][0])
+        x = self.x
+        k1 = rhs(th1, th2, th3, m, N, x, u1, u2, w)
+        k2 = rhs(th1, th2, th3, m, N, [a + 0.5 * h * b for a, b in zip(x, k1)], u1, u2, w)
+        k3 = rhs(th1, th2, th3, m, N, [a + 0.5 * h * b for a, b in zip(x, k2)], u1, u2, w)
+        k4 = rhs(th1, th2, th3, m, N, [a + h * b for a, b in zip(x, k3)], u1, u2, w)
+        x = [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
+             for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+        c = self.p.clearance
+        if abs(x[0]) >= c:
+            x[0] = math.copysign(c, x[0])
+            if x[1] * x[0] > 0:
+                x[1] = 0.0
+        self.x = tuple(x)
+        self.k += 1
+        self._count_contact(x[0])
+
+    def state(self):
+        return np.array(self.x)
+
+    def nominal_disturbance(self, d):
+        return np.array([d["force"][0]])
+
+    def extras(self):
+        x = self.x
+        return {"spin": 0.0, "spin_rate": 0.0, "F_mag": self.p.m * self.th[0] * x[2] * x[3],
+                "contact": float(self.in_contact), "touchdowns": float(self.touchdowns),
+                "touchdown_time": self.contact_steps * self.dt}
+
+
+def load_model(p: AMBParams, dt: float):
+    """Compile ``xml_models/amb/amb.xml`` with the true mass split, unbalance, clearance and
+    the physics step ``dt`` (the MJCF values are defaults, not a second source of truth)."""
+    import mujoco
+
+    from ..paths import model_path
+    spec = mujoco.MjSpec.from_file(str(model_path("amb", "amb.xml")))
+    return _configure(spec, p, dt).compile()
+
+
+def _configure(spec, p: AMBParams, dt: float):
+    spec.option.timestep = dt
+    spec.body("rotor").mass = p.m - p.unbalance_mass
+    unb = spec.body("unbalance")
+    unb.mass = p.unbalance_mass
+    unb.pos = [p.unbalance_radius, 0.0, unb.pos[2]]
+    spec.joint("x1").range = [-p.clearance, p.clearance]
+    return spec
+
+
+def qpos_from_result(model, x_row, extra_row, scale: float = 1.0) -> np.ndarray:
+    """Pose the MJCF model from one recorded row: ``x1`` (times ``scale``, since the
+    micrometre motion is invisible at true size) and the recorded spin angle."""
+    import mujoco
+    qpos = np.array(model.qpos0, dtype=float)
+    jx = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "x1")
+    js = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "spin")
+    qpos[model.jnt_qposadr[jx]] = scale * float(x_row[0])
+    if len(extra_row) > EXTRA.labels.index("spin"):
+        qpos[model.jnt_qposadr[js]] = float(extra_row[EXTRA.labels.index("spin")])
+    return qpos
+
+
+# ---- controller (25)-(26) and reference -------------------------------------------------
+@dataclass(frozen=True)
+class AMBFlatnessParams:
+    """Eqs. (25)-(26). q1 = (q10, q11, q12), q2 = (q20,) (paper: 64000, 4800, 120; 40).
+    use_estimate: none or continuous (w_hat and its derivative estimate in (25)-(26)).
+    x4_min: |x4| below this (Wb) is singular for (25) (it divides by x4): a configured
+    x4(0) there is refused at start-up; reaching it during a run fails the run."""
+
+    q1: tuple[float, float, float] = (64000.0, 4800.0, 120.0)
+    q2: tuple[float] = (40.0,)
+    use_estimate: str = "continuous"
+    x4_min: float = 1e-6
+
+    def validate(self, where):
+        q10, q11, q12 = self.q1
+        if not (q10 > 0 and q11 > 0 and q12 > 0 and q12 * q11 > q10):
+            raise ConfigError(f"{where}.q1: s^3 + q12 s^2 + q11 s + q10 must be Hurwitz "
+                              f"(all > 0 and q12 q11 > q10), got {list(self.q1)}")
+        if not self.q2[0] > 0:
+            raise ConfigError(f"{where}.q2: q20 must be > 0, got {list(self.q2)}")
+        if not self.x4_min > 0:
+            raise ConfigError(f"{where}.x4_min: must be > 0 Wb, got {self.x4_min}")
+
+
+@dataclass(frozen=True)
+class AMBSetpointParams:
+    """Constant references: rotor position x1 (m) and flux difference x4 (Wb; paper 1e-3)."""
+
+    x1: float = 0.0
+    x4: float = 1e-3
+
+    def validate(self, where):
+        if self.x4 == 0:
+            raise ConfigError(f"{where}.x4: a zero flux reference is singular for (25)")
+
+
+class _GuardedFlatness(Controller):
+    """Feedback linearization (18) with the x4 guard of (25): a recorded PlantFailure
+    instead of inf/NaN inputs when the measured x4 comes near zero."""
+
+    def __init__(self, inner, x4_min: float):
+        self.inner, self.x4_min = inner, x4_min
+
+    def reset(self, t, y, est):
+        self.inner.reset(t, y, est)
+
+    def step(self, t, y, est):
+        if abs(y[3]) < self.x4_min:
+            raise PlantFailure(f"controller (25): x4 = {y[3]:.3g} Wb at t = {t:.6g} s is "
+                               f"within x4_min = {self.x4_min} Wb of the singularity x4 = 0")
+        return self.inner.step(t, y, est)
+
+
+def _build_controller(params, nominal, reference, scenario):
+    from ..controllers.flatness import FeedbackLinearization
+    x40 = scenario.params.x0[3]
+    if abs(x40) < params.x4_min:
+        raise ConfigError(f"params.x0: x4(0) = {x40} Wb is singular for controller (25), "
+                          f"which divides by x4; start with |x4(0)| >= controller.x4_min = "
+                          f"{params.x4_min} Wb (paper: 0.5e-3)")
+    if params.use_estimate == "continuous" and scenario.observer.type == "bdo" \
+            and scenario.observer.order < 2:
+        raise ConfigError("observer.order: controller (25) uses the estimate of w' as well; "
+                          "use a BDO of order >= 2 (paper: 2) or use_estimate = 'none'")
+    inner = FeedbackLinearization(nominal, reference, [params.q1, params.q2],
+                                  params.use_estimate, lambda y, est: y)
+    return _GuardedFlatness(inner, params.x4_min)
+
+
+def _build_reference(params, scenario):
+    from ..references import Constant, Stack
+    return Stack((Constant((params.x1,)), Constant((params.x4,))))
+
+
+def _build(scenario):
+    p = scenario.true_params()
+    cls = AMBPlant if p.engine == "mujoco" else AMBODEPlant
+    return cls(p, scenario.dt_physics), AMBModel(scenario.params)
+
+
+def _register():
+    from ..registry import Component, PlantKind, register_plant
+    register_plant(PlantKind(
+        "amb", AMBParams, _build,
+        controllers={"flatness": Component(AMBFlatnessParams, _build_controller,
+                                           "feedback linearization (25)-(26), y = (x1, x4)")},
+        references={"setpoint": Component(AMBSetpointParams, _build_reference,
+                                          "constant x1 and x4 references")},
+        doc="active magnetic bearing, eq. (24): MuJoCo rotor + flux side model",
+        scene=("amb", "scene.xml"), qpos_from_result=qpos_from_result))
+
+
+_register()

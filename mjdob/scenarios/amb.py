@@ -1,0 +1,71 @@
+"""AMB scenarios of paper Sec. 4.2 (Fig. 2) and the figure made from them."""
+from __future__ import annotations
+
+import math
+
+from ..plants import amb  # noqa: F401  (registers the plant kind)
+from . import report, scenario
+
+
+def _paper(use_estimate: str) -> dict:
+    return {
+        "plant": "amb",
+        "description": "Sec. 4.2 / Fig. 2: hold the rotor at x1 = 0 against a 0.2 N, 2 Hz "
+                       "radial force, BDO (27) (k = 2) + flatness control (25)-(26)",
+        "tags": ["paper", "amb"],
+        "params": {"x0": [1e-4, 0.0, 0.0, 0.5e-3]},
+        "disturbances": [  # w(t) = 0.2 sin(2 pi 2 t) N
+            {"kind": "sine", "channel": "force", "amplitude": 0.2, "frequency": 2.0},
+        ],
+        # poles -40, -160: L0 = 200 m = 500 and L1 = 6400 m = 16000 on x2, as in (27)
+        "observer": {"type": "bdo", "order": 2, "poles": [-40.0, -160.0]},
+        "controller": {"type": "flatness", "q1": [64000.0, 4800.0, 120.0], "q2": [40.0],
+                       "use_estimate": use_estimate},
+        "reference": {"type": "setpoint", "x1": 0.0, "x4": 1e-3},
+        "horizon": 2.0, "dt_control": 1e-4, "dt_physics": 1e-5, "seed": 0,
+    }
+
+
+@scenario("amb-paper")
+def amb_paper() -> dict:
+    return _paper("continuous")
+
+
+@scenario("amb-paper-nodob")
+def amb_paper_nodob() -> dict:
+    spec = _paper("none")
+    spec["description"] = ("Twin of amb-paper: the BDO runs but controller (25)-(26) ignores "
+                           "its estimates (static compliance 0.75 mm/N)")
+    return spec
+
+
+@scenario("amb-unbalance")
+def amb_unbalance() -> dict:
+    """No injected force: a 25 g mass at 45 mm on the rotor spinning at 2 Hz gives the same
+    0.2 N, 2 Hz radial force as the paper's sine (m_u e Omega^2 = 0.025 * 0.045 * (4 pi)^2 ~
+    0.178 N; the radius is set so that it is 0.2 N)."""
+    spec = _paper("continuous")
+    omega = 2 * math.pi * 2.0
+    m_u = 0.025
+    spec["params"] = {"x0": [1e-4, 0.0, 0.0, 0.5e-3], "unbalance_mass": m_u,
+                      "unbalance_radius": 0.2 / (m_u * omega**2), "spin_speed": omega}
+    spec["disturbances"] = []
+    spec["tags"] = ["amb"]
+    spec["description"] = ("Mass unbalance on the rotor spinning at 2 Hz produces the "
+                           "paper's 0.2 N, 2 Hz force through the physics; BDO (27) + (25)-(26)")
+    return spec
+
+
+@scenario("amb-unbalance-nodob")
+def amb_unbalance_nodob() -> dict:
+    spec = amb_unbalance()
+    spec["controller"]["use_estimate"] = "none"
+    spec["description"] = "Twin of amb-unbalance without the estimate in the controller"
+    return spec
+
+
+@report("fig2-amb", "amb-paper", "amb-paper-nodob")
+def fig2(results, out_dir):
+    from ..viz.plots_amb import amb_figure
+    return [amb_figure(results["amb-paper"], results["amb-paper-nodob"],
+                       out_dir / "fig2_amb.png")]
