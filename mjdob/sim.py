@@ -124,6 +124,7 @@ def _loop(scenario: Scenario, parts: Parts, progress: Progress | None) -> Result
     T, sub, dt = scenario.dt_control, scenario.substeps, plant.dt
     rho = len(parts.nominal.disturbance)
     lo, hi = plant.input_low, plant.input_high
+    bound = plant.state_bound
     status, failure = "ok", ""
     plant.reset()
     u = np.zeros(len(plant.input_signals))
@@ -156,6 +157,12 @@ def _loop(scenario: Scenario, parts: Parts, progress: Progress | None) -> Result
                 x = plant.state()
                 if not np.all(np.isfinite(x)):
                     raise PlantFailure(f"plant state is not finite at t = {t:.6g} s")
+                if bound is not None and np.any(np.abs(x) > bound):
+                    i = int(np.argmax(np.abs(x) / bound))
+                    raise PlantFailure(
+                        f"diverged: |{plant.state_signals.labels[i]}| = {abs(x[i]):.4g} "
+                        f"{plant.state_signals.units[i]} exceeds the plant's validity bound "
+                        f"{bound[i]:.4g} at t = {t:.6g} s")
                 rec.put(k, t=t, x=x, y=y, u=u, saturated=(u != u_cmd) | (u <= lo) | (u >= hi),
                         d=_concat(d), d_dot=_concat(dist.derivative(t)),
                         w=plant.nominal_disturbance(d),

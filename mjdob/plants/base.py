@@ -68,6 +68,9 @@ class Plant(ABC):
     channels: tuple[Channel, ...]  # where disturbances may enter
     input_low: np.ndarray      # actuator limits (-inf / inf where none)
     input_high: np.ndarray
+    #: |state| beyond this (per column of state()) means the run diverged: the loop stops it
+    #: as a failed run instead of recording finite but meaningless numbers. None: no bound.
+    state_bound: np.ndarray | None = None
 
     @abstractmethod
     def reset(self) -> None:

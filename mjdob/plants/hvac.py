@@ -121,6 +121,8 @@ class HVACPlant(Plant):
     input_signals = INPUT
     controlled_signals = Signals(("x2",), ("degC",))
     channels = (Channel("w", LOAD),)
+    # A room beyond +-200 degC is a diverged simulation, not a building.
+    state_bound = np.array([200.0, 200.0])
 
     def __init__(self, p: HVACParams, dt: float):
         self.p, self.dt = p, dt

@@ -1,0 +1,100 @@
+"""HVAC, paper Sec. 4.1: plant accuracy, flatness maps, and the paper's claims (Fig. 1)."""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import mjdob
+from mjdob.observers.base import Estimate
+from mjdob.plants.hvac import HOUR, HVACModel, HVACParams, HVACPlant
+from mjdob.sim import run
+
+
+def radau_reference(p, x0, u, w, T):
+    """Eq. (21) written out again here (not the code under test), solved by Radau."""
+    def f(t, x):
+        return [p.cp / p.C1 * (p.Ts - x[0]) * u + (x[1] - x[0]) / (p.C1 * p.R)
+                + (p.To - x[0]) / (p.C1 * p.Ro) + w, (x[0] - x[1]) / (p.C2 * p.R)]
+    sol = solve_ivp(f, (0, T), x0, method="Radau", rtol=1e-10, atol=1e-12)
+    return sol.y[:, -1]
+
+
+@pytest.mark.parametrize("x0, u, w", [((27.0, 27.0), 0.0, 30 / HOUR),
+                                      ((22.0, 25.0), 5000 / HOUR, 80 / HOUR),
+                                      ((18.0, 20.5), 900 / HOUR, -10 / HOUR)])
+def test_plant_matches_radau_over_one_controller_tick(x0, u, w):
+    p = HVACParams(x0=x0)
+    for T, dt in ((0.1, 0.1), (60.0, 0.5)):
+        plant = HVACPlant(p, dt)
+        for _ in range(int(round(T / dt))):
+            plant.step(np.array([u]), {"w": np.array([w])})
+        assert np.max(np.abs(plant.state() - radau_reference(p, x0, u, w, T))) < 1e-6
+
+
+def test_flatness_maps_invert_the_model():
+    """flat_input gives an input for which the model's x2'' equals the asked v."""
+    model = HVACModel(HVACParams())
+    rng = np.random.default_rng(0)
+    p = model.p
+    for _ in range(20):
+        x = np.array([rng.uniform(18, 30), rng.uniform(18, 30)])
+        w = rng.uniform(-0.01, 0.03)
+        v = rng.uniform(-1e-6, 1e-6)
+        est = Estimate(w=np.array([w]))
+        u = model.flat_input(x, np.array([v]), est)
+        dx = model.dynamics(x, u, np.array([w]))
+        ddy = (dx[0] - dx[1]) / (p.C2 * p.R)    # x2'' from eq. (21)
+        assert ddy == pytest.approx(v, abs=1e-12)
+        y, dy = model.flat_outputs(x, est)[0]
+        assert y == x[1] and dy == pytest.approx(dx[1])
+
+
+def test_short_run_tracks_the_start_of_the_reference(short):
+    res = run(short("hvac-paper", 1800.0))
+    assert res.ok
+    assert np.all(res.u >= 0) and np.all(res.u <= 5000 / HOUR + 1e-12)
+    assert np.max(np.abs(res.z - res.y_ref)) < 0.05
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    return {n: run(mjdob.get_scenario(n)) for n in ("hvac-paper", "hvac-paper-nodob")}
+
+
+def test_paper_claim_room_temperature_with_and_without_the_estimate(paper_runs):
+    """Fig. 1: with the ESO estimate x1 stays within 0.5 K of 20 degC over the last 8 h;
+    without it x1 is more than 2 K away."""
+    for name, res in paper_runs.items():
+        assert res.ok, (name, res.failure)
+    last = paper_runs["hvac-paper"].t >= 16 * HOUR
+    x1 = paper_runs["hvac-paper"].column("x", "x1")[last]
+    x1_nodob = paper_runs["hvac-paper-nodob"].column("x", "x1")[last]
+    assert np.max(np.abs(x1 - 20.0)) < 0.5
+    assert np.min(np.abs(x1_nodob - 20.0)) > 2.0
+
+
+def test_paper_claim_estimate_follows_the_load(paper_runs):
+    """Over the last 8 h the estimate stays within 10 K/h of the true load (the residual
+    comes from the load's drift and the weak observability of x2)."""
+    res = paper_runs["hvac-paper"]
+    last = res.t >= 16 * HOUR
+    err = np.abs(res.column("w_hat", "w") - res.column("w", "w"))[last] * HOUR
+    assert np.max(err) < 10.0
+    assert np.max(err) > 0.1  # a perfect estimate of a drifting load would be suspicious
+
+
+def test_figure_is_written(paper_runs, tmp_path):
+    from mjdob.viz.plots import hvac_figure
+    path = hvac_figure(paper_runs["hvac-paper"], paper_runs["hvac-paper-nodob"],
+                       tmp_path / "fig1.png")
+    import matplotlib.image
+    img = matplotlib.image.imread(path)
+    assert img.shape[0] > 400 and img.shape[1] > 600
+    assert np.std(img[..., :3]) > 0.05   # not a blank canvas
+
+
+def test_building_control_period_diverges_and_is_reported_as_failed(short):
+    """At a 60-s period the continuous-time design (ESO (23) + eq. (18)) goes unstable: the
+    run must come back failed with what was recorded, not with huge finite numbers."""
+    res = run(short("hvac-paper", 6 * HOUR, "dt_control=60.0", "dt_physics=60.0"))
+    assert res.status == "failed" and "diverged" in res.failure
+    assert len(res.t) > 1 and np.all(np.abs(res.x) <= 200.0)
