@@ -23,9 +23,60 @@ def timeit(fn, repeat: int = 5) -> float:
     return best
 
 
+def _hvac_continuous_loop(sc):
+    """hvac-paper as one continuous ODE: plant (21), ESO (23) and the flatness law (18)
+    evaluated continuously (no sampling), for solve_ivp."""
+    from mjdob.observers.base import Estimate
+    from mjdob.sim import build
+    from mjdob.plants.hvac import rhs
+    parts = build(sc)
+    p, model, eso, ctrl = sc.true_params(), parts.nominal, parts.observer, parts.controller
+    A, L, g = eso.sys.A, eso.L[:, 0], eso.sys.g
+    dist = parts.disturbances
+    u_max = p.u_max
+
+    def f(t, s):
+        x1, x2, xh = s[0], s[1], s[2:]
+        est = Estimate(w=xh[2:3], x=xh[:2])
+        u = ctrl.step(t, np.array([x1]), est).u
+        u = np.clip(u, 0.0, u_max)
+        w = dist.value(0, t)["w"][0]
+        dx1, dx2 = rhs(p, x1, x2, u[0], w)
+        dxh = A @ xh + g(np.array([x1]), u) + L * (x1 - xh[0])
+        return np.concatenate([[dx1, dx2], dxh])
+
+    s0 = np.concatenate([p.x0, eso.x0])
+    return f, s0
+
+
 def bench_hvac() -> None:
-    """Cost of one controller tick of hvac-paper; the 24-h run next to solve_ivp."""
-    raise NotImplementedError("written with the HVAC issue")
+    """Cost of one controller tick of hvac-paper; the 24-h run next to the same closed loop
+    integrated by solve_ivp as one continuous ODE."""
+    import mjdob
+    from scipy.integrate import solve_ivp
+    sc = mjdob.get_scenario("hvac-paper")
+    t0 = time.perf_counter()
+    res = mjdob.run(sc)
+    t_loop = time.perf_counter() - t0
+    n = len(res.t)
+    f, s0 = _hvac_continuous_loop(sc)
+    t0 = time.perf_counter()
+    sol = solve_ivp(f, (0.0, sc.horizon), s0, method="LSODA", rtol=1e-8, atol=1e-10,
+                    t_eval=res.t[::3000], max_step=60.0)
+    t_ode = time.perf_counter() - t0
+    dx = np.abs(sol.y[:2].T - res.x[::3000][: sol.y.shape[1]]).max()
+    from mjdob.plants.hvac import HVACPlant
+    plant = HVACPlant(sc.params, sc.dt_physics)
+    u, d = np.array([0.1]), {"w": np.array([0.01])}
+    t_step = timeit(lambda: [plant.step(u, d) for _ in range(10000)]) / 10000
+    print(f"hvac-paper: {n} ticks of {sc.dt_control} s over {sc.horizon / 3600:.0f} h")
+    print(f"  sampled loop (mjdob.run):   {t_loop:8.2f} s  = {1e6 * t_loop / n:6.1f} us per tick")
+    print(f"  plant ODE step alone:       {1e6 * t_step:8.2f} us  -> tick / plant step = "
+          f"{t_loop / n / t_step:5.1f}")
+    print(f"  continuous loop, solve_ivp: {t_ode:8.2f} s  ({sol.nfev} rhs evaluations, "
+          f"status {sol.status})")
+    print(f"  ratio sampled / continuous: {t_loop / t_ode:8.2f}")
+    print(f"  max |x_sampled - x_continuous| = {dx:.3g} K")
 
 
 SECTIONS = {"hvac": bench_hvac}
