@@ -79,7 +79,40 @@ def bench_hvac() -> None:
     print(f"  max |x_sampled - x_continuous| = {dx:.3g} K")
 
 
-SECTIONS = {"hvac": bench_hvac}
+def bench_ucat() -> None:
+    """ucat-paper: cost of one closed-loop physics step (the whole mjdob.run divided by its
+    physics steps: hydrodynamics, disturbance, BDO and event controller included) over one
+    raw mj_step of the same MuJoCo model, both measured in this run."""
+    import mujoco
+
+    import mjdob
+    from mjdob.plants.ucat import UCATPlant
+    sc = mjdob.get_scenario("ucat-paper")
+    mjdob.run(mjdob.apply_overrides(sc, ["horizon=1"]))   # warm up imports and caches
+    t0 = time.perf_counter()
+    res = mjdob.run(sc)
+    t_loop = time.perf_counter() - t0
+    n_phys = (len(res.t) - 1) * sc.substeps
+    plant = UCATPlant(sc.params, sc.dt_physics)
+    m, d = plant.model, plant.data
+    d.ctrl[:] = (5.0, -3.0, 0.1)
+    n = 20000
+    t_raw = timeit(lambda: [mujoco.mj_step(m, d) for _ in range(n)]) / n
+    plant.reset()
+    u, dist = np.array([5.0, -3.0, 0.1]), {"wrench": np.array([1.0, -1.0, 0.03])}
+    t_plant = timeit(lambda: [plant.step(u, dist) for _ in range(n)]) / n
+    per_step = t_loop / n_phys
+    print(f"ucat-paper: {len(res.t)} ticks of {sc.dt_control} s, {n_phys} physics steps of "
+          f"{sc.dt_physics} s, {res.metrics['n_events']} events")
+    print(f"  closed loop (mjdob.run):  {t_loop:8.2f} s  = {1e6 * per_step:6.2f} us per physics step")
+    print(f"  plant.step (hydro + mj_step): {1e6 * t_plant:6.2f} us")
+    print(f"  raw mj_step, same model:  {1e6 * t_raw:8.2f} us")
+    print(f"  ratio closed-loop step / raw mj_step: {per_step / t_raw:6.1f}")
+    print(f"  ratio plant.step / raw mj_step:       {t_plant / t_raw:6.1f}")
+    print(f"  real-time factor of the closed loop:  {sc.horizon / t_loop:6.1f}")
+
+
+SECTIONS = {"hvac": bench_hvac, "ucat": bench_ucat}
 
 
 def main(argv: list[str]) -> int:

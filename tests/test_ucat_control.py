@@ -158,3 +158,20 @@ def test_robust_to_20_percent_mismatch_with_the_estimate(name, rel):
     res = mjdob.run(sc)
     assert res.ok, res.failure
     assert pos_error(res, 40.0).mean() < 0.1
+
+
+def test_table5_and_figures_are_written(paper, tmp_path):
+    from mjdob.scenarios import reports
+    results = {MODES[mode]: res for mode, res in paper.items()}
+    written = []
+    for rep in reports():
+        if rep.name in ("table5-ucat", "fig3-4-ucat"):
+            written += rep.make(results, tmp_path)
+    names = sorted(p.name for p in written)
+    assert names == ["fig3_ucat.png", "fig4_ucat.png", "table5_ucat.csv", "table5_ucat.md"]
+    csv = (tmp_path / "table5_ucat.csv").read_text().splitlines()
+    assert len(csv) == 4 and "paper_events" in csv[0]
+    md = (tmp_path / "table5_ucat.md").read_text()
+    for name, res in zip(MODES.values(), paper.values()):
+        assert f"`{name}`) | {res.metrics['n_events']} |" in md
+    assert "| 64 |" in md and "| 15 |" in md and "| 20 |" in md

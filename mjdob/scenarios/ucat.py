@@ -1,6 +1,10 @@
 """U-CAT scenarios of paper Sec. 4.3 (Figs. 3-4, Table 5) and the figures/table made from them."""
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
+
 from ..plants import ucat  # noqa: F401  (registers the plant kind)
 from . import report, scenario
 
@@ -50,3 +54,84 @@ def ucat_paper_nodob() -> dict:
     spec["description"] = ("Twin of ucat-paper: the BDO runs but the controller ignores its "
                            "estimate (Fig. 4b)")
     return spec
+
+
+# ---- Table 5 and Figs. 3-4 -------------------------------------------------------------
+MODES = (("none", "ucat-paper-nodob", "No disturbance estimate added to the controller"),
+         ("continuous", "ucat-paper", "Disturbance estimate sent continuously"),
+         ("events", "ucat-paper-events", "Disturbance estimate sent at event times"))
+#: the approach from the start to the circle is the same in every mode; errors after it
+SETTLED = 10.0
+
+
+def table5_rows(results) -> list[dict]:
+    """One row per estimate use: events (ours and the paper's), tracking errors, energies.
+
+    Tracking error: RMS of the (X, Y) distance to the reference (m) over the whole run and
+    for t >= 10 s, RMS psi error (rad) for t >= 10 s. Control energy: integral of
+    u1^2 + u2^2 (N^2 s) and of u3^2 (N^2 m^2 s), whole run and t >= 10 s.
+    """
+    rows = []
+    for use, name, label in MODES:
+        res = results[name]
+        e = res.z - res.y_ref
+        d = np.hypot(e[:, 0], e[:, 1])
+        late = res.t >= SETTLED
+        u2 = res.u ** 2
+        T = float(res.spec["dt_control"])
+        rows.append({
+            "scenario": name, "estimate": use, "description": label,
+            "events": int(np.sum(res.event > 0)), "paper_events": PAPER_EVENTS[use],
+            "rms_pos_error_m": float(np.sqrt(np.mean(d**2))),
+            "rms_pos_error_after_10s_m": float(np.sqrt(np.mean(d[late] ** 2))),
+            "rms_psi_error_after_10s_rad": float(np.sqrt(np.mean(e[late, 2] ** 2))),
+            "energy_force_N2s": float(np.sum(u2[:, 0] + u2[:, 1]) * T),
+            "energy_moment_N2m2s": float(np.sum(u2[:, 2]) * T),
+            "energy_force_after_10s_N2s": float(np.sum(u2[late, 0] + u2[late, 1]) * T),
+            "energy_moment_after_10s_N2m2s": float(np.sum(u2[late, 2]) * T),
+            "status": res.status,
+        })
+    return rows
+
+
+def write_table5(rows, out_dir: Path) -> list[Path]:
+    """table5_ucat.md and table5_ucat.csv."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    keys = list(rows[0])
+    csv = out_dir / "table5_ucat.csv"
+    csv.write_text(",".join(keys) + "\n" + "".join(
+        ",".join(f'"{r[k]}"' if isinstance(r[k], str) else f"{r[k]:.6g}" for k in keys) + "\n"
+        for r in rows))
+    md = out_dir / "table5_ucat.md"
+    lines = ["# Table 5 (U-CAT, Sec. 4.3): number of events", "",
+             "| scenario | events | paper | RMS (X,Y) error [m] | after 10 s [m] | "
+             "RMS psi error after 10 s [rad] | int u1^2+u2^2 dt [N^2 s] (after 10 s) | "
+             "int u3^2 dt [N^2 m^2 s] (after 10 s) |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['description']} (`{r['scenario']}`) | {r['events']} | "
+                     f"{r['paper_events']} | {r['rms_pos_error_m']:.4f} | "
+                     f"{r['rms_pos_error_after_10s_m']:.4f} | "
+                     f"{r['rms_psi_error_after_10s_rad']:.4f} | {r['energy_force_N2s']:.4g} "
+                     f"({r['energy_force_after_10s_N2s']:.4g}) | {r['energy_moment_N2m2s']:.4g} "
+                     f"({r['energy_moment_after_10s_N2m2s']:.4g}) |")
+    lines += ["", "The paper gives no horizon, circle speed or noise level (reading notes), so "
+              "only the ordering and rough ratios of the event counts are comparable. The "
+              "approach from (-4, 4) to the circle dominates the whole-run error and the "
+              "energies and is the same in every mode; the 'after 10 s' columns show the "
+              "effect of the estimate."]
+    md.write_text("\n".join(lines) + "\n")
+    return [md, csv]
+
+
+@report("table5-ucat", "ucat-paper", "ucat-paper-events", "ucat-paper-nodob")
+def table5(results, out_dir):
+    return write_table5(table5_rows(results), out_dir)
+
+
+@report("fig3-4-ucat", "ucat-paper", "ucat-paper-events", "ucat-paper-nodob")
+def figs34(results, out_dir):
+    from ..viz.plots_ucat import fig3, fig4
+    return [fig3(results["ucat-paper"], Path(out_dir) / "fig3_ucat.png"),
+            fig4(results["ucat-paper-events"], results["ucat-paper-nodob"],
+                 Path(out_dir) / "fig4_ucat.png")]
