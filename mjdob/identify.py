@@ -16,7 +16,7 @@ step — exact for MuJoCo's semi-implicit Euler, so the fit is limited only by t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -39,10 +39,15 @@ def default_profiles() -> list[Profile]:
     """Three open-loop thrust profiles (u1 N, u2 N, u3 N m) that excite every term: surge,
     sway and yaw each at two frequencies (different per profile) with offsets, so that the
     products u r, v r, u v of the Coriolis/Munk terms vary too."""
-    #          u1: amps, rad/s, offset    u2: amps, rad/s, offset   u3: amps, rad/s, offset
-    specs = [(((30, 15), (0.6, 1.7), 5.0), ((20, 8), (0.8, 2.3), 0.0), ((0.8, 0.3), (0.45, 1.3), 0.2)),
-             (((20, 10), (0.35, 1.1), 0.0), ((60, 25), (0.55, 1.6), 5.0), ((0.5, 0.2), (0.7, 1.9), 0.0)),
-             (((25, 10), (0.5, 1.9), -5.0), ((40, 20), (0.3, 1.2), -3.0), ((0.7, 0.35), (0.25, 1.0), -0.3))]
+    # per input: (amplitudes, frequencies in rad/s, offset); u1, u2 in N, u3 in N m
+    specs = [
+        (((30, 15), (0.6, 1.7), 5.0), ((20, 8), (0.8, 2.3), 0.0),
+         ((0.8, 0.3), (0.45, 1.3), 0.2)),
+        (((20, 10), (0.35, 1.1), 0.0), ((60, 25), (0.55, 1.6), 5.0),
+         ((0.5, 0.2), (0.7, 1.9), 0.0)),
+        (((25, 10), (0.5, 1.9), -5.0), ((40, 20), (0.3, 1.2), -3.0),
+         ((0.7, 0.35), (0.25, 1.0), -0.3)),
+    ]
     out = []
     for spec in specs:
         fns = [_multisine(a, w, (0.3 * i, 1.0 + i), off) for i, (a, w, off) in enumerate(spec)]
@@ -60,7 +65,6 @@ class Identification:
     residual_rms: tuple[float, float, float]  # N, N, N m
     samples: int
     tolerance: float = 0.03
-    notes: list[str] = field(default_factory=list)
 
     def rel_error(self) -> dict[str, float]:
         """(identified - nominal) / nominal per parameter."""

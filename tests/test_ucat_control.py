@@ -8,7 +8,8 @@ import pytest
 import mjdob
 from mjdob.controllers.event import EventFlatness, fit_plan, plan_derivatives
 from mjdob.observers.base import Estimate
-from mjdob.plants.ucat import CircleParams, CircleReference, UCATModel, UCATParams, total_mass_mismatch
+from mjdob.plants.ucat import (CircleParams, CircleReference, UCATModel, UCATParams,
+                               total_mass_mismatch)
 
 NOM = UCATModel(UCATParams())
 MODES = {"continuous": "ucat-paper", "events": "ucat-paper-events", "none": "ucat-paper-nodob"}

@@ -179,3 +179,20 @@ def test_identify_cli(capsys):
     out = capsys.readouterr().out
     assert "Yvv" in out and "-10.00 %" in out
     assert main(["identify", "hvac-paper"]) == 2
+
+
+def test_lagged_added_mass_patch_would_be_unstable_here():
+    """Why the plant solves for the acceleration instead: subtracting last step's
+    acceleration times the added mass, a_k = (F - a11 a_{k-1}) / m, has gain -a11/m = -2.1
+    per step, so it diverges (the README's claim, shown on the same MuJoCo model)."""
+    plant = UCATPlant(UCATParams(x0=(0, 0, 0, 0, 0, 0)), 0.002)
+    m, d = plant.model, plant.data
+    d.ctrl[:] = (10.0, 0.0, 0.0)
+    a_prev, peaks = 0.0, []
+    for _ in range(30):
+        d.qfrc_applied[0] = -P.a11 * a_prev
+        mujoco.mj_step(m, d)
+        a_prev = d.qacc[0]
+        peaks.append(abs(a_prev))
+    assert peaks[-1] > 1e6 * peaks[0]
+    assert peaks[-1] / peaks[-2] == pytest.approx(P.a11 / P.m, rel=1e-3)
