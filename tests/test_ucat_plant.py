@@ -196,3 +196,18 @@ def test_lagged_added_mass_patch_would_be_unstable_here():
         peaks.append(abs(a_prev))
     assert peaks[-1] > 1e6 * peaks[0]
     assert peaks[-1] / peaks[-2] == pytest.approx(P.a11 / P.m, rel=1e-3)
+
+
+def test_rigid_body_mismatch_reaches_mujoco():
+    """A mismatch on the rigid body is written into the MJCF model (MuJoCo 4 caches
+    inertia-derived constants, so the plant must recompute them) and identified."""
+    sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"),
+                               ["mismatch.m=0.1", "mismatch.Iz=0.5"])
+    plant, _ = sc.kind.build(sc)
+    M = np.zeros((3, 3))
+    mujoco.mj_fullM(plant.model, plant.data, M)
+    np.testing.assert_allclose(np.diag(M), (20.9, 20.9, 0.76725))
+    idr = identify(sc, duration=5.0)
+    assert idr.values["m11"] == pytest.approx(20.9 + 40, rel=1e-6)
+    assert idr.values["m22"] == pytest.approx(20.9 + 21, rel=1e-6)
+    assert idr.values["m33"] == pytest.approx(0.76725 + 2.3064, rel=1e-6)

@@ -195,11 +195,29 @@ class UCATPlant(Plant):
         m.body_mass[self.body] = p.m
         m.body_inertia[self.body, 2] = p.Iz
         self.data = mujoco.MjData(m)
+        # MuJoCo caches inertia-derived constants (e.g. dof_M0) at compile time: recompute
+        mujoco.mj_setConst(m, self.data)
+        self._check_rigid_body()
         # body-frame (Fx, Fy, Mz) per unit ctrl of each actuator, from the MJCF gears
         self.B = np.array(m.actuator_gear[:, [0, 1, 5]]).T.copy()
         self.input_low = np.full(3, -np.inf)
         self.input_high = np.full(3, np.inf)
         self.reset()
+
+    def _check_rigid_body(self) -> None:
+        """The step assumes mass matrix diag(m, m, Iz) and no bias force in (X, Y, psi): true
+        when the joints are world slide X, slide Y, hinge z through the centre of mass."""
+        mj, m, d = self._mj, self.model, self.data
+        d.qpos[2], d.qvel[:] = 0.7, (0.3, -0.2, 0.5)
+        mj.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mj.mj_fullM(m, d, M)
+        want = np.diag([self.p.m, self.p.m, self.p.Iz])
+        if M.shape != (3, 3) or not np.allclose(M, want, rtol=1e-9, atol=1e-9) or \
+                not np.allclose(d.qfrc_bias, 0.0, atol=1e-6 * self.p.m):
+            raise ConfigError("ucat MJCF: expected joints slide X, slide Y, hinge psi through "
+                              f"the hull's centre of mass (mass matrix {np.diag(want)}); "
+                              f"got mass matrix {M.round(6).tolist()}")
 
     def reset(self):
         mj, d = self._mj, self.data
