@@ -406,12 +406,16 @@ class _GuardedFlatness(Controller):
         self.inner, self.x4_min = inner, x4_min
 
     def reset(self, t, y, est):
+        # x4 keeps its initial sign unless it passes the singularity (possibly between two
+        # samples, so a band |x4| < x4_min alone could miss it)
+        self.sign = 1.0 if y[3] >= 0 else -1.0
         self.inner.reset(t, y, est)
 
     def step(self, t, y, est):
-        if abs(y[3]) < self.x4_min:
-            raise PlantFailure(f"controller (25): x4 = {y[3]:.3g} Wb at t = {t:.6g} s is "
-                               f"within x4_min = {self.x4_min} Wb of the singularity x4 = 0")
+        if self.sign * y[3] < self.x4_min:
+            raise PlantFailure(f"controller (25): x4 = {y[3]:.3g} Wb at t = {t:.6g} s has "
+                               f"reached the singularity x4 = 0 (|x4| < x4_min = "
+                               f"{self.x4_min} Wb or sign change since the start)")
         return self.inner.step(t, y, est)
 
 
@@ -455,3 +459,14 @@ def _register():
 
 
 _register()
+
+
+def touchdown_summary(res) -> dict:
+    """Touchdowns of an AMB run from its ``extra`` columns: count, seconds on the touchdown
+    bearings, and the tick times at which each new touchdown had happened."""
+    if len(res.t) == 0:
+        return {"count": 0, "time": 0.0, "times": []}
+    count = res.column("extra", "touchdowns")
+    new = np.flatnonzero(np.diff(count, prepend=0.0) > 0)
+    return {"count": int(count[-1]), "time": float(res.column("extra", "touchdown_time")[-1]),
+            "times": [float(t) for t in res.t[new]]}
