@@ -105,8 +105,9 @@ def cmd_identify(args) -> int:
 
     from .identify import identify
     sc = load_scenario(args.scenario, args.set)
-    idr = identify(sc, duration=args.duration, tolerance=args.tolerance)
-    print(f"{sc.name}: eq. (28) fitted to {idr.samples} physics steps x 3 equations "
+    idr = identify(sc, duration=args.duration, tolerance=args.tolerance,
+                   log_period=args.log_period or None)
+    print(f"{sc.name}: eq. (28) fitted to {idr.samples} log samples x 3 equations "
           f"(mismatch: {dict(sc.mismatch) or 'none'})")
     print(idr.table())
     changed = idr.changed()
@@ -119,8 +120,46 @@ def cmd_identify(args) -> int:
     return 0
 
 
+def cmd_view(args) -> int:
+    """3D view of a run (see :mod:`mjdob.viz.view`): live in meshcat, or ``--html`` offline."""
+    from .viz.view import build_view, serve, write_html
+    if (args.scenario is None) == (args.result is None):
+        raise ConfigError("view: give a scenario name / .toml file, or --result DIR "
+                          "(one of the two)")
+    if args.speed is not None and not args.speed > 0:
+        raise ConfigError(f"--speed: must be > 0 (simulated s per wall-clock s), got {args.speed}")
+
+    def make_view():
+        if args.result:
+            from .results import Result
+            res = Result.load(args.result)
+        else:
+            from .sim import run
+            sc = load_scenario(args.scenario, args.set)
+            res = run(sc, progress=ProgressLine(sc.name))
+        if not res.ok:
+            print(f"note: the run failed ({res.failure}); showing what was recorded",
+                  file=sys.stderr)
+        view = build_view(res, speed=args.speed)
+        print(f"playing {res.name}: {view.replay.rows.size} frames at "
+              f"{view.replay.speed:.3g}x real time", file=sys.stderr)
+        return view
+
+    if args.html:
+        path = write_html(make_view(), args.html)
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, plays offline)")
+        return 0
+    serve(make_view)
+    return 0
+
+
+def _reproduce_views(results, out) -> None:
+    from .viz.view import reproduce_views
+    reproduce_views(results, out)
+
+
 #: extra steps of ``mjdob reproduce`` after the reports, ``hook(results, out_dir)``
-_REPRODUCE_HOOKS: list = []
+_REPRODUCE_HOOKS: list = [_reproduce_views]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -163,8 +202,23 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, default=20.0, help="s per excitation profile")
     s.add_argument("--tolerance", type=float, default=0.03,
                    help="relative change reported as 'changed' (default 0.03)")
+    s.add_argument("--log-period", type=float, default=0.01,
+                   help="state log period, s (default 0.01; 0: every physics step, exact)")
     s.add_argument("--json", metavar="PATH", help="also write the fit as JSON")
     s.set_defaults(fn=cmd_identify)
+
+    s = sub.add_parser("view", help="3D view of a run in meshcat: live (prints the URL, "
+                                    "Ctrl-C stops) or --html FILE (offline recording)")
+    s.add_argument("scenario", nargs="?", help="scenario name or .toml file")
+    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a field, e.g. --set horizon=10")
+    s.add_argument("--result", metavar="DIR", help="replay a saved run (result.npz and "
+                                                   "summary.json) instead of running")
+    s.add_argument("--speed", type=float, help="simulated seconds per second (default: "
+                   "real time; runs longer than 60 s and AMB runs get a stated other speed)")
+    s.add_argument("--html", metavar="FILE", help="write one self-contained HTML file "
+                                                  "instead of starting a viewer")
+    s.set_defaults(fn=cmd_view)
 
     for add in _SUBCOMMANDS:
         add(sub)

@@ -9,9 +9,10 @@ changed. Eq. (28) is linear in ``theta = (m11, m22, m33, Xuu, Yvv, Nrr)``::
     m22 v' + m11 u r + Yvv v|v|                 = tau2
     m33 r' + (m22 - m11) u v + Nrr r|r|         = tau3
 
-so ordinary least squares on the logged state, input and acceleration fits it. The
-acceleration comes from forward differences of the world-frame velocities over one physics
-step — exact for MuJoCo's semi-implicit Euler, so the fit is limited only by the excitation.
+so ordinary least squares on the logged state, input and acceleration fits it. By default
+the state is logged at 100 Hz (as a tank's tracking system would) and the accelerations are
+central differences of the world-frame velocities; logging every physics step instead
+(``log_period=None``) uses forward differences, exact for MuJoCo's semi-implicit Euler.
 """
 from __future__ import annotations
 
@@ -111,24 +112,41 @@ def log_open_loop(plant, profile: Profile, duration: float):
     return xs, us
 
 
-def regressors(xs: np.ndarray, us: np.ndarray, dt: float):
-    """Rows of eq. (28) in linear-regression form: (A (3N, 6), b (3N,))."""
-    X, u, Y, v, psi, r = xs[:-1].T
+def body_accelerations(xs: np.ndarray, dt: float, every: int):
+    """States at the log samples and body-frame accelerations (u', v', r') there.
+
+    ``every = 1``: forward differences of the world velocities over one physics step (exact
+    for MuJoCo's semi-implicit Euler). ``every > 1``: the log keeps every ``every``-th
+    state (as a logger at ``every * dt`` would) and the accelerations are central
+    differences over two log periods (error O(dt^2) in the log period).
+    """
+    psi = xs[:, 4]
     c, s = np.cos(psi), np.sin(psi)
-    # world velocities and their exact one-step accelerations
-    Xd, Yd = c * u - s * v, s * u + c * v
-    psi1 = xs[1:, 4]
-    Xd1 = np.cos(psi1) * xs[1:, 1] - np.sin(psi1) * xs[1:, 3]
-    Yd1 = np.sin(psi1) * xs[1:, 1] + np.cos(psi1) * xs[1:, 3]
-    ax, ay, dr = (Xd1 - Xd) / dt, (Yd1 - Yd) / dt, (xs[1:, 5] - r) / dt
+    V = np.stack([c * xs[:, 1] - s * xs[:, 3], s * xs[:, 1] + c * xs[:, 3], xs[:, 5]], axis=1)
+    if every == 1:
+        idx = np.arange(len(xs) - 1)
+        acc = (V[1:] - V[:-1]) / dt
+    else:
+        idx = np.arange(every, len(xs) - every, every)
+        acc = (V[idx + every] - V[idx - every]) / (2 * every * dt)
+    x = xs[idx]
+    c, s, r = c[idx], s[idx], x[:, 5]
+    Xd, Yd = V[idx, 0], V[idx, 1]
     # (X'', Y'') = R nu' + r (-Y', X')  =>  nu' = R^T ((X'', Y'') - r (-Y', X'))
-    bx, by = ax + r * Yd, ay - r * Xd
-    du, dv = c * bx + s * by, -s * bx + c * by
+    bx, by = acc[:, 0] + r * Yd, acc[:, 1] - r * Xd
+    return idx, x, (c * bx + s * by, -s * bx + c * by, acc[:, 2])
+
+
+def regressors(xs: np.ndarray, us: np.ndarray, dt: float, every: int = 1):
+    """Rows of eq. (28) in linear-regression form: three blocks (A_i (N, 6), b_i (N,))."""
+    idx, x, (du, dv, dr) = body_accelerations(xs, dt, every)
+    u, v, r = x[:, 1], x[:, 3], x[:, 5]
     z = np.zeros_like(u)
     A1 = np.stack([du, -v * r, z, u * np.abs(u), z, z], axis=1)
     A2 = np.stack([u * r, dv, z, z, v * np.abs(v), z], axis=1)
     A3 = np.stack([-u * v, u * v, dr, z, z, r * np.abs(r)], axis=1)
-    return (A1, A2, A3), (us[:, 0], us[:, 1], us[:, 2])
+    U = us[idx]
+    return (A1, A2, A3), (U[:, 0], U[:, 1], U[:, 2])
 
 
 def fit(blocks_A, blocks_b) -> tuple[np.ndarray, tuple[float, float, float]]:
@@ -145,15 +163,24 @@ def fit(blocks_A, blocks_b) -> tuple[np.ndarray, tuple[float, float, float]]:
 
 
 def identify_ucat(plant, nominal_params, profiles: list[Profile] | None = None,
-                  duration: float = 20.0, tolerance: float = 0.03) -> Identification:
-    """Fit m11, m22, m33, Xuu, Yvv, Nrr of eq. (28) to open-loop runs of ``plant``."""
+                  duration: float = 20.0, tolerance: float = 0.03,
+                  log_period: float | None = 0.01) -> Identification:
+    """Fit m11, m22, m33, Xuu, Yvv, Nrr of eq. (28) to open-loop runs of ``plant``.
+
+    ``log_period``: how often the state is logged, s (a whole multiple of the physics step;
+    ``None`` logs every physics step and the fit is then exact up to rounding).
+    """
     if not duration > 0:
         raise ConfigError(f"duration: must be > 0 s, got {duration}")
+    every = 1 if log_period is None else int(round(log_period / plant.dt))
+    if every < 1 or abs(every * plant.dt - (log_period or plant.dt)) > 1e-9:
+        raise ConfigError(f"log_period: must be a whole multiple of the physics step "
+                          f"{plant.dt} s, got {log_period}")
     profiles = default_profiles() if profiles is None else profiles
     As, bs = [[], [], []], [[], [], []]
     for prof in profiles:
         xs, us = log_open_loop(plant, prof, duration)
-        (A1, A2, A3), (b1, b2, b3) = regressors(xs, us, plant.dt)
+        (A1, A2, A3), (b1, b2, b3) = regressors(xs, us, plant.dt, every)
         for i, (A, b) in enumerate(((A1, b1), (A2, b2), (A3, b3))):
             As[i].append(A)
             bs[i].append(b)
@@ -165,13 +192,15 @@ def identify_ucat(plant, nominal_params, profiles: list[Profile] | None = None,
                           {"m": p.m, "Iz": p.Iz}, res, sum(len(b) for b in bs[0]), tolerance)
 
 
-def identify(scenario, duration: float = 20.0, tolerance: float = 0.03) -> Identification:
+def identify(scenario, duration: float = 20.0, tolerance: float = 0.03,
+             log_period: float | None = 0.01) -> Identification:
     """Identify the plant of ``scenario`` (its true parameters, i.e. with its mismatch) against
     the scenario's nominal parameters. Only the U-CAT plant kind is supported."""
     if scenario.plant != "ucat":
         raise ConfigError(f"plant: identification is available for: ucat; got {scenario.plant!r}")
     plant, _ = scenario.kind.build(scenario)
     try:
-        return identify_ucat(plant, scenario.params, duration=duration, tolerance=tolerance)
+        return identify_ucat(plant, scenario.params, duration=duration, tolerance=tolerance,
+                             log_period=log_period)
     finally:
         plant.close()

@@ -1,6 +1,7 @@
 """U-CAT MuJoCo plant: the MJCF model, exact added-mass hydrodynamics, eq. (28) vs scipy,
 disturbance bookkeeping, and identification of Table 4."""
 import math
+import re
 
 import mujoco
 import numpy as np
@@ -155,7 +156,8 @@ def test_total_mass_mismatch_maps_onto_added_mass():
 
 
 def test_identification_recovers_table_4():
-    idr = identify(mjdob.get_scenario("ucat-paper"), duration=10.0)
+    """From a 100-Hz log (central differences), as a tank's tracking system would give."""
+    idr = identify(mjdob.get_scenario("ucat-paper"), duration=10.0, log_period=0.01)
     table4 = {"m11": 59.0, "m22": 40.0, "m33": 2.8179, "Xuu": 56.0, "Yvv": 551.0,
               "Nrr": 0.7226}
     for k, v in table4.items():
@@ -177,7 +179,8 @@ def test_identify_cli(capsys):
     from mjdob.cli import main
     assert main(["identify", "--duration", "5", "--set", "mismatch.Yvv=-0.1"]) == 0
     out = capsys.readouterr().out
-    assert "Yvv" in out and "-10.00 %" in out
+    assert re.search(r"\| Yvv \|.*\| -10\.0\d %  \*\*changed\*\* \|", out)
+    assert "changed by more than 3 %: Yvv" in out
     assert main(["identify", "hvac-paper"]) == 2
 
 
@@ -207,7 +210,7 @@ def test_rigid_body_mismatch_reaches_mujoco():
     M = np.zeros((3, 3))
     mujoco.mj_fullM(plant.model, plant.data, M)
     np.testing.assert_allclose(np.diag(M), (20.9, 20.9, 0.76725))
-    idr = identify(sc, duration=5.0)
+    idr = identify(sc, duration=5.0, log_period=None)   # every physics step: exact
     assert idr.values["m11"] == pytest.approx(20.9 + 40, rel=1e-6)
     assert idr.values["m22"] == pytest.approx(20.9 + 21, rel=1e-6)
     assert idr.values["m33"] == pytest.approx(0.76725 + 2.3064, rel=1e-6)
