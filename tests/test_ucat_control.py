@@ -141,9 +141,7 @@ def test_same_seed_same_result_bit_for_bit():
 
 
 def test_feedback_linearization_baseline_tracks():
-    sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"),
-                               ["horizon=30", "controller={type='flatness', poles=[-2.0, -2.0], "
-                                "use_estimate='continuous'}"])
+    sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-flatness"), ["horizon=30"])
     res = mjdob.run(sc)
     assert res.ok and pos_error(res, 20.0).mean() < 0.01
 

@@ -10,7 +10,8 @@ Between events the input is pure feedforward from the planned flat-output trajec
 measured ``y_i, ..., y_i^(r_i - 1)`` and at the ``y_i^(r_i)`` that the input applied just
 before the event produces with the estimate now in use — state and input continuous,
 eq. (20). An event fires when the Euclidean norm of the measured flat outputs minus the
-planned ones exceeds ``eps``.
+planned ones exceeds ``eps``. The first plan, made at ``reset`` from the initial state (at
+rest, input zero), is not counted as an event.
 
 Estimate use (Table 5): ``none`` (w_hat = 0), ``continuous`` (the latest estimate at every
 tick), ``events`` (the estimate sent to the controller only at event times, held between).

@@ -56,6 +56,17 @@ def ucat_paper_nodob() -> dict:
     return spec
 
 
+@scenario("ucat-flatness")
+def ucat_flatness() -> dict:
+    spec = _paper("continuous")
+    spec["tags"] = ["ucat", "baseline"]
+    spec["description"] = ("Baseline for ucat-paper: continuous feedback linearization (18) "
+                           "on X, Y, psi with the BDO estimate, error poles -2, -2 1/s")
+    spec["controller"] = {"type": "flatness", "poles": [-2.0, -2.0],
+                          "use_estimate": "continuous"}
+    return spec
+
+
 # ---- Table 5 and Figs. 3-4 -------------------------------------------------------------
 MODES = (("none", "ucat-paper-nodob", "No disturbance estimate added to the controller"),
          ("continuous", "ucat-paper", "Disturbance estimate sent continuously"),
