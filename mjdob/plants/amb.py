@@ -210,9 +210,14 @@ class AMBPlant(_AMBPlantBase):
         self._rotor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "rotor")
         jx = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "x1")
         js = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "spin")
-        self._qx, self._vx = m.jnt_qposadr[jx], m.jnt_dofadr[jx]
-        self._qs, self._vs = m.jnt_qposadr[js], m.jnt_dofadr[js]
+        self._qx, self._vx = int(m.jnt_qposadr[jx]), int(m.jnt_dofadr[jx])
+        self._qs, self._vs = int(m.jnt_qposadr[js]), int(m.jnt_dofadr[js])
         self._kforce = p.kf / (p.mu0 * p.A)      # F = kf x3 x4 / (mu0 A) = m th1 x3 x4
+        self._th2, self._th3, self._invN = p.theta2, p.theta3, 1.0 / p.N
+        # views into MjData's fixed buffers, cached for the per-step hot path
+        self._qpos, self._qfrc = self.data.qpos, self.data.qfrc_applied
+        self._xfrc = self.data.xfrc_applied[self._rotor]
+        self._mj_step = mujoco.mj_step
         self.reset()
 
     def reset(self):
@@ -229,23 +234,24 @@ class AMBPlant(_AMBPlantBase):
         self._reset_counters()
 
     def step(self, u, d):
-        data, p = self.data, self.p
-        qpos = data.qpos
-        x1 = float(qpos[self._qx])
-        x3, x4 = self.phi1 + self.phi2, self.phi1 - self.phi2
-        self.force = self._kforce * x3 * x4
-        data.qfrc_applied[self._vx] = self.force
-        data.xfrc_applied[self._rotor, 0] = d["force"][0]
-        self._mj.mj_step(self.model, data)
-        x1n = float(qpos[self._qx])
-        # flux of each magnet over the step with the gap at its mid-step value: linear with
-        # constant coefficients, so exact: phi' = a phi + u/N, a = th2 -+ th3 x1
-        _, th2, th3 = self.th
-        xm = 0.5 * (x1 + x1n)
-        h, N = self.dt, p.N
-        ua, ub = 0.5 * (u[0] + u[1]), 0.5 * (u[0] - u[1])
-        self.phi1 = _linear_step(th2 + th3 * xm, self.phi1, ua / N, h)
-        self.phi2 = _linear_step(th2 - th3 * xm, self.phi2, ub / N, h)
+        # hot path (200k calls per 2-s run): cached array views, plain floats, no allocation
+        qpos, i = self._qpos, self._qx
+        x1 = float(qpos[i])
+        p1, p2 = self.phi1, self.phi2
+        self.force = self._kforce * (p1 + p2) * (p1 - p2)
+        self._qfrc[self._vx] = self.force
+        self._xfrc[0] = d["force"][0]
+        self._mj_step(self.model, self.data)
+        x1n = float(qpos[i])
+        # flux of each magnet over the step with its gap at the mid-step value: linear with
+        # constant coefficients, so exact: phi' = a phi + u/N, a = th2 -+ th3 x1 = -th3 (s0
+        # -+ x1) < 0 for |x1| < s0
+        u0, u1 = float(u[0]), float(u[1])
+        h, b = self.dt, self._th3 * 0.5 * (x1 + x1n)
+        a1, a2 = self._th2 + b, self._th2 - b
+        e1, e2 = math.expm1(a1 * h), math.expm1(a2 * h)
+        self.phi1 = p1 + e1 * (p1 + 0.5 * (u0 + u1) * self._invN / a1)
+        self.phi2 = p2 + e2 * (p2 + 0.5 * (u0 - u1) * self._invN / a2)
         self.k += 1
         self._count_contact(x1n)
 
@@ -274,14 +280,6 @@ class AMBPlant(_AMBPlantBase):
                 "F_mag": self.force, "contact": float(self.in_contact),
                 "touchdowns": float(self.touchdowns),
                 "touchdown_time": self.contact_steps * self.dt}
-
-
-def _linear_step(a: float, y: float, b: float, h: float) -> float:
-    """Exact solution of y' = a y + b after h (b held)."""
-    if abs(a * h) < 1e-12:
-        return y + h * b
-    e = math.exp(a * h)
-    return e * y + (e - 1.0) / a * b
 
 
 class AMBODEPlant(_AMBPlantBase):
