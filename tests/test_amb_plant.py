@@ -143,14 +143,16 @@ def test_unbalance_makes_the_papers_sine_through_the_physics():
 
 
 def test_unbalance_force_oscillates_at_the_spin_frequency():
-    res = mjdob.run(scenario("amb-unbalance", "horizon=1.0", "params.spin_speed=25.0",
-                             "params.unbalance_radius=0.02"))
+    sc = scenario("amb-unbalance", "horizon=1.0", "params.spin_speed=25.0",
+                  "params.unbalance_radius=0.02")
+    res = mjdob.run(sc)
     assert res.ok
     w = res.w[:, 0] - res.w[:, 0].mean()
     freq = np.fft.rfftfreq(len(w), res.t[1] - res.t[0])
     f_peak = freq[np.argmax(np.abs(np.fft.rfft(w)))]
     assert f_peak == pytest.approx(25.0 / (2 * np.pi), abs=1.0)
-    assert np.max(np.abs(w)) == pytest.approx(0.025 * 0.02 * 25.0**2, rel=0.02)
+    assert np.max(np.abs(w)) == pytest.approx(sc.params.unbalance_mass * 0.02 * 25.0**2,
+                                                rel=0.02)
 
 
 def test_qpos_from_result_poses_the_recorded_state():

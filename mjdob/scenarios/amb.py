@@ -41,12 +41,12 @@ def amb_paper_nodob() -> dict:
 
 @scenario("amb-unbalance")
 def amb_unbalance() -> dict:
-    """No injected force: a 25 g mass at 45 mm on the rotor spinning at 2 Hz gives the same
-    0.2 N, 2 Hz radial force as the paper's sine (m_u e Omega^2 = 0.025 * 0.045 * (4 pi)^2 ~
-    0.178 N; the radius is set so that it is 0.2 N)."""
+    """No injected force: a 30 g mass on the rotor spinning at 2 Hz, at the radius
+    e = 0.2 N / (m_u Omega^2) = 42.2 mm, pushes the rotor with the paper's 0.2 N, 2 Hz force
+    through the physics (the spin phase is chosen so that it is 0.2 sin(Omega t) N)."""
     spec = _paper("continuous")
     omega = 2 * math.pi * 2.0
-    m_u = 0.025
+    m_u = 0.03
     spec["params"] = {"x0": [1e-4, 0.0, 0.0, 0.5e-3], "unbalance_mass": m_u,
                       "unbalance_radius": 0.2 / (m_u * omega**2), "spin_speed": omega}
     spec["disturbances"] = []
