@@ -136,7 +136,8 @@ def bench_amb() -> None:
     per_step = t_loop / n_phys
     print(f"amb-paper: {len(res.t)} ticks of {sc.dt_control} s, {n_phys} physics steps of "
           f"{sc.dt_physics} s, status {res.status}")
-    print(f"  closed loop (mjdob.run):  {t_loop:8.2f} s  = {1e6 * per_step:6.2f} us per physics step")
+    print(f"  closed loop (mjdob.run):  {t_loop:8.2f} s  = {1e6 * per_step:6.2f} us per "
+          "physics step")
     print(f"  plant.step (flux + mj_step): {1e6 * t_plant:6.2f} us")
     print(f"  raw mj_step, same model:  {1e6 * t_raw:8.2f} us")
     print(f"  ratio closed-loop step / raw mj_step: {per_step / t_raw:6.1f}")

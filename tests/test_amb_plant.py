@@ -13,7 +13,6 @@ from mjdob.paths import model_path
 from mjdob.plants import amb
 from mjdob.registry import plant_kind
 
-SINE = '{kind="sine", channel="force", amplitude=0.2, frequency=2.0}'
 
 
 def scenario(name="amb-paper", *overrides):
@@ -190,3 +189,10 @@ def test_x4_crossing_zero_during_a_run_fails_cleanly():
 def test_bad_amb_settings_name_the_field(override, field):
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
         mjdob.run(scenario("amb-paper", "horizon=0.01", *override))
+
+
+def test_same_scenario_same_result_bit_for_bit():
+    sc = scenario("amb-unbalance", "horizon=0.02")
+    a, b = mjdob.run(sc), mjdob.run(sc)
+    for key in ("x", "u", "w", "w_hat", "extra"):
+        np.testing.assert_array_equal(a.arrays[key], b.arrays[key])

@@ -7,6 +7,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
 from ..results import Result  # noqa: E402
 from .plots import save  # noqa: E402
@@ -24,14 +25,17 @@ def amb_figure(with_dob: Result, without: Result, path: Path) -> Path:
     grid = fig.add_gridspec(4, 2)
     t = with_dob.t
     w = with_dob.column("w", "w")
-    w_dot = with_dob.column("d_dot", "d(Fx)/dt")
+    if np.array_equal(w, with_dob.column("d", "Fx")):
+        w_dot, dot_label = with_dob.column("d_dot", "d(Fx)/dt"), "w' (true)"
+    else:  # w has a part the physics makes (mass unbalance): no analytic derivative
+        w_dot, dot_label = np.gradient(w, t), "w' (true, differentiated)"
     a1, a2 = fig.add_subplot(grid[0:2, 0]), fig.add_subplot(grid[2:4, 0])
     a1.plot(t, w, "k", label="w (true)")
     a1.plot(t, with_dob.w_hat[:, 0], "C1--", label="w estimate (BDO)")
     a1.set_ylabel("w [N]")
     a1.set_title("(a) disturbance, its derivative and their estimates")
     a1.legend(loc="upper right", fontsize=8)
-    a2.plot(t, w_dot, "k", label="w' (true)")
+    a2.plot(t, w_dot, "k", label=dot_label)
     a2.plot(t, with_dob.w_hat[:, 1], "C1--", label="w' estimate (BDO)")
     a2.set_ylabel("w' [N/s]")
     a2.set_xlabel("time [s]")
