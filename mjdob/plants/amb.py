@@ -322,7 +322,8 @@ class AMBODEPlant(_AMBPlantBase):
 
     def extras(self):
         x = self.x
-        return {"spin": 0.0, "spin_rate": 0.0, "F_mag": self.p.m * self.th[0] * x[2] * x[3],
+        return {"spin": SPIN_ANGLE0, "spin_rate": 0.0,
+                "F_mag": self.p.m * self.th[0] * x[2] * x[3],
                 "contact": float(self.in_contact), "touchdowns": float(self.touchdowns),
                 "touchdown_time": self.contact_steps * self.dt}
 
