@@ -176,6 +176,9 @@ class UCATPlant(Plant):
     input_signals = INPUT
     controlled_signals = FLAT
     channels = (Channel("wrench", WRENCH),)
+    # A 0.5-m robot beyond 100 m, 10 m/s or 20 rad/s yaw rate is a diverged simulation
+    # (the paper scenarios stay below 4 m, 1.8 m/s and 0.4 rad/s).
+    state_bound = np.array([100.0, 10.0, 100.0, 10.0, 1e3, 20.0])
 
     def __init__(self, p: UCATParams, dt: float, xml: tuple[str, ...] = ("ucat", "scene.xml")):
         import mujoco
