@@ -152,6 +152,8 @@ class DisturbanceSignals:
                 self._noise[ch] = samples if prev is None else prev + samples
             else:
                 self._det.append((ch, self._compile(term, n, where)))
+        self._values = {ch: [val for c, (val, _) in self._det if c == ch]
+                        for ch in self.channels}
 
     @staticmethod
     def _noise_samples(term, n, n_steps, dt, rng, where):
@@ -192,12 +194,14 @@ class DisturbanceSignals:
         raise ConfigError(f"{where}: unsupported disturbance term {term!r}")
 
     def value(self, n: int, t: float) -> dict[str, np.ndarray]:
-        out = {ch: np.zeros(k) for ch, k in self.channels.items()}
-        for ch, (val, _) in self._det:
-            out[ch] = out[ch] + val(t)
-        for ch, samples in self._noise.items():
-            if samples is not None:
-                out[ch] = out[ch] + samples[n]
+        # Called every physics step: one fresh array per channel, no other allocation.
+        out = {}
+        for ch, k in self.channels.items():
+            noise = self._noise[ch]
+            acc = noise[n].copy() if noise is not None else np.zeros(k)
+            for val in self._values[ch]:
+                acc += val(t)
+            out[ch] = acc
         return out
 
     def derivative(self, t: float) -> dict[str, np.ndarray]:
