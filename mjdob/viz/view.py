@@ -301,9 +301,12 @@ def record(view: View) -> tuple:
     """Draw ``view`` into an offline visualizer and key every frame into one animation."""
     vis, win = offline_visualizer()
     view.draw(vis)
-    sink = AnimationSink(view.replay.fps)
-    for i in range(view.replay.rows.size):
-        sink.frame = i
+    rep = view.replay
+    sink = AnimationSink(rep.fps)
+    t = rep.times
+    for i in range(rep.rows.size):
+        # keyed at the recorded time of the row shown (rows sit on the tick grid)
+        sink.frame = float((t[i] - t[0]) / rep.speed * rep.fps)
         view.update(sink, i)
     vis.set_animation(sink.anim, play=True, repetitions=1)
     return vis, win
