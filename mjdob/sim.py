@@ -11,6 +11,7 @@ Every controller tick k (t_k = k * dt_control)::
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -65,11 +66,6 @@ class _Recorder:
         self.arrays["event"] = np.zeros(n)
         self.rows = 0
 
-    def put(self, k: int, **values) -> None:
-        for key, v in values.items():
-            self.arrays[key][k] = v
-        self.rows = k + 1
-
     def finish(self) -> dict[str, np.ndarray]:
         return {k: v[: self.rows] for k, v in self.arrays.items()}
 
@@ -107,24 +103,49 @@ def run(scenario: Scenario, progress: Progress | None = None) -> Result:
         parts.plant.close()
 
 
-def _loop(scenario: Scenario, parts: Parts, progress: Progress | None) -> Result:
-    plant, obs, ctrl, ref, dist = (parts.plant, parts.observer, parts.controller,
-                                   parts.reference, parts.disturbances)
-    signals = _signals(parts, scenario)
-    n_ticks = scenario.n_ticks + 1
-    sizes = {k: len(s) for k, s in signals.items() if k not in ("t", "event")}
-    rec = _Recorder(n_ticks, sizes)
-    noise = np.asarray(scenario.noise, dtype=float)
+def _check_noise(noise: np.ndarray, plant: Plant) -> None:
     p = len(plant.output_signals)
     if noise.size not in (0, 1, p):
         from .errors import ConfigError
         raise ConfigError(f"noise: expected 0, 1 or {p} standard deviations "
                           f"(one per output {', '.join(plant.output_signals.labels)}), "
                           f"got {noise.size}")
-    T, sub, dt = scenario.dt_control, scenario.substeps, plant.dt
+
+
+def _check_state(x: np.ndarray, plant: Plant, t: float) -> None:
+    """Stop a run whose state is not finite or beyond the plant's validity bound."""
+    if not math.isfinite(float(x.sum())):
+        raise PlantFailure(f"plant state is not finite at t = {t:.6g} s")
+    bound = plant.state_bound
+    if bound is not None and (np.abs(x) > bound).any():
+        i = int(np.argmax(np.abs(x) / bound))
+        sig = plant.state_signals
+        raise PlantFailure(f"diverged: |{sig.labels[i]}| = {abs(x[i]):.4g} {sig.units[i]} "
+                           f"exceeds the plant's validity bound {bound[i]:.4g} at t = {t:.6g} s")
+
+
+def _observe(obs: Observer | None, k: int, y, u, T: float, rho: int):
+    if obs is None:
+        return NoEstimate(np.zeros(rho))
+    if k == 0:
+        obs.reset(y, u)
+    else:
+        obs.update(y, u, T)
+    return obs.estimate()
+
+
+def _loop(scenario: Scenario, parts: Parts, progress: Progress | None) -> Result:
+    plant, obs, ctrl, ref, dist = (parts.plant, parts.observer, parts.controller,
+                                   parts.reference, parts.disturbances)
+    signals = _signals(parts, scenario)
+    n_ticks = scenario.n_ticks + 1
+    rec = _Recorder(n_ticks, {k: len(s) for k, s in signals.items() if k not in ("t", "event")})
+    A = rec.arrays
+    noise = np.asarray(scenario.noise, dtype=float)
+    _check_noise(noise, plant)
+    T, sub = scenario.dt_control, scenario.substeps
     rho = len(parts.nominal.disturbance)
     lo, hi = plant.input_low, plant.input_high
-    bound = plant.state_bound
     status, failure = "ok", ""
     plant.reset()
     u = np.zeros(len(plant.input_signals))
@@ -136,40 +157,32 @@ def _loop(scenario: Scenario, parts: Parts, progress: Progress | None) -> Result
                 t = k * T
                 y = plant.measure()
                 if noise.size:
-                    y = y + noise * parts.noise_rng.standard_normal(p)
-                if obs is None:
-                    est = NoEstimate(np.zeros(rho))
-                elif k == 0:
-                    obs.reset(y, u)
-                    est = obs.estimate()
-                else:
-                    obs.update(y, u, T)
-                    est = obs.estimate()
+                    y = y + noise * parts.noise_rng.standard_normal(len(y))
+                est = _observe(obs, k, y, u, T, rho)
                 if k == 0:
                     ctrl.reset(t, y, est)
                 out = ctrl.step(t, y, est)
                 u_cmd = np.asarray(out.u, dtype=float)
-                if not np.all(np.isfinite(u_cmd)):
+                if not math.isfinite(float(u_cmd.sum())):
                     raise PlantFailure(f"controller returned a non-finite input {u_cmd} at "
                                        f"t = {t:.6g} s")
-                u = np.clip(u_cmd, lo, hi)
+                u = np.minimum(np.maximum(u_cmd, lo), hi)
                 d = dist.value(n, plant.time)  # held over the first physics step too
                 x = plant.state()
-                if not np.all(np.isfinite(x)):
-                    raise PlantFailure(f"plant state is not finite at t = {t:.6g} s")
-                if bound is not None and np.any(np.abs(x) > bound):
-                    i = int(np.argmax(np.abs(x) / bound))
-                    raise PlantFailure(
-                        f"diverged: |{plant.state_signals.labels[i]}| = {abs(x[i]):.4g} "
-                        f"{plant.state_signals.units[i]} exceeds the plant's validity bound "
-                        f"{bound[i]:.4g} at t = {t:.6g} s")
-                rec.put(k, t=t, x=x, y=y, u=u, saturated=(u != u_cmd) | (u <= lo) | (u >= hi),
-                        d=_concat(d), d_dot=_concat(dist.derivative(t)),
-                        w=plant.nominal_disturbance(d),
-                        w_hat=est.flat() if obs is not None else np.zeros(0),
-                        x_hat=est.x if (obs is not None and est.x is not None) else np.zeros(0),
-                        z=plant.controlled(), y_ref=ref(t), event=float(out.event),
-                        extra=np.array(list(plant.extras().values()), dtype=float))
+                _check_state(x, plant, t)
+                # record tick k (rows are preallocated; assignment copies)
+                A["t"][k], A["x"][k], A["y"][k], A["u"][k] = t, x, y, u
+                A["saturated"][k] = (u != u_cmd) | (u <= lo) | (u >= hi)
+                A["d"][k], A["d_dot"][k] = _concat(d), _concat(dist.derivative(t))
+                A["w"][k] = plant.nominal_disturbance(d)
+                if obs is not None:
+                    A["w_hat"][k] = est.flat()
+                    if est.x is not None:
+                        A["x_hat"][k] = est.x
+                A["z"][k], A["y_ref"][k], A["event"][k] = plant.controlled(), ref(t), out.event
+                if A["extra"].shape[1]:
+                    A["extra"][k] = list(plant.extras().values())
+                rec.rows = k + 1
                 if progress is not None and (k % every == 0 or k == n_ticks - 1):
                     progress(k + 1, n_ticks)
                 if k == n_ticks - 1:

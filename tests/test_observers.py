@@ -94,32 +94,32 @@ def equilibrium(model, u, w):
     return np.linalg.solve(M, -b)
 
 
-def simulate_eso(eso, model, w_of_t, T=1.0, hours=12.0, u=0.2):
-    """Run the nominal HVAC open loop (fine RK4) with load w(t), feeding x1 to the ESO;
-    the plant starts at its equilibrium for the initial load."""
-    x = equilibrium(model, u, w_of_t(0.0))
-    eso.reset(x[:1], np.array([u]))
+def simulate_eso(eso, model, w0, slope=0.0, T=1.0, hours=12.0, u=0.2):
+    """Run the nominal HVAC open loop with load w(t) = w0 + slope t, feeding x1 to the ESO;
+    the plant (written out here, eq. (21) at fixed u) is propagated exactly by one matrix
+    exponential of the augmented linear system, and starts at its equilibrium for w0."""
+    p = model.p
+    a = p.cp / p.C1 * u
+    M = np.zeros((5, 5))          # state (x1, x2, w, slope, 1)
+    M[0, :] = [-a - 1 / (p.C1 * p.R) - 1 / (p.C1 * p.Ro), 1 / (p.C1 * p.R), 1.0, 0.0,
+               a * p.Ts + p.To / (p.C1 * p.Ro)]
+    M[1, :2] = [1 / (p.C2 * p.R), -1 / (p.C2 * p.R)]
+    M[2, 3] = 1.0
+    Phi = scipy.linalg.expm(M * T)
+    s = np.concatenate([equilibrium(model, u, w0), [w0, slope, 1.0]])
+    eso.reset(s[:1], np.array([u]))
     n = int(hours * 3600 / T)
     err = np.empty(n)
     for k in range(n):
-        t = k * T
-        h = T / 10
-        for j in range(10):  # plant: RK4 with w evaluated at each stage time
-            tt = t + j * h
-            f = lambda s, xx: model.dynamics(xx, np.array([u]), np.array([w_of_t(s)]))  # noqa
-            k1 = f(tt, x)
-            k2 = f(tt + h / 2, x + h / 2 * k1)
-            k3 = f(tt + h / 2, x + h / 2 * k2)
-            k4 = f(tt + h, x + h * k3)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        eso.update(x[:1], np.array([u]), T)
-        err[k] = w_of_t(t + T) - eso.estimate().w[0]
+        s = Phi @ s
+        eso.update(s[:1], np.array([u]), T)
+        err[k] = s[2] - eso.estimate().w[0]
     return err
 
 
 def test_eso_estimates_a_constant_load_exactly():
     model, eso = hvac_eso()
-    err = simulate_eso(eso, model, lambda t: 40 / 3600)
+    err = simulate_eso(eso, model, 40 / 3600)
     assert abs(err[-1]) < 1e-6 * 40 / 3600 + 1e-12
 
 
@@ -128,7 +128,7 @@ def test_eso_lag_on_a_ramp_matches_the_linear_prediction():
     the reading notes describe, predicted by linear algebra, not by the code under test."""
     model, eso = hvac_eso()
     a = 10 / 3600 / 3600   # 10 K/h per hour
-    err = simulate_eso(eso, model, lambda t: a * t)
+    err = simulate_eso(eso, model, 0.0, slope=a)
     predicted = -np.linalg.solve(eso.ALC, np.array([0, 0, a]))[2]
     assert err[-1] == pytest.approx(predicted, rel=0.02)
     assert abs(err[-1]) > 1e-4  # the lag is real and visible, K/s
