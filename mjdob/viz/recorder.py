@@ -81,8 +81,8 @@ _PAGE = """<!DOCTYPE html>
 <style>
   body {{ margin: 0; }}
   #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-  #mjdob-legend {{ position: absolute; left: 8px; top: 8px; max-width: 46vw; padding: 6px 9px;
-    font: 13px/1.35 sans-serif; color: #111; background: rgba(255,255,255,0.82);
+  #mjdob-legend {{ position: absolute; left: 8px; bottom: 8px; max-width: 40vw; padding: 5px 8px;
+    font: 12px/1.3 sans-serif; color: #111; background: rgba(255,255,255,0.82);
     border-radius: 4px; pointer-events: none; }}
   #mjdob-legend b {{ font-size: 14px; }}
   #mjdob-time {{ white-space: pre; font-family: monospace; }}
@@ -103,7 +103,9 @@ function mjdobBytes(s) {{
 // guaranteed)
 for (var i = 0; i < mjdobCommands.length; i++) viewer.handle_command_bytearray(mjdobBytes(mjdobCommands[i]));
 var mjdobTime = {time_js};
-// "#t=SECONDS" in the URL: show that moment of the run, paused (for screenshots and links)
+// "#t=SECONDS" in the URL: show that moment of the run, paused (for screenshots and
+// links); "#...&nolegend": no legend box
+if (/nolegend/.test(window.location.hash)) document.getElementById("mjdob-legend").style.display = "none";
 var mjdobAt = /[#&]t=([0-9.eE+-]+)/.exec(window.location.hash);
 if (mjdobAt && viewer.animator.actions.length) {{
   viewer.animator.pause();
@@ -171,15 +173,18 @@ def camera_pose(points: np.ndarray, direction=CAMERA_DIRECTION,
 def frame_camera(vis, points: np.ndarray, hide_grid: bool = False) -> None:
     """Aim meshcat's default camera at the box around ``points`` (N, 3) (:func:`camera_pose`).
 
-    The orbit target is the origin of ``/Cameras/default``; the camera sits in the child
-    frame ``rotated`` (y up), i.e. world offset (dx, dy, dz) is local (dx, dz, -dy).
+    meshcat's orbit controls always look at the origin of the three.js world (their
+    ``lookAt`` target is a world point), so instead of moving the camera the whole drawing
+    (``/meshcat``) is shifted by -centre and the camera sits at the offset from the origin,
+    in the frame ``/Cameras/default/rotated`` (y up): world (dx, dy, dz) is local
+    (dx, dz, -dy). Orbiting then turns about the centre of interest.
     """
     if points.size == 0:
         return
     centre, d = camera_pose(points)
     T = np.eye(4)
-    T[:3, 3] = centre
-    vis["/Cameras/default"].set_transform(T)
+    T[:3, 3] = -centre
+    vis["/meshcat"].set_transform(T)
     vis["/Cameras/default/rotated/<object>"].set_property("position", [d[0], d[2], -d[1]])
     if hide_grid:
         vis["/Grid"].set_property("visible", False)
