@@ -124,3 +124,28 @@ def test_ucat_hull_drawn_where_the_recording_puts_it(recording, capsys):
     u, v, _ = hull_pixel(res, view, 10.0)
     win = (slice(int(v) - 4, int(v) + 5), slice(int(u) - 4, int(u) + 5))
     assert masks[10.0][win].mean() > 0.5 and masks[0.0][win].mean() < 0.1
+
+
+def test_every_geom_type_is_drawn_in_the_browser(capsys):
+    """The all-geom fixture of test_viz.py in the browser: the yellow ellipsoid (material
+    colour) and the blue box (own rgba over a grey material) are both on screen. The
+    screenshot is kept for a person to check the cylinder's flat ends and the capsule's
+    round ones."""
+    browser = chromium()
+    import mujoco
+    from test_viz import FIXTURE_XML, fixture_result, identity_qpos
+    model = mujoco.MjModel.from_xml_string(FIXTURE_XML)
+    view = build_view(fixture_result(model), speed=1.0, model=model, qpos_fn=identity_qpos)
+    ARTIFACTS.mkdir(exist_ok=True)
+    html = write_html(view, ARTIFACTS / "all-geoms.html")
+    png = ARTIFACTS / "all-geoms.png"
+    png.unlink(missing_ok=True)
+    img = screenshot(browser, f"{html.resolve().as_uri()}#t=0&nolegend", png)
+    with capsys.disabled():
+        print(f"\n  screenshot: {png}")
+    yellow = hull_coloured(img).sum()
+    px = img.reshape(-1, 3).astype(int)
+    # rgba 0.1 0.2 0.9 lit: r/b ~ 0.11, g/b ~ 0.22 (the sky gradient has r/b >= 0.22)
+    r, g, b = px.T
+    blue = np.sum((b > 100) & (r < 0.16 * b) & (g > 0.12 * b) & (g < 0.32 * b))
+    assert yellow > 500 and blue > 30, (yellow, blue)

@@ -196,7 +196,10 @@ def _ucat_overlays(view: View) -> None:
     view.legend.append("orange line: travelled path of the hull")
     _add_force_arrow(view, b, 1.0, " (Fx, Fy on the hull, drawn 0.2 m above it)", lift=0.2)
     _add_events(view, b, 0.04, offset=(0, 0, 0.2))
-    view.legend.append("yellow: U-CAT hull (ellipsoid 0.48 x 0.34 x 0.24 m), 4 fins")
+    g = mujoco.mj_name2id(rep.model, mujoco.mjtObj.mjOBJ_GEOM, HULL_BODY)
+    if g >= 0:
+        dims = " x ".join(f"{2 * s:.2g}" for s in rep.model.geom_size[g])
+        view.legend.append(f"yellow: U-CAT hull ({dims} m)")
     if "X" in labels and "Y" in labels:
         err = np.hypot(r.column("z", "X") - ref[:, labels.index("X")],
                        r.column("z", "Y") - ref[:, labels.index("Y")])[rep.rows]
@@ -282,7 +285,8 @@ def _hvac_view(rep: Replay) -> View:
     u = r.u[rep.rows, 0]
     u_max = float(r.spec.get("params", {}).get("u_max", np.max(r.u) or 1.0))
     room = ov.Room(x1, x2, lo, hi, u, u_max)
-    view = View(rep, [room], focus=np.array([-room.size / 2, room.size / 2 * [1, 1, 2]]))
+    view = View(rep, [room], focus=np.array([-room.size / 2, room.size / 2 * [1, 1, 2]]),
+                has_floor=True)  # the room's own floor: no grid through it
     view.legend += [
         _time_line(rep),
         "HVAC has no MJCF model: a stand-in room (5 x 4 x 2.6 m, for the picture only)",
