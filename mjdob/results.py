@@ -130,9 +130,16 @@ class _atomic:
     def __exit__(self, exc_type, exc, tb) -> None:
         self.fh.close()
         if exc_type is None:
+            os.chmod(self.tmp, 0o666 & ~_umask())  # mkstemp makes it private; use the umask
             os.replace(self.tmp, self.path)
         else:
             os.unlink(self.tmp)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

@@ -32,6 +32,15 @@ def test_save_and_load_round_trip(toy_result, tmp_path):
             assert key in npz.files
 
 
+def test_written_files_follow_the_umask(toy_result, tmp_path):
+    import os
+    toy_result.save(tmp_path)
+    mask = os.umask(0)
+    os.umask(mask)
+    for name in ("result.npz", "summary.json"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~mask
+
+
 def test_a_failed_write_leaves_no_file_that_looks_complete(toy_result, tmp_path, monkeypatch):
     def broken(*args, **kwargs):
         raise OSError("disk full")
