@@ -116,7 +116,8 @@ def test_ucat_hull_drawn_where_the_recording_puts_it(recording, capsys):
         with capsys.disabled():
             print(f"  t = {t_show:g} s: hull at pixel ({u:.0f}, {v:.0f}), radius {rad:.1f} px; "
                   f"hull-coloured: {inside} px = {100 * mask[near].mean():.1f} % of the window "
-                  f"({100 * inside / (np.pi * rad ** 2):.0f} % of the disc), {outside} px elsewhere")
+                  f"({100 * inside / (np.pi * rad ** 2):.0f} % of the disc), "
+                  f"{outside} px elsewhere")
         # seen obliquely, partly behind fins, dome and the force arrow: a sixth of the disc
         assert inside >= np.pi * rad ** 2 / 6, "hull colour missing where the hull is"
         assert outside <= 0.1 * inside, "hull colour where the hull is not"

@@ -146,7 +146,8 @@ def geom_rgba(model: mujoco.MjModel, g: int) -> np.ndarray:
 
 def texture_mean_rgb(model: mujoco.MjModel, mat: int) -> np.ndarray:
     """Mean colour in [0, 1] of a material's RGB texture (ones when it has none)."""
-    tex = int(np.max(model.mat_texid[mat])) if model.mat_texid.ndim == 2 else int(model.mat_texid[mat])
+    ids = np.atleast_1d(model.mat_texid[mat])   # one per texture role in MuJoCo >= 3.2
+    tex = int(np.max(ids))
     if tex < 0:
         return np.ones(3, dtype=np.float32)
     n = int(model.tex_width[tex] * model.tex_height[tex])

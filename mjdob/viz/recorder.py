@@ -101,11 +101,13 @@ function mjdobBytes(s) {{
 }}
 // in order and synchronously (meshcat's own static page uses fetch(), whose order is not
 // guaranteed)
-for (var i = 0; i < mjdobCommands.length; i++) viewer.handle_command_bytearray(mjdobBytes(mjdobCommands[i]));
+for (var i = 0; i < mjdobCommands.length; i++)
+  viewer.handle_command_bytearray(mjdobBytes(mjdobCommands[i]));
 var mjdobTime = {time_js};
 // "#t=SECONDS" in the URL: show that moment of the run, paused (for screenshots and
 // links); "#...&nolegend": no legend box
-if (/nolegend/.test(window.location.hash)) document.getElementById("mjdob-legend").style.display = "none";
+if (/nolegend/.test(window.location.hash))
+  document.getElementById("mjdob-legend").style.display = "none";
 var mjdobAt = /[#&]t=([0-9.eE+-]+)/.exec(window.location.hash);
 if (mjdobAt && viewer.animator.actions.length) {{
   viewer.animator.pause();
@@ -114,7 +116,9 @@ if (mjdobAt && viewer.animator.actions.length) {{
 }}
 setInterval(function () {{
   var t = mjdobTime.t0 + viewer.animator.time * mjdobTime.speed;
-  var text = "t = " + t.toFixed(mjdobTime.digits) + " s  (playing at " + mjdobTime.speed_text + ")";
+  var text = "t = " + t.toFixed(mjdobTime.digits) + " s" +
+    (mjdobTime.hours ? " = " + (t / 3600).toFixed(2) + " h" : "") +
+    "  (playing at " + mjdobTime.speed_text + ")";
   var i = Math.round(viewer.animator.time * mjdobTime.fps);
   mjdobTime.readouts.forEach(function (r) {{
     var v = r.values[Math.max(0, Math.min(r.values.length - 1, i))];
@@ -140,7 +144,8 @@ def html_page(window: RecordingWindow, title: str, legend: list[str], t0: float 
               "values": [float(f"{v:.4g}") for v in np.asarray(vals, dtype=float)]}
              for lab, unit, vals in readouts]
     time_js = json.dumps({"t0": float(t0), "speed": float(speed), "digits": digits,
-                          "speed_text": speed_text, "fps": float(fps), "readouts": reads})
+                          "speed_text": speed_text, "fps": float(fps), "readouts": reads,
+                          "hours": speed >= 100})
     return _PAGE.format(title=html.escape(title),
                         legend="<br>".join(html.escape(line) for line in legend),
                         viewer_js=VIEWER_JS.read_text(), commands=json.dumps(cmds),

@@ -210,7 +210,8 @@ def world_points(model: mujoco.MjModel, body_T: np.ndarray, groups=(0, 1, 2),
     given) over all frames, for framing the camera."""
     pts = []
     for g in range(model.ngeom):
-        if not geo.visible_geom(model, g, groups) or model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+        if (not geo.visible_geom(model, g, groups)
+                or model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE):
             continue
         if bodies is not None and model.geom_bodyid[g] not in bodies:
             continue

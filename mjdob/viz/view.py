@@ -106,7 +106,9 @@ def _model_view(rep: Replay) -> View:
 def _time_line(rep: Replay) -> str:
     r = rep.result
     status = "" if r.status == "ok" else f" — run FAILED: {r.failure}"
-    return f"{r.name or 'run'}: {r.t[-1] - r.t[0]:.4g} s recorded, {rep.rows.size} frames{status}"
+    span = float(r.t[-1] - r.t[0]) if r.t.size else 0.0
+    hours = f" ({span / 3600:.3g} h)" if span >= 7200 else ""
+    return f"{r.name or 'run'}: {span:.4g} s{hours} recorded, {rep.rows.size} frames{status}"
 
 
 def _body(model: mujoco.MjModel, name: str) -> int:
