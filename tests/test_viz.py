@@ -490,3 +490,63 @@ def test_live_server_is_loopback_only_and_always_stopped(model):
     finally:
         LiveServer.__init__ = real
     assert procs and procs[0].poll() is not None
+
+
+def _children(pid: int) -> list[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(p) for p in path.read_text().split()] if path.exists() else []
+
+
+@pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux /proc")
+def test_cli_view_plays_to_a_browser_stays_up_and_cleans_up(tmp_path):
+    """``mjdob view``: prints the URL, streams the run to a connected page (here a bare
+    websocket client), keeps serving after the run has played, and on Ctrl-C exits with
+    its server process gone."""
+    import asyncio
+    import signal
+    import subprocess
+    import time
+
+    from tornado.websocket import websocket_connect
+    proc = subprocess.Popen([sys.executable, "-m", "mjdob.cli", "view", "ucat-paper",
+                             "--set", "horizon=1", "--speed", "4"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            cwd=tmp_path)
+    try:
+        line = proc.stdout.readline()
+        url = re.search(r"http://127\.0\.0\.1:(\d+)/static/", line)
+        assert url, line
+        server = _children(proc.pid)
+        assert len(server) == 1
+
+        async def listen() -> list[dict]:
+            ws = await websocket_connect(f"ws://127.0.0.1:{url.group(1)}/")
+            got, t_end = [], time.monotonic() + 8.0
+            while time.monotonic() < t_end:
+                try:
+                    msg = await asyncio.wait_for(ws.read_message(), 0.5)
+                except asyncio.TimeoutError:
+                    continue
+                if msg is not None:
+                    got.append(umsgpack.unpackb(msg))
+            ws.close()
+            return got
+        got = asyncio.run(listen())
+        drawn = {m["path"] for m in got if m["type"] == "set_object"}
+        assert "/meshcat/mjdob/model/hull/hull" in drawn
+        hull = [m for m in got if m["type"] == "set_transform"
+                and m["path"] == "/meshcat/mjdob/model/hull"]
+        # 1 s at 4x real time and 30 frames/s: 8 frames a loop, a loop every ~2.3 s, the
+        # first 1.5 s after the page connected
+        assert len(hull) >= 2 * 8, len(hull)
+        assert proc.poll() is None  # still up after playing
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130 and "interrupted" in out
+    time.sleep(0.5)
+    assert all(not Path(f"/proc/{p}").exists() or "zombie" in
+               Path(f"/proc/{p}/status").read_text().lower() for p in server)

@@ -24,6 +24,15 @@ def _bridge_class():
             app.listen = lambda port, **kw: listen(port, address=HOST, **kw)
             return app
 
+        def handle_zmq(self, frames):
+            # "clients": how many pages are connected, answered at once. meshcat's own
+            # "wait" answers later from a callback on the raw socket, after which the
+            # ZMQ stream stops seeing requests (the next command never gets its reply).
+            if frames[0] == b"clients":
+                self.zmq_socket.send(str(len(self.websocket_pool)).encode())
+            else:
+                super().handle_zmq(frames)
+
     return LoopbackBridge
 
 
@@ -44,6 +53,12 @@ def main() -> None:
         bridge.run()
     except KeyboardInterrupt:
         pass
+
+
+def clients(window) -> int:
+    """Number of pages connected to the server behind ``window`` (a ``ViewerWindow``)."""
+    window.zmq_socket.send(b"clients")
+    return int(window.zmq_socket.recv().decode())
 
 
 def start(timeout: float = 30.0) -> tuple[subprocess.Popen, str, str]:

@@ -400,12 +400,14 @@ def play_live(view: View, vis, loops: int | None = None, out=sys.stdout,
     Playing starts once a browser is connected, ``settle`` seconds later: a page that
     receives a stream of updates while it is still building the scene was seen (headless
     Chromium, software WebGL) to keep its default camera."""
+    from .meshcat_server import clients
     view.draw(vis)
     sink = LiveSink(vis)
     view.update(sink, 0)
     if wait_for_browser:
         print("  waiting for a browser to connect ...", file=out, flush=True)
-        vis.wait()
+        while clients(vis.window) == 0:
+            sleep(0.2)
         sleep(settle)
     rep = view.replay
     sent, n = 0, 0
