@@ -380,6 +380,16 @@ def test_amb_gauge_magnifies_x1_to_the_clearance(short):
     T = np.array(umsgpack.unpackb(stops[0]["transform"])["matrix"]).reshape(4, 4).T
     box = umsgpack.unpackb(stops[0]["object"])["object"]["geometries"][0]
     assert T[0, 3] - box["width"] / 2 - gauge.c[0] == pytest.approx(gain * clearance)
+    # touchdowns (the plant's 'contact' flag rising) are marked on the gauge, once each
+    contact = res.column("extra", "contact")
+    assert contact.max() == 0
+    i = res.signals["extra"].labels.index("contact")
+    res.arrays["extra"] = res.extra.copy()
+    rows = view.replay.rows
+    for a, b in ((rows[3], rows[5]), (rows[9], rows[10])):
+        res.arrays["extra"][a:b, i] = 1.0
+    marks = next(L for L in build_view(res).layers if type(L).__name__ == "EventMarks")
+    assert list(marks.frames) == [3, 9]
 
 
 def test_hvac_room_colours_follow_the_temperatures(short):

@@ -150,7 +150,8 @@ def _add_force_arrow(view: View, body: int, size: float, where: str = "",
                        f"(largest {peak:.3g} N)")
 
 
-def _add_events(view: View, body: int, radius: float, offset=(0.0, 0.0, 0.0)) -> None:
+def _add_events(view: View, body: int, radius: float, offset=(0.0, 0.0, 0.0),
+                where: str = "") -> None:
     rep = view.replay
     ev = np.flatnonzero(rep.result.event > 0)
     if ev.size == 0 or body < 0:
@@ -161,7 +162,7 @@ def _add_events(view: View, body: int, radius: float, offset=(0.0, 0.0, 0.0)) ->
     layer = ov.EventMarks(rep, pos, frames, radius)
     view.layers.append(layer)
     more = f" ({layer.dropped} more not drawn)" if layer.dropped else ""
-    view.legend.append(f"purple dots: {ev.size} events (controller replanned){more}")
+    view.legend.append(f"purple dots{where}: {ev.size} events (controller replanned){more}")
 
 
 def _generic_overlays(view: View) -> None:
@@ -197,7 +198,7 @@ def _ucat_overlays(view: View) -> None:
     view.layers.append(ov.Trail(rep, pos))
     view.legend.append("orange line: travelled path of the hull")
     _add_force_arrow(view, b, 1.0, " (Fx, Fy on the hull, drawn 0.2 m above it)", lift=0.2)
-    _add_events(view, b, 0.04, offset=(0, 0, 0.2))
+    _add_events(view, b, 0.04, offset=(0, 0, 0.2), where=" (0.2 m above the hull's place)")
     g = mujoco.mj_name2id(rep.model, mujoco.mjtObj.mjOBJ_GEOM, HULL_BODY)
     if g >= 0:
         dims = " x ".join(f"{2 * s:.2g}" for s in rep.model.geom_size[g])
