@@ -140,7 +140,9 @@ def cmd_view(args) -> int:
         if not res.ok:
             print(f"note: the run failed ({res.failure}); showing what was recorded",
                   file=sys.stderr)
-        view = build_view(res, speed=args.speed)
+        # live: real time unless --speed; a recording picks a watchable speed and says so
+        speed = args.speed if (args.speed or args.html) else 1.0
+        view = build_view(res, speed=speed)
         print(f"playing {res.name}: {view.replay.rows.size} frames at "
               f"{view.replay.speed:.3g}x real time", file=sys.stderr)
         return view
@@ -215,7 +217,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--result", metavar="DIR", help="replay a saved run (result.npz and "
                                                    "summary.json) instead of running")
     s.add_argument("--speed", type=float, help="simulated seconds per second (default: "
-                   "real time; runs longer than 60 s and AMB runs get a stated other speed)")
+                   "real time; with --html, runs longer than 60 s play in 60 s and AMB "
+                   "runs at 0.1x, as the page states)")
     s.add_argument("--html", metavar="FILE", help="write one self-contained HTML file "
                                                   "instead of starting a viewer")
     s.set_defaults(fn=cmd_view)

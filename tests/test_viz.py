@@ -340,15 +340,18 @@ def test_replay_from_loaded_npz_reads_nothing_else(short, tmp_path, monkeypatch)
     _forbid(monkeypatch)
     loaded = Result.load(tmp_path / "run")
     opened: list[str] = []
+    active = [True]
 
     def audit(event, args):
-        if event == "open" and isinstance(args[0], (str, bytes, os.PathLike)):
+        if active[0] and event == "open" and isinstance(args[0], (str, bytes, os.PathLike)):
             opened.append(os.fsdecode(args[0]))
-    sys.addaudithook(audit)  # hooks cannot be removed: it only collects while enabled
-    start = len(opened)
-    view = build_view(loaded, speed=1.0)
-    out = write_html(view, tmp_path / "view.html")
-    files = {Path(p).resolve() for p in opened[start:] if not p.endswith((".py", ".pyc", ".so"))}
+    sys.addaudithook(audit)  # hooks cannot be removed: it collects only while active
+    try:
+        view = build_view(loaded, speed=1.0)
+        out = write_html(view, tmp_path / "view.html")
+    finally:
+        active[0] = False
+    files = {Path(p).resolve() for p in opened if not p.endswith((".py", ".pyc", ".so"))}
     from mjdob.paths import xml_models_dir
     from mjdob.viz.recorder import VIEWER_JS
     allowed = (xml_models_dir().resolve(), (tmp_path / "run").resolve(), VIEWER_JS.resolve())
