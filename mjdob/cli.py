@@ -132,7 +132,11 @@ def cmd_view(args) -> int:
     def make_view():
         if args.result:
             from .results import Result
-            res = Result.load(args.result)
+            folder = Path(args.result)
+            if not ((folder / "result.npz").is_file() and (folder / "summary.json").is_file()):
+                raise ConfigError(f"--result: {folder} holds no result.npz and summary.json "
+                                  "(a folder written by 'mjdob run')")
+            res = Result.load(folder)
         else:
             from .sim import run
             sc = load_scenario(args.scenario, args.set)

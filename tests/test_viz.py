@@ -423,6 +423,7 @@ def test_ucat_overlays_and_cli_html(tmp_path, short):
     text = out.read_text()
     assert out.stat().st_size > 500_000 and "reference path" in text and "travelled path" in text
     assert main(["view"]) == 2 and main(["view", "ucat-paper", "--speed", "0"]) == 2
+    assert main(["view", "--result", str(tmp_path / "none"), "--html", str(out)]) == 2
 
 
 def test_reproduce_hook_writes_one_page_per_scenario(short, tmp_path):
