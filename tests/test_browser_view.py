@@ -46,7 +46,8 @@ def screenshot(browser: str, url: str, out: Path) -> np.ndarray:
         cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader",
                "--enable-unsafe-swiftshader", "--disable-background-networking",
                "--disable-component-update", "--disable-sync", "--no-first-run",
-               "--disable-extensions", "--hide-scrollbars", f"--user-data-dir={profile}",
+               "--disable-extensions", "--hide-scrollbars", "--disable-dev-shm-usage",
+               f"--user-data-dir={profile}",
                f"--window-size={W},{H}", "--virtual-time-budget=5000",
                f"--screenshot={out}", url]
         proc = subprocess.run(cmd, capture_output=True, timeout=180)
