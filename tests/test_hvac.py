@@ -98,3 +98,34 @@ def test_building_control_period_diverges_and_is_reported_as_failed(short):
     res = run(short("hvac-paper", 6 * HOUR, "dt_control=60.0", "dt_physics=60.0"))
     assert res.status == "failed" and "diverged" in res.failure
     assert len(res.t) > 1 and np.all(np.abs(res.x) <= 200.0)
+
+
+def _last8h_error(res):
+    last = res.t >= 16 * HOUR
+    return np.abs(res.column("x", "x1")[last] - 20.0)
+
+
+def _mismatched(name, param, rel):
+    # 1-s controller period: the loop holds to 10 s (a 0.1-s run differs by < 1 mK here),
+    # so the 24-h sweep costs a tenth of the paper's 0.1 s.
+    return run(mjdob.apply_overrides(mjdob.get_scenario(name), [
+        f"mismatch.{param}={rel}", "dt_control=1.0", "dt_physics=1.0"]))
+
+
+MISMATCH = [(p, r) for p in ("C1", "C2", "R", "Ro", "cp") for r in (-0.2, 0.2)]
+FAST = [("R", 0.2), ("C2", -0.2)]
+
+
+@pytest.mark.parametrize("param, rel", [
+    pytest.param(p, r, marks=() if (p, r) in FAST else pytest.mark.slow) for p, r in MISMATCH])
+def test_twenty_percent_model_error_with_the_estimate(param, rel):
+    """A wrong parameter is partly a mismatched disturbance (it also acts on x2, where the
+    ESO's w does not enter), so the 0.5 K of the nominal case is not kept: measured up to
+    1.93 K (cp +20 %). With the estimate x1 stays within 2 K of 20 degC over the last 8 h,
+    and on average closer than without the estimate (which may drift *through* 20 degC,
+    so its minimum distance says nothing)."""
+    res = _mismatched("hvac-paper", param, rel)
+    nodob = _mismatched("hvac-paper-nodob", param, rel)
+    assert res.ok and nodob.ok
+    assert np.max(_last8h_error(res)) < 2.0
+    assert np.mean(_last8h_error(res)) < np.mean(_last8h_error(nodob))
