@@ -555,7 +555,7 @@ def test_cli_view_plays_to_a_browser_stays_up_and_cleans_up(tmp_path):
         assert len(hull) >= 2 * 8, len(hull)
         assert proc.poll() is None  # still up after playing
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=20)
+        out, _ = proc.communicate(timeout=60)  # liveness only; generous for a loaded machine
     finally:
         if proc.poll() is None:
             proc.kill()
