@@ -227,13 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                   "instead of starting a viewer")
     s.set_defaults(fn=cmd_view)
 
-    for add in _SUBCOMMANDS:
-        add(sub)
     return p
-
-
-#: further subcommands, ``add(subparsers)``, registered by other modules
-_SUBCOMMANDS: list = []
 
 
 def main(argv: list[str] | None = None) -> int:
