@@ -17,7 +17,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .plants.base import Channel
-from .validation import check_choice, check_finite, from_dict
+from .validation import check_choice, check_finite, tagged_from_dict
 
 
 def _vec(field: str, value, n: int) -> np.ndarray:
@@ -112,13 +112,7 @@ KIND_OF = {cls: name for name, cls in KINDS.items()}
 
 def term_from_dict(data: dict, where: str):
     """One disturbance term from its table; ``kind`` selects the signal type."""
-    if not isinstance(data, dict):
-        raise ConfigError(f"{where}: expected a table with a 'kind', got {data!r}")
-    if "kind" not in data:
-        raise ConfigError(f"{where}.kind: missing; allowed: {', '.join(sorted(KINDS))}")
-    kind = check_choice(f"{where}.kind", data["kind"], KINDS)
-    rest = {k: v for k, v in data.items() if k != "kind"}
-    return from_dict(KINDS[kind], rest, where)
+    return tagged_from_dict(data, where, "kind", KINDS)
 
 
 def term_to_dict(term) -> dict:

@@ -25,7 +25,8 @@ import tomli_w
 from .disturbances import term_from_dict, term_to_dict
 from .errors import ConfigError
 from .registry import OBSERVERS, plant_kind
-from .validation import check_choice, check_finite, check_positive, from_dict, to_plain
+from .validation import (check_choice, check_finite, check_positive, from_dict,
+                         tagged_from_dict, to_plain)
 
 TOP_FIELDS = ("name", "plant", "description", "tags", "params", "mismatch", "disturbances",
               "noise", "observer", "controller", "reference", "horizon", "dt_control",
@@ -115,10 +116,7 @@ class Scenario:
 
     def replace(self, **changes) -> "Scenario":
         """A copy with some fields changed, validated again."""
-        d = self.to_dict()
-        for k, v in changes.items():
-            d[k] = v if not dataclasses.is_dataclass(v) else v
-        return from_spec(d)
+        return from_spec({**self.to_dict(), **changes})
 
 
 def _name_of(components, params) -> str:
@@ -129,15 +127,7 @@ def _name_of(components, params) -> str:
 
 
 def _typed_section(where: str, data: Any, components: dict) -> Any:
-    if dataclasses.is_dataclass(data):
-        return data
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{where}: expected a table with a 'type', got {data!r}")
-    if "type" not in data:
-        raise ConfigError(f"{where}.type: missing; allowed: {', '.join(sorted(components))}")
-    kind = check_choice(f"{where}.type", data["type"], components)
-    rest = {k: v for k, v in data.items() if k != "type"}
-    return from_dict(components[kind].params, rest, where)
+    return tagged_from_dict(data, where, "type", {k: c.params for k, c in components.items()})
 
 
 def from_spec(data: Mapping[str, Any]) -> Scenario:

@@ -19,7 +19,7 @@ import numpy as np
 
 from .disturbances import DisturbanceSignals
 from .errors import PlantFailure
-from .observers.base import Estimate, NoEstimate, Observer
+from .observers.base import NoEstimate, Observer
 from .plants.base import NominalModel, Plant, Signals
 from .registry import OBSERVERS
 from .results import Result, versions

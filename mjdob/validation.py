@@ -133,6 +133,19 @@ def from_dict(cls: type, data: Mapping[str, Any] | None, where: str) -> Any:
     return obj
 
 
+def tagged_from_dict(data: Any, where: str, tag: str, choices: Mapping[str, type]) -> Any:
+    """A table whose ``tag`` field (e.g. ``type`` or ``kind``) picks the dataclass in
+    ``choices`` that the remaining fields build; dataclass instances pass through."""
+    if dataclasses.is_dataclass(data):
+        return data
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{where}: expected a table with a '{tag}', got {data!r}")
+    if tag not in data:
+        raise ConfigError(f"{where}.{tag}: missing; allowed: {', '.join(sorted(choices))}")
+    name = check_choice(f"{where}.{tag}", data[tag], choices)
+    return from_dict(choices[name], {k: v for k, v in data.items() if k != tag}, where)
+
+
 def to_plain(obj: Any) -> Any:
     """Dataclasses, tuples and numpy values -> plain dict/list/float for TOML and JSON."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):

@@ -30,7 +30,7 @@ def _hvac_continuous_loop(sc):
     from mjdob.sim import build
     from mjdob.plants.hvac import rhs
     parts = build(sc)
-    p, model, eso, ctrl = sc.true_params(), parts.nominal, parts.observer, parts.controller
+    p, eso, ctrl = sc.true_params(), parts.observer, parts.controller
     A, L, g = eso.sys.A, eso.L[:, 0], eso.sys.g
     dist = parts.disturbances
     u_max = p.u_max

@@ -80,3 +80,7 @@ class BDO(Observer):
 
     def estimate(self) -> Estimate:
         return Estimate(w=self.w_hat[0].copy(), derivatives=tuple(self.w_hat[1:].copy()))
+
+
+def build_bdo(spec, nominal: NominalModel, scenario) -> BDO:
+    return BDO(nominal, spec.poles, spec.order, spec.x0)

@@ -87,17 +87,3 @@ def build_eso(spec, nominal: NominalModel, scenario) -> ESO:
         raise ConfigError(f"observer.type: 'eso' needs a nominal model in observer form; "
                           f"{type(nominal).__name__} provides no extended_system()")
     return ESO(make(spec.order), spec.poles, spec.x0)
-
-
-def build_bdo(spec, nominal: NominalModel, scenario) -> BDO:
-    from .bdo import BDO
-    return BDO(nominal, spec.poles, spec.order, spec.x0)
-
-
-def _register() -> None:
-    from ..registry import Component, register_observer
-    from ..scenario import ObserverSpec
-    register_observer("none", Component(ObserverSpec, lambda spec, nominal, sc: None,
-                                        "no observer: the controller gets w_hat = 0"))
-    register_observer("eso", Component(ObserverSpec, build_eso, "extended state observer (23)"))
-    register_observer("bdo", Component(ObserverSpec, build_bdo, "generalized BDO (4)"))
