@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -155,7 +156,15 @@ def cmd_view(args) -> int:
         path = write_html(make_view(), args.html)
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, plays offline)")
         return 0
-    serve(make_view)
+    try:
+        serve(make_view)  # stops its server in every case, Ctrl-C included
+    except KeyboardInterrupt:
+        # The server is stopped. Leave without the interpreter's teardown: twice, on a
+        # loaded machine, the process was seen not to exit after Ctrl-C (cause not
+        # localized); skipping finalizers (pyzmq, tornado) rules that place out.
+        print("mjdob: interrupted", file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(130)
     return 0
 
 

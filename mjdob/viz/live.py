@@ -102,15 +102,20 @@ def serve(view: View | Callable[[], View], out=sys.stdout, loops: int | None = N
     ``view`` may be a function making the view (e.g. running the scenario first), so the
     URL is printed before that work starts."""
     server = LiveServer()
-    previous = signal.getsignal(signal.SIGTERM)
+    previous = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
 
     def _term(*_):  # a SIGTERM stops the viewer like Ctrl-C does
         raise KeyboardInterrupt
 
     try:
         signal.signal(signal.SIGTERM, _term)
+        # Ctrl-C must stop the viewer even when started from a shell that ignores SIGINT
+        # for background jobs (Python then leaves SIGINT ignored)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        # ... or from a parent that left them blocked (the mask is inherited across exec)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT, signal.SIGTERM])
     except ValueError:  # not in the main thread
-        previous = None
+        previous = {}
     try:
         print(f"meshcat viewer: {server.web_url}  (open it in a browser; Ctrl-C stops)",
               file=out, flush=True)
@@ -122,5 +127,5 @@ def serve(view: View | Callable[[], View], out=sys.stdout, loops: int | None = N
                          wait_for_browser=wait_for_browser)
     finally:
         server.close()
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
