@@ -161,6 +161,9 @@ class _AMBPlantBase(Plant):
     input_signals = INPUT
     controlled_signals = Signals(("x1", "x4"), ("m", "Wb"))
     channels = CHANNELS
+    # Beyond twice the 0.4-mm air gap the rotor would be inside a magnet, and 0.1 Wb is
+    # ~50x what the iron could carry: a run there has diverged.
+    state_bound = np.array([8e-4, 10.0, 0.1, 0.1])
 
     def __init__(self, p: AMBParams, dt: float):
         self.p, self.dt = p, dt
