@@ -79,70 +79,55 @@ def bench_hvac() -> None:
     print(f"  max |x_sampled - x_continuous| = {dx:.3g} K")
 
 
-def bench_ucat() -> None:
-    """ucat-paper: cost of one closed-loop physics step (the whole mjdob.run divided by its
-    physics steps: hydrodynamics, disturbance, BDO and event controller included) over one
-    raw mj_step of the same MuJoCo model, both measured in this run."""
+def _mujoco_loop_vs_raw(name: str, plant, warm_horizon: float, u, dist, what: str) -> None:
+    """Cost of one closed-loop physics step of scenario ``name`` (the whole mjdob.run over
+    its physics steps: side models, disturbances, observer and controller included) next to
+    one ``plant.step`` and one raw mj_step of the same MuJoCo model, all in this run."""
     import mujoco
 
     import mjdob
-    from mjdob.plants.ucat import UCATPlant
-    sc = mjdob.get_scenario("ucat-paper")
-    mjdob.run(mjdob.apply_overrides(sc, ["horizon=1"]))   # warm up imports and caches
+    sc = mjdob.get_scenario(name)
+    mjdob.run(mjdob.apply_overrides(sc, [f"horizon={warm_horizon}"]))  # warm up caches
     t0 = time.perf_counter()
     res = mjdob.run(sc)
     t_loop = time.perf_counter() - t0
     n_phys = (len(res.t) - 1) * sc.substeps
-    plant = UCATPlant(sc.params, sc.dt_physics)
-    m, d = plant.model, plant.data
-    d.ctrl[:] = (5.0, -3.0, 0.1)
-    n = 20000
-    t_raw = timeit(lambda: [mujoco.mj_step(m, d) for _ in range(n)]) / n
-    plant.reset()
-    u, dist = np.array([5.0, -3.0, 0.1]), {"wrench": np.array([1.0, -1.0, 0.03])}
-    t_plant = timeit(lambda: [plant.step(u, dist) for _ in range(n)]) / n
-    per_step = t_loop / n_phys
-    print(f"ucat-paper: {len(res.t)} ticks of {sc.dt_control} s, {n_phys} physics steps of "
-          f"{sc.dt_physics} s, {res.metrics['n_events']} events")
-    print(f"  closed loop (mjdob.run):  {t_loop:8.2f} s  = {1e6 * per_step:6.2f} us per physics step")
-    print(f"  plant.step (hydro + mj_step): {1e6 * t_plant:6.2f} us")
-    print(f"  raw mj_step, same model:  {1e6 * t_raw:8.2f} us")
-    print(f"  ratio closed-loop step / raw mj_step: {per_step / t_raw:6.1f}")
-    print(f"  ratio plant.step / raw mj_step:       {t_plant / t_raw:6.1f}")
-    print(f"  real-time factor of the closed loop:  {sc.horizon / t_loop:6.1f}")
-
-
-def bench_amb() -> None:
-    """amb-paper: cost of one closed-loop physics step (the whole 2-s mjdob.run divided by
-    its physics steps: flux side model, disturbance, BDO (27) and controller (25)-(26)
-    included) over one raw mj_step of the same MuJoCo model, both measured in this run."""
-    import mujoco
-
-    import mjdob
-    from mjdob.plants.amb import AMBPlant
-    sc = mjdob.get_scenario("amb-paper")
-    mjdob.run(mjdob.apply_overrides(sc, ["horizon=0.01"]))   # warm up imports and caches
-    t0 = time.perf_counter()
-    res = mjdob.run(sc)
-    t_loop = time.perf_counter() - t0
-    n_phys = (len(res.t) - 1) * sc.substeps
-    plant = AMBPlant(sc.true_params(), sc.dt_physics)
     m, d = plant.model, plant.data
     n = 20000
     t_raw = timeit(lambda: [mujoco.mj_step(m, d) for _ in range(n)]) / n
     plant.reset()
-    u, dist = np.array([0.1, -0.2]), {"force": np.array([0.1])}
     t_plant = timeit(lambda: [plant.step(u, dist) for _ in range(n)]) / n
     per_step = t_loop / n_phys
-    print(f"amb-paper: {len(res.t)} ticks of {sc.dt_control} s, {n_phys} physics steps of "
-          f"{sc.dt_physics} s, status {res.status}")
+    print(f"{name}: {len(res.t)} ticks of {sc.dt_control} s, {n_phys} physics steps of "
+          f"{sc.dt_physics} s, {res.metrics['n_events']} events, status {res.status}")
     print(f"  closed loop (mjdob.run):  {t_loop:8.2f} s  = {1e6 * per_step:6.2f} us per "
           "physics step")
-    print(f"  plant.step (flux + mj_step): {1e6 * t_plant:6.2f} us")
+    print(f"  plant.step ({what}): {1e6 * t_plant:6.2f} us")
     print(f"  raw mj_step, same model:  {1e6 * t_raw:8.2f} us")
     print(f"  ratio closed-loop step / raw mj_step: {per_step / t_raw:6.1f}")
     print(f"  ratio plant.step / raw mj_step:       {t_plant / t_raw:6.1f}")
     print(f"  real-time factor of the closed loop:  {sc.horizon / t_loop:6.3f}")
+
+
+def bench_ucat() -> None:
+    """ucat-paper: hydrodynamics, OU disturbance, BDO and event controller per step."""
+    import mjdob
+    from mjdob.plants.ucat import UCATPlant
+    sc = mjdob.get_scenario("ucat-paper")
+    plant = UCATPlant(sc.params, sc.dt_physics)
+    plant.data.ctrl[:] = (5.0, -3.0, 0.1)
+    _mujoco_loop_vs_raw("ucat-paper", plant, 1.0, np.array([5.0, -3.0, 0.1]),
+                        {"wrench": np.array([1.0, -1.0, 0.03])}, "hydro + mj_step")
+
+
+def bench_amb() -> None:
+    """amb-paper: flux side model, disturbance, BDO (27) and controller (25)-(26) per step."""
+    import mjdob
+    from mjdob.plants.amb import AMBPlant
+    sc = mjdob.get_scenario("amb-paper")
+    plant = AMBPlant(sc.true_params(), sc.dt_physics)
+    _mujoco_loop_vs_raw("amb-paper", plant, 0.01, np.array([0.1, -0.2]),
+                        {"force": np.array([0.1])}, "flux + mj_step")
 
 
 SECTIONS = {"hvac": bench_hvac, "ucat": bench_ucat, "amb": bench_amb}
