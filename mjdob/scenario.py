@@ -114,10 +114,6 @@ class Scenario:
     def reference_type(self) -> str:
         return _name_of(self.kind.references, self.reference)
 
-    def replace(self, **changes) -> "Scenario":
-        """A copy with some fields changed, validated again."""
-        return from_spec({**self.to_dict(), **changes})
-
 
 def _name_of(components, params) -> str:
     for name, comp in components.items():

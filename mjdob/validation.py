@@ -40,17 +40,6 @@ def check_positive(field: str, value: Any) -> float:
     return v
 
 
-def check_length(field: str, value: Any, n: int) -> np.ndarray:
-    arr = check_finite(field, value).reshape(-1)
-    if arr.size != n:
-        raise ConfigError(f"{field}: expected {n} values, got {arr.size} ({value!r})")
-    return arr
-
-
-def _is_number_type(tp: Any) -> bool:
-    return tp in (float, int, "float", "int")
-
-
 def _coerce(field: str, tp: Any, value: Any) -> Any:
     """Coerce one TOML/JSON value to the dataclass field type ``tp``, checking it."""
     origin = typing.get_origin(tp)

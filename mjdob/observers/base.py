@@ -12,7 +12,7 @@ it; an observer may use the previous and the new measurement.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -44,7 +44,6 @@ class NoEstimate:
     w: np.ndarray
     derivatives: tuple[np.ndarray, ...] = ()
     x: np.ndarray | None = None
-    extra: dict = field(default_factory=dict)
 
     def flat(self) -> np.ndarray:
         return np.zeros(0)
