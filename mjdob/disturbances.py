@@ -105,6 +105,10 @@ class OU:
             raise ConfigError(f"{where}.tau: must be > 0 s, got {self.tau}")
 
 
+def _zeros(n: int):
+    return lambda t: np.zeros((len(t), n))
+
+
 KINDS = {"constant": Constant, "step": Step, "ramp": Ramp, "sine": Sine, "white": White,
          "ou": OU}
 KIND_OF = {cls: name for name, cls in KINDS.items()}
@@ -131,6 +135,7 @@ class DisturbanceSignals:
     def __init__(self, terms, channels: tuple[Channel, ...], horizon: float, dt: float,
                  rng: np.random.Generator):
         self.channels = {c.name: len(c.signals) for c in channels}
+        self.dt = dt
         self.noisy = False
         self._det = []
         self._noise = {name: None for name in self.channels}
@@ -165,41 +170,72 @@ class DisturbanceSignals:
 
     @staticmethod
     def _compile(term, n, where):
-        """(value(t), derivative(t)) closures for one deterministic term."""
+        """(value(t), derivative(t)) of one deterministic term, for a time array ``t`` of
+        shape (T,): each returns (T, n). The same expressions serve one time and a block
+        of physics steps, so both give the same bits."""
         if isinstance(term, Constant):
             v = _vec(f"{where}.value", term.value, n)
-            return (lambda t: v), (lambda t: 0.0 * v)
+            return (lambda t: np.broadcast_to(v, (len(t), n))), _zeros(n)
         if isinstance(term, Step):
             v = _vec(f"{where}.value", term.value, n)
-            return (lambda t: v if t >= term.time else 0.0 * v), (lambda t: 0.0 * v)
+            return (lambda t: np.where((t >= term.time)[:, None], v, 0.0 * v)), _zeros(n)
         if isinstance(term, Ramp):
             s = _vec(f"{where}.slope", term.slope, n)
             stop = np.inf if term.stop is None else term.stop
 
             def val(t):
-                return s * (min(max(t, term.start), stop) - term.start)
+                return s * (np.minimum(np.maximum(t, term.start), stop) - term.start)[:, None]
 
-            return val, (lambda t: s if term.start <= t < stop else 0.0 * s)
+            def der(t):
+                return np.where(((term.start <= t) & (t < stop))[:, None], s, 0.0 * s)
+
+            return val, der
         if isinstance(term, Sine):
             amp = _vec(f"{where}.amplitude", term.amplitude, n)
             ph = _vec(f"{where}.phase", term.phase, n)
             om = 2 * np.pi * term.frequency
-            return (lambda t: amp * np.sin(om * t + ph)), (lambda t: amp * om * np.cos(om * t + ph))
+            return ((lambda t: amp * np.sin((om * t)[:, None] + ph)),
+                    (lambda t: amp * om * np.cos((om * t)[:, None] + ph)))
         raise ConfigError(f"{where}: unsupported disturbance term {term!r}")
 
-    def value(self, n: int, t: float) -> dict[str, np.ndarray]:
-        # Called every physics step: one fresh array per channel, no other allocation.
-        out = {}
+    def block(self, n0: int, count: int) -> np.ndarray:
+        """Disturbance over physics steps ``n0 .. n0 + count - 1`` (step n starts at
+        ``t = n * dt``), channels concatenated in the plant's channel order: (count, nd)."""
+        return self._eval(n0, np.arange(n0, n0 + count) * self.dt)
+
+    def _eval(self, n0: int, t: np.ndarray) -> np.ndarray:
+        # noise rows n0.. (zero beyond the prepared horizon, which no run reaches)
+        count, cols = len(t), []
         for ch, k in self.channels.items():
+            acc = np.zeros((count, k))
             noise = self._noise[ch]
-            acc = noise[n].copy() if noise is not None else np.zeros(k)
+            if noise is not None:
+                part = noise[n0:n0 + count]
+                acc[:len(part)] += part
             for val in self._values[ch]:
                 acc += val(t)
-            out[ch] = acc
-        return out
+            cols.append(acc)
+        return np.concatenate(cols, axis=1) if cols else np.zeros((count, 0))
 
-    def derivative(self, t: float) -> dict[str, np.ndarray]:
-        out = {ch: np.zeros(k) for ch, k in self.channels.items()}
+    def derivative_block(self, t: np.ndarray) -> np.ndarray:
+        """Analytic time derivative of the deterministic terms at times ``t``: (T, nd)."""
+        t = np.asarray(t, float).reshape(-1)
+        out = {ch: np.zeros((len(t), k)) for ch, k in self.channels.items()}
         for ch, (_, der) in self._det:
             out[ch] = out[ch] + der(t)
+        return np.concatenate(list(out.values()), axis=1) if out else np.zeros((len(t), 0))
+
+    def split(self, row: np.ndarray) -> dict[str, np.ndarray]:
+        """One row of :meth:`block` as the ``{channel: value}`` mapping ``Plant.step`` takes."""
+        out, i = {}, 0
+        for ch, k in self.channels.items():
+            out[ch] = row[i:i + k]
+            i += k
         return out
+
+    def value(self, n: int, t: float) -> dict[str, np.ndarray]:
+        """Each channel's value over physics step ``n``, deterministic terms at ``t``."""
+        return self.split(self._eval(n, np.array([float(t)]))[0])
+
+    def derivative(self, t: float) -> dict[str, np.ndarray]:
+        return self.split(self.derivative_block(np.array([t]))[0])

@@ -74,7 +74,7 @@ def _concat(d: dict[str, np.ndarray]) -> np.ndarray:
     return np.concatenate([d[k] for k in d]) if d else np.zeros(0)
 
 
-def _signals(parts: Parts, scenario: Scenario) -> dict[str, Signals]:
+def signals_of(parts: Parts, scenario: Scenario) -> dict[str, Signals]:
     plant, obs = parts.plant, parts.observer
     d_labels, d_units = [], []
     for ch in plant.channels:
@@ -137,7 +137,7 @@ def _observe(obs: Observer | None, k: int, y, u, T: float, rho: int):
 def _loop(scenario: Scenario, parts: Parts, progress: Progress | None) -> Result:
     plant, obs, ctrl, ref, dist = (parts.plant, parts.observer, parts.controller,
                                    parts.reference, parts.disturbances)
-    signals = _signals(parts, scenario)
+    signals = signals_of(parts, scenario)
     n_ticks = scenario.n_ticks + 1
     rec = _Recorder(n_ticks, {k: len(s) for k, s in signals.items() if k not in ("t", "event")})
     A = rec.arrays

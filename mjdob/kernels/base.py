@@ -1,0 +1,146 @@
+"""What every kernel module shares: the call of MuJoCo's ``mj_step`` from compiled code,
+recorded-row bookkeeping, member threads and failure codes.
+
+A kernel module provides::
+
+    supports(parts, scenario) -> bool     # every component is one the kernel implements
+    group_key(scenario) -> tuple          # extra fields that must agree within a group
+    class Group:
+        __init__(self, parts: list[Parts], scenarios: list[Scenario])
+        run(self, k0, k1, D, N, rec)      # ticks k0 <= k < k1 of every running member
+        failure_text(self, b) -> str      # why member b failed (status[b] != 0)
+        status: (B,) int64                # 0 running / ok; else a failure code below
+        ticks: (B,) int64                 # ticks recorded so far (rows of a full record)
+        close(self)
+
+``D`` is the disturbance over the chunk's physics steps, (B, (k1 - k0) * substeps, nd);
+``N`` the sensor noise already scaled by its std, (B, k1 - k0, p) (zeros: none). ``rec``
+is a :class:`Recording`: the kernel writes tick k's row ``rec.row(k)`` (skip when -1) of
+the arrays it records: t, x, y, u, saturated, w, w_hat, x_hat, z, y_ref, event, extra.
+The driver fills d and d_dot itself.
+"""
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+# failure codes a kernel stores in Group.status (failure_text turns them into words)
+OK, NOT_FINITE_STATE, STATE_BOUND, NOT_FINITE_INPUT, PLANT_FAILURE = 0, 1, 2, 3, 4
+
+
+def numba_enabled() -> bool:
+    """Kernels are used unless ``MJDOB_KERNELS=0`` or numba is not installed."""
+    if os.environ.get("MJDOB_KERNELS", "1") == "0":
+        return False
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def record_rows(n_ticks: int, every: int) -> np.ndarray:
+    """The ticks that are recorded: every ``every``-th one and always the last."""
+    ticks = np.arange(0, n_ticks, every)
+    if ticks[-1] != n_ticks - 1:
+        ticks = np.append(ticks, n_ticks - 1)
+    return ticks
+
+
+class Recording:
+    """Preallocated record arrays of a group, (B, R, cols), and the row of each tick.
+
+    ``row_of[k]`` is the row of tick k, or -1 for a tick that is not kept."""
+
+    def __init__(self, B: int, n_ticks: int, every: int, sizes: dict[str, int]):
+        self.ticks = record_rows(n_ticks, every)
+        self.row_of = np.full(n_ticks, -1, dtype=np.int64)
+        self.row_of[self.ticks] = np.arange(len(self.ticks))
+        R = len(self.ticks)
+        flags = ("saturated", "event")
+        self.arrays = {k: np.full((B, R, s), np.nan) if k not in flags
+                       else np.zeros((B, R, s), dtype=np.uint8) for k, s in sizes.items()}
+        self.arrays["t"] = np.full((B, R), np.nan)
+        self.arrays["event"] = np.zeros((B, R), dtype=np.uint8)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+
+_MJ_STEP = None
+
+
+def mj_step_address() -> int:
+    """Address of ``mj_step`` in the libmujoco that the ``mujoco`` package loaded."""
+    global _MJ_STEP
+    if _MJ_STEP is None:
+        import mujoco
+        libs = glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*"))
+        if not libs:
+            raise RuntimeError("libmujoco shared library not found next to the mujoco package")
+        _MJ_STEP = ctypes.cast(ctypes.CDLL(libs[0]).mj_step, ctypes.c_void_p).value
+    return _MJ_STEP
+
+
+def _make_call2():
+    """``call2(fn, a, b)``: call the C function ``void fn(void*, void*)`` at address ``fn``.
+
+    The address is an argument (not a global), so the kernels that use it can be cached
+    on disk by numba."""
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def call2(typingctx, fn, a, b):
+        sig = types.void(types.uintp, types.uintp, types.uintp)
+
+        def codegen(context, builder, signature, args):
+            ptr = ir.IntType(8).as_pointer()
+            fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
+            f = builder.inttoptr(args[0], fnty.as_pointer())
+            builder.call(f, [builder.inttoptr(args[1], ptr), builder.inttoptr(args[2], ptr)])
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+    return call2
+
+
+_CALL2 = None
+
+
+def call2():
+    """The compiled ``call2`` intrinsic (see :func:`_make_call2`); import numba lazily."""
+    global _CALL2
+    if _CALL2 is None:
+        _CALL2 = _make_call2()
+    return _CALL2
+
+
+def threads() -> int:
+    """Worker threads for member-parallel kernels: one per core."""
+    return max(1, os.cpu_count() or 1)
+
+
+_POOL: ThreadPoolExecutor | None = None
+
+
+def parallel_members(fn, B: int, *args, min_per_thread: int = 8) -> None:
+    """Run ``fn(lo, hi, *args)`` over member ranges on one thread per core; ``fn`` must be
+    a numba function compiled with ``nogil=True`` so the threads run at once."""
+    global _POOL
+    n = min(threads(), max(1, B // min_per_thread))
+    if n == 1:
+        fn(0, B, *args)
+        return
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(threads(), thread_name_prefix="mjdob-kernel")
+    edges = np.linspace(0, B, n + 1).astype(int)
+    futures = [_POOL.submit(fn, int(lo), int(hi), *args) for lo, hi in zip(edges[:-1], edges[1:])]
+    for f in futures:
+        f.result()
