@@ -111,7 +111,35 @@ def _make_call2():
     return call2
 
 
+def _make_as_ptr():
+    """``as_ptr(addr)``: the float64 pointer at integer address ``addr``; with
+    ``numba.carray(as_ptr(addr), n)`` a kernel views an MjData buffer of any member (pass
+    ``data.qpos.ctypes.data`` etc. in an int64 array, one per member)."""
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def as_ptr(typingctx, addr):
+        sig = types.CPointer(types.float64)(types.intp)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+        return sig, codegen
+
+    return as_ptr
+
+
 _CALL2 = None
+_AS_PTR = None
+
+
+def as_ptr():
+    """The compiled ``as_ptr`` intrinsic (see :func:`_make_as_ptr`)."""
+    global _AS_PTR
+    if _AS_PTR is None:
+        _AS_PTR = _make_as_ptr()
+    return _AS_PTR
 
 
 def call2():
