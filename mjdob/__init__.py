@@ -10,10 +10,16 @@ from .results import Result  # noqa: E402
 from .scenario import Scenario, apply_overrides, from_spec, load_toml, save_toml  # noqa: E402
 
 
-def run(scenario, progress=None):
+def run(scenario, progress=None, engine="auto"):
     """Run a :class:`Scenario` (see :func:`mjdob.sim.run`)."""
     from .sim import run as _run
-    return _run(scenario, progress)
+    return _run(scenario, progress, engine)
+
+
+def run_batch(scenarios, **options):
+    """Run many scenarios in lockstep groups (see :func:`mjdob.batch.run_batch`)."""
+    from .batch import run_batch as _run_batch
+    return _run_batch(scenarios, **options)
 
 
 def get_scenario(name: str) -> Scenario:
@@ -23,4 +29,4 @@ def get_scenario(name: str) -> Scenario:
 
 
 __all__ = ["ConfigError", "PlantFailure", "Result", "Scenario", "apply_overrides",
-           "from_spec", "get_scenario", "load_toml", "run", "save_toml"]
+           "from_spec", "get_scenario", "load_toml", "run", "run_batch", "save_toml"]

@@ -16,8 +16,14 @@ def _window(res: Result, t_from: float | None, t_to: float | None) -> np.ndarray
     return (t >= lo - 1e-12) & (t <= hi + 1e-12)
 
 
-def _dt(res: Result) -> float:
-    return float(res.spec["dt_control"])
+def _weights(res: Result, window: np.ndarray) -> np.ndarray:
+    """Seconds each row stands for (rectangle rule, input held): the time to the next
+    kept row, one controller period for the last. Every row when all ticks are kept."""
+    t = res.arrays["t"]
+    T = float(res.spec["dt_control"])
+    if int(res.spec.get("record_every", 1)) == 1:
+        return np.full(int(window.sum()), T)
+    return np.diff(t, append=t[-1] + T)[window] if len(t) else np.zeros(0)
 
 
 def tracking_error(res: Result) -> np.ndarray:
@@ -33,8 +39,8 @@ def rms_tracking_error(res: Result, t_from=None, t_to=None) -> np.ndarray:
 
 def iae_tracking_error(res: Result, t_from=None, t_to=None) -> np.ndarray:
     """Integral of the absolute tracking error of each controlled output (rectangle rule)."""
-    e = tracking_error(res)[_window(res, t_from, t_to)]
-    return np.sum(np.abs(e), axis=0) * _dt(res)
+    win = _window(res, t_from, t_to)
+    return _weights(res, win) @ np.abs(tracking_error(res)[win])
 
 
 def rms_estimation_error(res: Result, t_from=None, t_to=None) -> np.ndarray:
@@ -48,8 +54,8 @@ def rms_estimation_error(res: Result, t_from=None, t_to=None) -> np.ndarray:
 
 def control_energy(res: Result, t_from=None, t_to=None) -> np.ndarray:
     """Integral of u_i^2 dt for each input (input held over each period), (m,)."""
-    u = res.arrays["u"][_window(res, t_from, t_to)]
-    return np.sum(u**2, axis=0) * _dt(res)
+    win = _window(res, t_from, t_to)
+    return _weights(res, win) @ res.arrays["u"][win] ** 2
 
 
 def peak_input(res: Result, t_from=None, t_to=None) -> np.ndarray:
@@ -60,13 +66,14 @@ def peak_input(res: Result, t_from=None, t_to=None) -> np.ndarray:
 
 def time_saturated(res: Result, t_from=None, t_to=None) -> np.ndarray:
     """Seconds each input spent at an actuator limit, (m,)."""
-    s = res.arrays["saturated"][_window(res, t_from, t_to)]
-    return np.sum(s, axis=0) * _dt(res)
+    win = _window(res, t_from, t_to)
+    return _weights(res, win) @ res.arrays["saturated"][win]
 
 
 def n_events(res: Result, t_from=None, t_to=None) -> int:
-    """Number of events (replannings) of an event-based controller; 0 for others."""
-    return int(np.sum(res.arrays["event"][_window(res, t_from, t_to)] > 0))
+    """Number of events (replannings) of an event-based controller; 0 for others. (With
+    ``record_every`` > 1 a row counts the events since the previous kept row.)"""
+    return int(np.sum(res.arrays["event"][_window(res, t_from, t_to)]))
 
 
 ALL = {

@@ -5,9 +5,11 @@ Arrays (one row per controller tick, ``T`` rows):
 ==============  ==================================================================
 ``t``           time, s (T,)
 ``x``           true state, nominal model's order and units (T, n)
-``y``           measurements as the observer and controller saw them (T, p)
+``y``           measurements as the observer and controller saw them (T, p); when they are
+                the true state itself (full state measured, no noise) ``y`` is ``x``
+                and is stored once
 ``u``           input applied over the following period, after actuator limits (T, m)
-``saturated``   1 where an input was at an actuator limit (T, m)
+``saturated``   1 where an input was at an actuator limit (T, m), uint8
 ``d``           injected disturbance in its channels' units (T, nd)
 ``d_dot``       analytic time derivative of ``d`` (deterministic terms only) (T, nd)
 ``w``           true disturbance in the nominal model's units (T, rho)
@@ -15,10 +17,13 @@ Arrays (one row per controller tick, ``T`` rows):
 ``x_hat``       observer's state estimate where it gives one (T, n_hat)
 ``z``           true controlled outputs (T, q)
 ``y_ref``       their reference (T, q)
-``event``       1 at ticks where an event-based controller replanned (T,)
+``event``       1 at ticks where an event-based controller replanned (T,), uint8
 ``event_times`` times of those events, s (E,)
 ``extra``       plant-specific per-tick values, see ``signals['extra']`` (T, ne)
 ==============  ==================================================================
+
+A run may keep only every k-th tick (``record_every`` in the spec, and always the last):
+rows are then the kept ticks, and the metrics weigh each row by the time to the next.
 """
 from __future__ import annotations
 
@@ -46,6 +51,17 @@ class Result:
     failure: str = ""              # what went wrong, for failed runs
     metrics: dict[str, Any] = field(default_factory=dict)
     versions: dict[str, str] = field(default_factory=dict)
+    #: arrays that are another array itself (``{"y": "x"}``): stored once
+    aliases: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name, target in self.aliases.items():
+            self.arrays[name] = self.arrays[target]
+
+    def alias(self, name: str, target: str) -> None:
+        """Make array ``name`` the array ``target`` (same object; saved once)."""
+        self.aliases[name] = target
+        self.arrays[name] = self.arrays[target]
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
@@ -78,14 +94,14 @@ class Result:
             "columns": {k: {"labels": list(s.labels), "units": list(s.units)}
                         for k, s in self.signals.items()},
             "metrics": self.metrics, "versions": self.versions,
-            "n_ticks": int(self.arrays["t"].shape[0]),
+            "n_ticks": int(self.arrays["t"].shape[0]), "aliases": self.aliases,
         }
 
     def save(self, out_dir: str | Path) -> Path:
         """Write ``result.npz`` and ``summary.json`` into ``out_dir``, each atomically."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        arrays = dict(self.arrays)
+        arrays = {k: v for k, v in self.arrays.items() if k not in self.aliases}
         arrays["event_times"] = self.event_times
         with _atomic(out / "result.npz") as tmp:
             np.savez_compressed(tmp, **arrays)
@@ -103,7 +119,8 @@ class Result:
                    for k, v in summary["columns"].items()}
         return cls(arrays=arrays, signals=signals, spec=summary["spec"],
                    status=summary["status"], failure=summary["failure"],
-                   metrics=summary["metrics"], versions=summary["versions"])
+                   metrics=summary["metrics"], versions=summary["versions"],
+                   aliases=summary.get("aliases", {}))
 
 
 def _json_default(obj: Any) -> Any:

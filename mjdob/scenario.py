@@ -30,7 +30,7 @@ from .validation import (check_choice, check_finite, check_positive, from_dict,
 
 TOP_FIELDS = ("name", "plant", "description", "tags", "params", "mismatch", "disturbances",
               "noise", "observer", "controller", "reference", "horizon", "dt_control",
-              "dt_physics", "seed")
+              "dt_physics", "seed", "record_every")
 
 
 @dataclass(frozen=True)
@@ -72,6 +72,9 @@ class Scenario:
     dt_control: float = 0.01       # s, controller period
     dt_physics: float = 0.001      # s, physics / ODE step
     seed: int = 0
+    #: keep every k-th controller tick in the Result (and always the last); the observer
+    #: and controller still run every tick
+    record_every: int = 1
 
     # ---- derived -------------------------------------------------------------------------
     @property
@@ -98,6 +101,7 @@ class Scenario:
             "name": self.name, "plant": self.plant, "description": self.description,
             "tags": list(self.tags), "horizon": self.horizon, "dt_control": self.dt_control,
             "dt_physics": self.dt_physics, "seed": self.seed, "noise": list(self.noise),
+            "record_every": self.record_every,
             "params": to_plain(self.params), "mismatch": dict(self.mismatch),
             "observer": to_plain(self.observer),
             "controller": {"type": self.controller_type, **to_plain(self.controller)},
@@ -164,6 +168,10 @@ def from_spec(data: Mapping[str, Any]) -> Scenario:
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"seed: expected a whole number >= 0, got {seed!r}")
+    every = data.get("record_every", 1)
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise ConfigError(f"record_every: expected a whole number of controller ticks >= 1, "
+                          f"got {every!r}")
     tags = data.get("tags", ())
     if isinstance(tags, str) or not all(isinstance(t, str) for t in tags):
         raise ConfigError(f"tags: expected a list of strings, got {tags!r}")
@@ -174,7 +182,7 @@ def from_spec(data: Mapping[str, Any]) -> Scenario:
         observer=from_dict(ObserverSpec, data.get("observer", {}), "observer"),
         controller=_typed_section("controller", data["controller"], kind.controllers),
         reference=_typed_section("reference", data["reference"], kind.references),
-        horizon=horizon, dt_control=dt_c, dt_physics=dt_p, seed=seed,
+        horizon=horizon, dt_control=dt_c, dt_physics=dt_p, seed=seed, record_every=every,
     )
 
 

@@ -58,20 +58,19 @@ def build(scenario: Scenario) -> Parts:
 
 
 class _Recorder:
-    """Preallocated arrays, one row per tick; truncated to the ticks reached."""
+    """Preallocated rows of the kept ticks (every ``record_every``-th and the last);
+    truncated to the ticks reached. Flags are uint8."""
 
-    def __init__(self, n: int, sizes: dict[str, int]):
-        self.arrays = {k: np.full((n, s), np.nan) for k, s in sizes.items()}
-        self.arrays["t"] = np.full(n, np.nan)
-        self.arrays["event"] = np.zeros(n)
-        self.rows = 0
+    def __init__(self, n_ticks: int, every: int, sizes: dict[str, int]):
+        from .kernels.base import Recording
+        self._rec = Recording(1, n_ticks, every, sizes)
+        self.arrays = {k: v[0] for k, v in self._rec.arrays.items()}
+        self.row_of, self.next_row = self._rec.row_of, self._rec.next_row
+        self.ticks_done = 0
 
     def finish(self) -> dict[str, np.ndarray]:
-        return {k: v[: self.rows] for k, v in self.arrays.items()}
-
-
-def _concat(d: dict[str, np.ndarray]) -> np.ndarray:
-    return np.concatenate([d[k] for k in d]) if d else np.zeros(0)
+        rows = int(np.searchsorted(self._rec.ticks, self.ticks_done))
+        return {k: v[:rows] for k, v in self.arrays.items()}
 
 
 def signals_of(parts: Parts, scenario: Scenario) -> dict[str, Signals]:
@@ -93,14 +92,42 @@ def signals_of(parts: Parts, scenario: Scenario) -> dict[str, Signals]:
     }
 
 
-def run(scenario: Scenario, progress: Progress | None = None) -> Result:
+ENGINES = ("auto", "numpy")
+
+
+def run(scenario: Scenario, progress: Progress | None = None, engine: str = "auto") -> Result:
     """Run one scenario to its horizon; a diverging run comes back with ``status='failed'``
-    and everything recorded up to the failure."""
+    and everything recorded up to the failure.
+
+    ``engine``: ``auto`` runs a compiled kernel (:mod:`mjdob.kernels`) when one implements
+    every component of the scenario, else the generic loop; ``numpy`` always runs the
+    generic loop (the reference the kernels are tested against)."""
+    from .validation import check_choice
+    check_choice("engine", engine, ENGINES)
     parts = build(scenario)
     try:
-        return _loop(scenario, parts, progress)
+        module = kernel_for(parts, scenario) if engine == "auto" else None
+        if module is not None:
+            from .kernels.driver import run_group
+            return finish(run_group(module, [parts], [scenario], scenario.record_every,
+                                    progress)[0], parts)
+        return finish(run_loop(scenario, parts, progress), parts)
     finally:
         parts.plant.close()
+
+
+def kernel_for(parts: Parts, scenario: Scenario):
+    """The kernel module that implements every component of this run, or None."""
+    from .kernels.select import kernel_for as select
+    return select(parts, scenario)
+
+
+def finish(res: Result, parts: Parts) -> Result:
+    """Drop ``y`` when it is the true state itself (full state measured, no noise)."""
+    if parts.plant.output_signals == parts.plant.state_signals and "y" in res.arrays \
+            and np.array_equal(res.arrays["y"], res.arrays["x"]):
+        res.alias("y", "x")
+    return res
 
 
 def _check_noise(noise: np.ndarray, plant: Plant) -> None:
@@ -134,13 +161,15 @@ def _observe(obs: Observer | None, k: int, y, u, T: float, rho: int):
     return obs.estimate()
 
 
-def _loop(scenario: Scenario, parts: Parts, progress: Progress | None) -> Result:
+def run_loop(scenario: Scenario, parts: Parts, progress: Progress | None = None) -> Result:
+    """The generic sampled-data loop (numpy, any components): the reference."""
     plant, obs, ctrl, ref, dist = (parts.plant, parts.observer, parts.controller,
                                    parts.reference, parts.disturbances)
     signals = signals_of(parts, scenario)
     n_ticks = scenario.n_ticks + 1
-    rec = _Recorder(n_ticks, {k: len(s) for k, s in signals.items() if k not in ("t", "event")})
-    A = rec.arrays
+    rec = _Recorder(n_ticks, scenario.record_every,
+                    {k: len(s) for k, s in signals.items() if k not in ("t", "event")})
+    A, row_of = rec.arrays, rec.row_of
     noise = np.asarray(scenario.noise, dtype=float)
     _check_noise(noise, plant)
     T, sub = scenario.dt_control, scenario.substeps
@@ -167,28 +196,33 @@ def _loop(scenario: Scenario, parts: Parts, progress: Progress | None) -> Result
                     raise PlantFailure(f"controller returned a non-finite input {u_cmd} at "
                                        f"t = {t:.6g} s")
                 u = np.minimum(np.maximum(u_cmd, lo), hi)
-                d = dist.value(n, plant.time)  # held over the first physics step too
+                D = dist.block(n, sub)  # this tick's physics steps; row 0 is recorded
+                d = dist.split(D[0])
                 x = plant.state()
                 _check_state(x, plant, t)
-                # record tick k (rows are preallocated; assignment copies)
-                A["t"][k], A["x"][k], A["y"][k], A["u"][k] = t, x, y, u
-                A["saturated"][k] = (u != u_cmd) | (u <= lo) | (u >= hi)
-                A["d"][k], A["d_dot"][k] = _concat(d), _concat(dist.derivative(t))
-                A["w"][k] = plant.nominal_disturbance(d)
-                if obs is not None:
-                    A["w_hat"][k] = est.flat()
-                    if est.x is not None:
-                        A["x_hat"][k] = est.x
-                A["z"][k], A["y_ref"][k], A["event"][k] = plant.controlled(), ref(t), out.event
-                if A["extra"].shape[1]:
-                    A["extra"][k] = list(plant.extras().values())
-                rec.rows = k + 1
+                i = row_of[k]
+                if i >= 0:  # rows are preallocated; assignment copies
+                    A["t"][i], A["x"][i], A["y"][i], A["u"][i] = t, x, y, u
+                    A["saturated"][i] = (u != u_cmd) | (u <= lo) | (u >= hi)
+                    A["d"][i] = D[0]
+                    A["d_dot"][i] = dist.derivative_block(np.array([t]))[0]
+                    A["w"][i] = plant.nominal_disturbance(d)
+                    if obs is not None:
+                        A["w_hat"][i] = est.flat()
+                        if est.x is not None:
+                            A["x_hat"][i] = est.x
+                    A["z"][i], A["y_ref"][i] = plant.controlled(), ref(t)
+                    if A["extra"].shape[1]:
+                        A["extra"][i] = list(plant.extras().values())
+                if out.event:  # counted into the next kept row
+                    A["event"][rec.next_row[k]] += 1
+                rec.ticks_done = k + 1
                 if progress is not None and (k % every == 0 or k == n_ticks - 1):
                     progress(k + 1, n_ticks)
                 if k == n_ticks - 1:
                     break
                 for j in range(sub):
-                    plant.step(u, d if j == 0 else dist.value(n, plant.time))
+                    plant.step(u, d if j == 0 else dist.split(D[j]))
                     n += 1
         except (PlantFailure, FloatingPointError, np.linalg.LinAlgError) as err:
             status, failure = "failed", f"{type(err).__name__}: {err}"

@@ -28,8 +28,12 @@ def test_save_and_load_round_trip(toy_result, tmp_path):
     assert summary["columns"]["x"] == {"labels": ["x1", "x2"], "units": ["m", "m/s"]}
     assert set(summary["versions"]) == {"mjdob", "numpy", "scipy", "mujoco"}
     with np.load(tmp_path / "result.npz") as npz:
-        for key in ("t", "x", "y", "u", "w", "w_hat", "y_ref", "event_times"):
+        for key in ("t", "x", "u", "w", "w_hat", "y_ref", "event_times"):
             assert key in npz.files
+        # the toy plant measures its full state without noise: y is x, stored once
+        assert "y" not in npz.files and summary["aliases"] == {"y": "x"}
+        assert npz["saturated"].dtype == np.uint8
+    assert back.y is back.x
 
 
 def test_written_files_follow_the_umask(toy_result, tmp_path):

@@ -15,9 +15,9 @@ A kernel module provides::
 
 ``D`` is the disturbance over the chunk's physics steps, (B, (k1 - k0) * substeps, nd);
 ``N`` the sensor noise already scaled by its std, (B, k1 - k0, p) (zeros: none). ``rec``
-is a :class:`Recording`: the kernel writes tick k's row ``rec.row(k)`` (skip when -1) of
-the arrays it records: t, x, y, u, saturated, w, w_hat, x_hat, z, y_ref, event, extra.
-The driver fills d and d_dot itself.
+is a :class:`Recording`: the kernel writes tick k's row ``rec.row_of[k]`` (skip when -1)
+of the arrays it records: t, x, y, u, saturated, w, w_hat, x_hat, z, y_ref, extra; an
+event at tick k adds 1 to ``event[b, rec.next_row[k]]``. The driver fills d and d_dot.
 """
 from __future__ import annotations
 
@@ -30,6 +30,10 @@ import numpy as np
 
 # failure codes a kernel stores in Group.status (failure_text turns them into words)
 OK, NOT_FINITE_STATE, STATE_BOUND, NOT_FINITE_INPUT, PLANT_FAILURE = 0, 1, 2, 3, 4
+
+
+#: events per recorded row (a count when only every k-th tick is kept)
+EVENT_DTYPE = np.uint32
 
 
 def numba_enabled() -> bool:
@@ -54,18 +58,21 @@ def record_rows(n_ticks: int, every: int) -> np.ndarray:
 class Recording:
     """Preallocated record arrays of a group, (B, R, cols), and the row of each tick.
 
-    ``row_of[k]`` is the row of tick k, or -1 for a tick that is not kept."""
+    ``row_of[k]`` is the row of tick k, or -1 for a tick that is not kept. ``event`` of a
+    row counts the events of the ticks it stands for (those after the previous kept row,
+    up to its own): an event at tick k adds one to row ``next_row[k]``, so no event is
+    lost when only every k-th tick is kept."""
 
     def __init__(self, B: int, n_ticks: int, every: int, sizes: dict[str, int]):
         self.ticks = record_rows(n_ticks, every)
         self.row_of = np.full(n_ticks, -1, dtype=np.int64)
         self.row_of[self.ticks] = np.arange(len(self.ticks))
+        self.next_row = np.searchsorted(self.ticks, np.arange(n_ticks)).astype(np.int64)
         R = len(self.ticks)
-        flags = ("saturated", "event")
-        self.arrays = {k: np.full((B, R, s), np.nan) if k not in flags
+        self.arrays = {k: np.full((B, R, s), np.nan) if k != "saturated"
                        else np.zeros((B, R, s), dtype=np.uint8) for k, s in sizes.items()}
         self.arrays["t"] = np.full((B, R), np.nan)
-        self.arrays["event"] = np.zeros((B, R), dtype=np.uint8)
+        self.arrays["event"] = np.zeros((B, R), dtype=EVENT_DTYPE)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.arrays[name]

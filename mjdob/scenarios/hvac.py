@@ -25,6 +25,9 @@ def _paper(use_estimate: str) -> dict:
                        "use_estimate": use_estimate},
         "reference": {"type": "quintic", "start": 27.0, "end": 20.0, "duration": 10 * HOUR},
         "horizon": 24 * HOUR, "dt_control": 0.1, "dt_physics": 0.1, "seed": 0,
+        # the loop runs every 0.1 s; a row every 10 s resolves the hour-long transients
+        # and keeps the 24-h result at 8641 rows
+        "record_every": 100,
     }
 
 

@@ -1,0 +1,136 @@
+"""``run_batch``: many scenarios at once, grouped so that members of a group run in
+lockstep through one compiled kernel (or, where none applies, the generic loop).
+
+A group shares the plant kind, the periods, the horizon, the recording period and the
+component types (observer type and order, controller, reference, and what the plant's
+kernel needs to agree on, e.g. the AMB engine). Parameters, mismatch, gains, poles,
+seeds, noise and disturbance values may differ within a group. Events, saturation and
+failures are per member: a member that diverges is recorded as failed at its tick while
+the others run on. Results come back in the order of the input.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Iterable
+
+import numpy as np
+
+from .errors import ConfigError
+from .results import Result
+from .scenario import Scenario
+
+#: record arrays of one kernel call, all members together: larger groups are split
+MAX_RECORD_BYTES = 2 * 2**30
+
+Progress = Callable[[int, int], None]
+
+
+def group_key(sc: Scenario) -> tuple:
+    """Scenarios with equal keys can run in lockstep."""
+    from .kernels.select import module_for
+    base = (sc.plant, sc.dt_control, sc.dt_physics, sc.horizon, sc.record_every,
+            sc.observer.type, sc.observer.order, sc.controller_type, sc.reference_type)
+    module = module_for(sc.plant)
+    extra = module.group_key(sc) if module is not None else ()
+    return base + tuple(extra)
+
+
+def run_batch(scenarios: Iterable[Scenario], *, engine: str = "auto",
+              record_every: int | None = None, metrics_only: bool = False,
+              progress: Progress | None = None) -> list[Result]:
+    """Run every scenario; one :class:`Result` per scenario, in order.
+
+    Parameters
+    ----------
+    scenarios : iterable of Scenario
+    engine : {"auto", "numpy"}
+        ``auto``: compiled kernels wherever they implement a group's components;
+        ``numpy``: the generic loop for every member (the reference).
+    record_every : int, optional
+        Keep every k-th controller tick (and the last) instead of each scenario's own
+        ``record_every``.
+    metrics_only : bool
+        Return only status, failure and metrics (computed from the kept rows); the
+        arrays are dropped (zero rows) to keep sweeps small.
+    progress : callable(done, total), optional
+        Called as members finish, with counts of member-ticks.
+
+    Returns
+    -------
+    list of Result
+    """
+    from .sim import ENGINES
+    from .validation import check_choice
+    check_choice("engine", engine, ENGINES)
+    scs = _prepared(scenarios, record_every)
+    groups: dict[tuple, list[int]] = {}
+    for i, sc in enumerate(scs):
+        groups.setdefault(group_key(sc), []).append(i)
+    out: list[Result | None] = [None] * len(scs)
+    total = sum(sc.n_ticks + 1 for sc in scs)
+    done = [0]
+
+    def tick(n: int) -> None:
+        done[0] += n
+        if progress is not None:
+            progress(done[0], total)
+
+    for members in groups.values():
+        for chunk in _split(members, scs):
+            for i, res in zip(chunk, _run_group([scs[i] for i in chunk], engine, tick)):
+                out[i] = _strip(res) if metrics_only else res
+    return out  # type: ignore[return-value]
+
+
+def _prepared(scenarios, record_every) -> list[Scenario]:
+    scs = list(scenarios)
+    for i, sc in enumerate(scs):
+        if not isinstance(sc, Scenario):
+            raise ConfigError(f"run_batch: item {i} is a {type(sc).__name__}, expected a "
+                              "Scenario (use mjdob.get_scenario or mjdob.from_spec)")
+    if record_every is not None:
+        if isinstance(record_every, bool) or not isinstance(record_every, int) \
+                or record_every < 1:
+            raise ConfigError(f"record_every: expected a whole number >= 1, got "
+                              f"{record_every!r}")
+        scs = [dataclasses.replace(sc, record_every=record_every) for sc in scs]
+    return scs
+
+
+def _split(members: list[int], scs: list[Scenario]) -> list[list[int]]:
+    """Members of one group in calls whose record arrays stay under MAX_RECORD_BYTES."""
+    sc = scs[members[0]]
+    rows = (sc.n_ticks + 1) // sc.record_every + 2
+    per_member = rows * 8 * 64  # generous column count
+    n = max(1, int(MAX_RECORD_BYTES // per_member))
+    return [members[i:i + n] for i in range(0, len(members), n)]
+
+
+def _run_group(scs: list[Scenario], engine: str, tick) -> list[Result]:
+    from .sim import build, finish, kernel_for, run_loop
+    parts = []
+    try:
+        for sc in scs:
+            parts.append(build(sc))
+        modules = {kernel_for(p, sc) if engine == "auto" else None
+                   for p, sc in zip(parts, scs)}
+        module = modules.pop() if len(modules) == 1 else None
+        if module is not None:
+            from .kernels.driver import run_group
+            results = run_group(module, parts, scs, scs[0].record_every)
+            tick(sum(sc.n_ticks + 1 for sc in scs))
+        else:
+            results = []
+            for p, sc in zip(parts, scs):
+                results.append(run_loop(sc, p))
+                tick(sc.n_ticks + 1)
+        return [finish(r, p) for r, p in zip(results, parts)]
+    finally:
+        for p in parts:
+            p.plant.close()
+
+
+def _strip(res: Result) -> Result:
+    res.arrays = {k: v[:0] for k, v in res.arrays.items()}
+    res.aliases = {}
+    return res
