@@ -1,148 +1,207 @@
-"""Benchmarks: costs as ratios measured in one run (never timed tests).
+"""Benchmarks: costs as ratios measured in one run, min and median of repeated runs.
 
-    python scripts/bench.py            # every section
-    python scripts/bench.py hvac       # one section
+    python scripts/bench.py                  # every section
+    python scripts/bench.py ucat hvac        # some sections
+    python scripts/bench.py --repeat 5 amb   # more repetitions
 
-Each section prints figures and ratios; absolute times depend on the machine.
+Absolute times depend on the machine (and on what else runs on it); the ratios compare
+costs measured in the same process, next to each other. Never used in a test.
 """
 from __future__ import annotations
 
+import argparse
+import statistics
+import subprocess
 import sys
 import time
 
 import numpy as np
 
+TARGETS = {
+    "ucat_single": 6.0, "ucat_batch": 1.5, "amb_single": 3.0, "amb_batch": 2.0,
+    "hvac_single": 2.0, "hvac_batch_us": 0.2, "import_s": 0.3, "reproduce_s": 30.0,
+    "hvac_save_s": 0.5, "hvac_save_mb": 5.0,
+}
 
-def timeit(fn, repeat: int = 5) -> float:
-    """Best wall time of ``repeat`` calls, s."""
+
+def timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def stats(values: list[float]) -> tuple[float, float]:
+    return min(values), statistics.median(values)
+
+
+def line(label: str, values: list[float], unit: str, target: str | None = None) -> None:
+    lo, med = stats(values)
+    goal = ""
+    if target is not None:
+        ok = "ok" if lo <= TARGETS[target] else "MISSED"
+        goal = f"   target <= {TARGETS[target]:g} ({ok} at min)"
+    print(f"  {label:48s} min {lo:9.3f}  median {med:9.3f} {unit}{goal}")
+
+
+def raw_mj_step_us(model, n: int = 20000) -> float:
+    """One raw mj_step from a Python loop on ``model``, us (best of 3)."""
+    import mujoco
+    data = mujoco.MjData(model)
     best = np.inf
-    for _ in range(repeat):
+    for _ in range(3):
         t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        for _ in range(n):
+            mujoco.mj_step(model, data)
+        best = min(best, (time.perf_counter() - t0) / n)
+    return 1e6 * best
+
+
+def _members(name: str, horizon: float, B: int) -> list:
+    """B members of scenario ``name``: different seeds and a spread of one mismatch."""
+    import mjdob
+    sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={horizon}"])
+    return [mjdob.apply_overrides(sc, [f"seed={i}"]) for i in range(B)]
+
+
+def bench_mujoco(name: str, model_of, single_h: float, batch_h: float, B: int,
+                 repeat: int, key: str) -> None:
+    """Closed-loop cost per scenario-physics-step over raw mj_step on the same model."""
+    import mjdob
+    sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={single_h}"])
+    mjdob.run(mjdob.apply_overrides(sc, [f"horizon={4 * sc.dt_control}"]))  # compile
+    steps = sc.n_ticks * sc.substeps
+    single, generic, batch, raw = [], [], [], []
+    members = _members(name, batch_h, B)
+    b_steps = B * members[0].n_ticks * members[0].substeps
+    for _ in range(repeat):
+        r = raw_mj_step_us(model_of(sc))
+        raw.append(r)
+        single.append(1e6 * timed(lambda: mjdob.run(sc)) / steps / r)
+        batch.append(1e6 * timed(lambda: mjdob.run_batch(members)) / b_steps / r)
+    g_sc = mjdob.apply_overrides(sc, [f"horizon={single_h / 4}"])
+    g_steps = g_sc.n_ticks * g_sc.substeps
+    generic = [1e6 * timed(lambda: mjdob.run(g_sc, engine="numpy")) / g_steps / raw[0]]
+    print(f"{name}: dt_control {sc.dt_control} s, {sc.substeps} physics steps per tick")
+    line("raw mj_step (Python loop), us", raw, "us")
+    line(f"single run / raw mj_step ({steps} steps)", single, "x", f"{key}_single")
+    line(f"batch B={B} per member-step / raw mj_step", batch, "x", f"{key}_batch")
+    line("generic numpy loop / raw mj_step (reference)", generic, "x")
+
+
+def bench_ucat(repeat: int) -> None:
+    from mjdob.plants.ucat import UCATPlant
+    bench_mujoco("ucat-paper", lambda sc: UCATPlant(sc.params, sc.dt_physics).model,
+                 60.0, 10.0, 256, repeat, "ucat")
+
+
+def bench_amb(repeat: int) -> None:
+    from mjdob.plants.amb import load_model
+    bench_mujoco("amb-paper", lambda sc: load_model(sc.true_params(), sc.dt_physics),
+                 2.0, 0.05, 256, repeat, "amb")
 
 
 def _hvac_continuous_loop(sc):
     """hvac-paper as one continuous ODE: plant (21), ESO (23) and the flatness law (18)
     evaluated continuously (no sampling), for solve_ivp."""
-    from mjdob.observers.base import Estimate
-    from mjdob.sim import build
     from mjdob.plants.hvac import rhs
+    from mjdob.signals import Estimate
+    from mjdob.sim import build
     parts = build(sc)
     p, eso, ctrl = sc.true_params(), parts.observer, parts.controller
     A, L, g = eso.sys.A, eso.L[:, 0], eso.sys.g
     dist = parts.disturbances
-    u_max = p.u_max
 
     def f(t, s):
         x1, x2, xh = s[0], s[1], s[2:]
-        est = Estimate(w=xh[2:3], x=xh[:2])
-        u = ctrl.step(t, np.array([x1]), est).u
-        u = np.clip(u, 0.0, u_max)
-        w = dist.value(0, t)["w"][0]
-        dx1, dx2 = rhs(p, x1, x2, u[0], w)
+        u = ctrl.step(t, np.array([x1]), Estimate(w=xh[2:3], x=xh[:2])).u
+        u = np.clip(u, 0.0, p.u_max)
+        dx1, dx2 = rhs(p, x1, x2, u[0], dist.value(0, t)["w"][0])
         dxh = A @ xh + g(np.array([x1]), u) + L * (x1 - xh[0])
         return np.concatenate([[dx1, dx2], dxh])
 
-    s0 = np.concatenate([p.x0, eso.x0])
-    return f, s0
+    return f, np.concatenate([p.x0, eso.x0])
 
 
-def bench_hvac() -> None:
-    """Cost of one controller tick of hvac-paper; the 24-h run next to the same closed loop
-    integrated by solve_ivp as one continuous ODE."""
-    import mjdob
+def bench_hvac(repeat: int) -> None:
+    """24-h hvac-paper next to the same closed loop as one continuous solve_ivp (LSODA);
+    a batch of 1024 members per scenario-tick; saving the result."""
+    import tempfile
+    from pathlib import Path
+
     from scipy.integrate import solve_ivp
+
+    import mjdob
     sc = mjdob.get_scenario("hvac-paper")
-    t0 = time.perf_counter()
-    res = mjdob.run(sc)
-    t_loop = time.perf_counter() - t0
-    n = len(res.t)
+    mjdob.run(mjdob.apply_overrides(sc, ["horizon=60"]))  # compile
     f, s0 = _hvac_continuous_loop(sc)
+    loop, ode, batch, save, size = [], [], [], [], []
+    members = _members("hvac-paper", 3600.0, 1024)
+    b_ticks = 1024 * (members[0].n_ticks + 1)
+    for _ in range(repeat):
+        res = [None]
+        t_loop = timed(lambda: res.__setitem__(0, mjdob.run(sc)))
+        t_ode = timed(lambda: solve_ivp(f, (0.0, sc.horizon), s0, method="LSODA",
+                                        rtol=1e-8, atol=1e-10, max_step=60.0))
+        loop.append(t_loop)
+        ode.append(t_ode)
+        batch.append(1e6 * timed(lambda: mjdob.run_batch(members)) / b_ticks)
+        with tempfile.TemporaryDirectory() as tmp:
+            save.append(timed(lambda: res[0].save(tmp)))
+            size.append(sum(p.stat().st_size for p in Path(tmp).iterdir()) / 2**20)
+    print(f"hvac-paper: {sc.n_ticks + 1} ticks of {sc.dt_control} s over "
+          f"{sc.horizon / 3600:.0f} h")
+    line("mjdob.run, s", loop, "s")
+    line("continuous loop, solve_ivp LSODA, s", ode, "s")
+    line("mjdob.run / solve_ivp", [a / b for a, b in zip(loop, ode)], "x", "hvac_single")
+    line("batch of 1024 (1 h), us per scenario-tick", batch, "us", "hvac_batch_us")
+    line("Result.save of the 24-h run, s", save, "s", "hvac_save_s")
+    line("saved result size, MB", size, "MB", "hvac_save_mb")
+
+
+def _subprocess_s(cmd: list[str]) -> float:
     t0 = time.perf_counter()
-    sol = solve_ivp(f, (0.0, sc.horizon), s0, method="LSODA", rtol=1e-8, atol=1e-10,
-                    t_eval=res.t[::3000], max_step=60.0)
-    t_ode = time.perf_counter() - t0
-    dx = np.abs(sol.y[:2].T - res.x[::3000][: sol.y.shape[1]]).max()
-    from mjdob.plants.hvac import HVACPlant
-    plant = HVACPlant(sc.params, sc.dt_physics)
-    u, d = np.array([0.1]), {"w": np.array([0.01])}
-    t_step = timeit(lambda: [plant.step(u, d) for _ in range(10000)]) / 10000
-    print(f"hvac-paper: {n} ticks of {sc.dt_control} s over {sc.horizon / 3600:.0f} h")
-    print(f"  sampled loop (mjdob.run):   {t_loop:8.2f} s  = {1e6 * t_loop / n:6.1f} us per tick")
-    print(f"  plant ODE step alone:       {1e6 * t_step:8.2f} us  -> tick / plant step = "
-          f"{t_loop / n / t_step:5.1f}")
-    print(f"  continuous loop, solve_ivp: {t_ode:8.2f} s  ({sol.nfev} rhs evaluations, "
-          f"status {sol.status})")
-    print(f"  ratio sampled / continuous: {t_loop / t_ode:8.2f}")
-    print(f"  max |x_sampled - x_continuous| = {dx:.3g} K")
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t0
 
 
-def _mujoco_loop_vs_raw(name: str, plant, warm_horizon: float, u, dist, what: str) -> None:
-    """Cost of one closed-loop physics step of scenario ``name`` (the whole mjdob.run over
-    its physics steps: side models, disturbances, observer and controller included) next to
-    one ``plant.step`` and one raw mj_step of the same MuJoCo model, all in this run."""
-    import mujoco
-
-    import mjdob
-    sc = mjdob.get_scenario(name)
-    mjdob.run(mjdob.apply_overrides(sc, [f"horizon={warm_horizon}"]))  # warm up caches
-    t0 = time.perf_counter()
-    res = mjdob.run(sc)
-    t_loop = time.perf_counter() - t0
-    n_phys = (len(res.t) - 1) * sc.substeps
-    m, d = plant.model, plant.data
-    n = 20000
-    t_raw = timeit(lambda: [mujoco.mj_step(m, d) for _ in range(n)]) / n
-    plant.reset()
-    t_plant = timeit(lambda: [plant.step(u, dist) for _ in range(n)]) / n
-    per_step = t_loop / n_phys
-    print(f"{name}: {len(res.t)} ticks of {sc.dt_control} s, {n_phys} physics steps of "
-          f"{sc.dt_physics} s, {res.metrics['n_events']} events, status {res.status}")
-    print(f"  closed loop (mjdob.run):  {t_loop:8.2f} s  = {1e6 * per_step:6.2f} us per "
-          "physics step")
-    print(f"  plant.step ({what}): {1e6 * t_plant:6.2f} us")
-    print(f"  raw mj_step, same model:  {1e6 * t_raw:8.2f} us")
-    print(f"  ratio closed-loop step / raw mj_step: {per_step / t_raw:6.1f}")
-    print(f"  ratio plant.step / raw mj_step:       {t_plant / t_raw:6.1f}")
-    print(f"  real-time factor of the closed loop:  {sc.horizon / t_loop:6.3f}")
+def bench_import(repeat: int) -> None:
+    code = "import time; t = time.perf_counter(); import mjdob; print(time.perf_counter() - t)"
+    vals = [float(subprocess.run([sys.executable, "-c", code], check=True,
+                                 capture_output=True, text=True).stdout) for _ in range(repeat)]
+    print("import mjdob (fresh interpreter)")
+    line("import time, s", vals, "s", "import_s")
 
 
-def bench_ucat() -> None:
-    """ucat-paper: hydrodynamics, OU disturbance, BDO and event controller per step."""
-    import mjdob
-    from mjdob.plants.ucat import UCATPlant
-    sc = mjdob.get_scenario("ucat-paper")
-    plant = UCATPlant(sc.params, sc.dt_physics)
-    plant.data.ctrl[:] = (5.0, -3.0, 0.1)
-    _mujoco_loop_vs_raw("ucat-paper", plant, 1.0, np.array([5.0, -3.0, 0.1]),
-                        {"wrench": np.array([1.0, -1.0, 0.03])}, "hydro + mj_step")
+def bench_reproduce(repeat: int) -> None:
+    import tempfile
+    vals = []
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory() as tmp:
+            vals.append(_subprocess_s([sys.executable, "-m", "mjdob", "reproduce", "--out",
+                                       tmp, "--quiet"]))
+    print("mjdob reproduce (wall, all cores)")
+    line("wall time, s", vals, "s", "reproduce_s")
 
 
-def bench_amb() -> None:
-    """amb-paper: flux side model, disturbance, BDO (27) and controller (25)-(26) per step."""
-    import mjdob
-    from mjdob.plants.amb import AMBPlant
-    sc = mjdob.get_scenario("amb-paper")
-    plant = AMBPlant(sc.true_params(), sc.dt_physics)
-    _mujoco_loop_vs_raw("amb-paper", plant, 0.01, np.array([0.1, -0.2]),
-                        {"force": np.array([0.1])}, "flux + mj_step")
+SECTIONS = {"import": bench_import, "hvac": bench_hvac, "ucat": bench_ucat,
+            "amb": bench_amb, "reproduce": bench_reproduce}
 
 
-SECTIONS = {"hvac": bench_hvac, "ucat": bench_ucat, "amb": bench_amb}
-
-
-def main(argv: list[str]) -> int:
-    names = argv or list(SECTIONS)
-    for name in names:
-        if name not in SECTIONS:
-            print(f"unknown section {name!r}; known: {', '.join(SECTIONS)}")
-            return 2
-        print(f"== {name} ==")
-        SECTIONS[name]()
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("sections", nargs="*", metavar="SECTION",
+                    help=f"sections to run (default: all): {', '.join(SECTIONS)}")
+    ap.add_argument("--repeat", type=int, default=3, help="repetitions (default 3)")
+    args = ap.parse_args(argv)
+    unknown = [s for s in args.sections if s not in SECTIONS]
+    if unknown:
+        ap.error(f"unknown section(s) {', '.join(unknown)}; known: {', '.join(SECTIONS)}")
+    for name in args.sections or list(SECTIONS):
+        print(f"== {name} ==", flush=True)
+        SECTIONS[name](args.repeat)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())
