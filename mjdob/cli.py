@@ -76,28 +76,86 @@ def cmd_show(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .scenarios import get, names, reports
+    """Every scenario tagged 'paper' (runs in parallel, one process per core), then the
+    paper's figures and tables and a 3D view per run, also in parallel."""
+    from .scenarios import names, reports
     out = Path(args.out)
     wanted = names("paper")
     if args.only:
         wanted = [n for n in wanted if any(n.startswith(p) for p in args.only)]
-    results, failed = {}, []
-    for i, name in enumerate(wanted, 1):
-        print(f"[{i}/{len(wanted)}] {name}", file=sys.stderr)
-        res = run_one(get(name), out / name, args.quiet)
-        results[name] = res
-        if not res.ok:
-            failed.append(f"{name}: {res.failure}")
-    for rep in reports():
-        if all(n in results for n in rep.scenarios):
-            for path in rep.make(results, out):
+        if not wanted:
+            raise ConfigError(f"--only: no paper scenario starts with {', '.join(args.only)}; "
+                              f"paper scenarios: {', '.join(names('paper'))}")
+    jobs = _check_jobs(args.jobs)
+    t0 = time.perf_counter()
+    with _pool(jobs) as pool:
+        outcomes = list(pool.map(_reproduce_run, wanted, [out] * len(wanted)))
+        for i, (name, status, failure, secs) in enumerate(outcomes, 1):
+            print(f"[{i}/{len(wanted)}] {name}: {status}{' (' + failure + ')' if failure else ''}"
+                  f" in {secs:.1f} s", file=sys.stderr)
+        tasks = [("report", rep.name, out) for rep in reports()
+                 if all(n in wanted for n in rep.scenarios)]
+        tasks += [("hooks", name, out) for name in wanted]
+        for paths in pool.map(_reproduce_task, *zip(*tasks)):
+            for path in paths:
                 print(f"wrote {path}")
-    for extra in _REPRODUCE_HOOKS:
-        extra(results, out)
+    print(f"reproduce: {len(wanted)} runs, {len(tasks)} figures/tables/views in "
+          f"{time.perf_counter() - t0:.1f} s on {jobs} process(es)", file=sys.stderr)
+    failed = [f"{n}: {f}" for n, st, f, _ in outcomes if st != "ok"]
     if failed:
         print("failed runs:\n  " + "\n  ".join(failed), file=sys.stderr)
         return 1
     return 0
+
+
+def _check_jobs(jobs: int | None) -> int:
+    if jobs is None:
+        return max(1, os.cpu_count() or 1)
+    if jobs < 1:
+        raise ConfigError(f"--jobs: must be >= 1, got {jobs}")
+    return jobs
+
+
+class _InProcess:
+    """The pool interface without processes (``--jobs 1``)."""
+
+    def map(self, fn, *iterables):
+        return map(fn, *iterables)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def _pool(jobs: int):
+    if jobs == 1:
+        return _InProcess()
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    # spawn: a clean interpreter per worker (no inherited threads from the caller)
+    return ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
+
+
+def _reproduce_run(name: str, out: Path) -> tuple[str, str, str, float]:
+    from .scenarios import get
+    t0 = time.perf_counter()
+    res = run_one(get(name), out / name, quiet=True)
+    return name, res.status, res.failure, time.perf_counter() - t0
+
+
+def _reproduce_task(what: str, name: str, out: Path) -> list[Path]:
+    """One report (figure or table) or the extra hooks of one run, from the saved runs."""
+    from .results import Result
+    from .scenarios import reports
+    if what == "report":
+        rep = next(r for r in reports() if r.name == name)
+        return list(rep.make({n: Result.load(out / n) for n in rep.scenarios}, out))
+    written = []
+    for hook in _REPRODUCE_HOOKS:
+        written += hook({name: Result.load(out / name)}, out) or []
+    return written
 
 
 def cmd_identify(args) -> int:
@@ -168,9 +226,9 @@ def cmd_view(args) -> int:
     return 0
 
 
-def _reproduce_views(results, out) -> None:
+def _reproduce_views(results, out) -> list[Path]:
     from .viz.view import reproduce_views
-    reproduce_views(results, out)
+    return reproduce_views(results, out, quiet=True)
 
 
 #: extra steps of ``mjdob reproduce`` after the reports, ``hook(results, out_dir)``
@@ -206,6 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--only", action="append", metavar="PREFIX",
                    help="only scenarios whose name starts with PREFIX (repeatable)")
     s.add_argument("--quiet", action="store_true")
+    s.add_argument("--jobs", type=int, help="processes (default: one per core)")
     s.set_defaults(fn=cmd_reproduce)
 
     s = sub.add_parser("identify", help="fit m11, m22, m33, Xuu, Yvv, Nrr of eq. (28) to "

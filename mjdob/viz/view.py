@@ -330,14 +330,15 @@ def html_for_result(result: Result, path: str | Path, speed: float | None = None
     return write_html(build_view(result, speed=speed), path)
 
 
-def reproduce_views(results: dict, out_dir: Path) -> list[Path]:
+def reproduce_views(results: dict, out_dir: Path, quiet: bool = False) -> list[Path]:
     """``mjdob reproduce`` hook: ``out_dir/NAME/view.html`` for every result."""
     written = []
     for name, res in results.items():
         if res.t.size < 2:
             continue
         path = html_for_result(res, Path(out_dir) / name / "view.html")
-        print(f"wrote {path}")
+        if not quiet:
+            print(f"wrote {path}")
         written.append(path)
     return written
 
