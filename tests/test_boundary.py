@@ -51,7 +51,9 @@ def reachable(root):
 
 def short_scenario(name):
     sc = mjdob.get_scenario(name)
-    return mjdob.apply_overrides(sc, [f"horizon={min(sc.horizon, 60 * sc.dt_control)}"])
+    # every tick recorded: the replay below compares tick by tick
+    return mjdob.apply_overrides(sc, [f"horizon={min(sc.horizon, 60 * sc.dt_control)}",
+                                      "record_every=1"])
 
 
 @pytest.mark.parametrize("name", names())
