@@ -47,8 +47,8 @@ def run_batch(scenarios: Iterable[Scenario], *, engine: str = "auto",
         ``auto``: compiled kernels wherever they implement a group's components;
         ``numpy``: the generic loop for every member (the reference).
     record_every : int, optional
-        Keep every k-th controller tick (and the last) instead of each scenario's own
-        ``record_every``.
+        Keep every k-th controller tick (and the last) instead of what each scenario's
+        ``record_period`` says.
     metrics_only : bool
         Return only status, failure and metrics (computed from the kept rows); the
         arrays are dropped (zero rows) to keep sweeps small.
@@ -93,7 +93,8 @@ def _prepared(scenarios, record_every) -> list[Scenario]:
                 or record_every < 1:
             raise ConfigError(f"record_every: expected a whole number >= 1, got "
                               f"{record_every!r}")
-        scs = [dataclasses.replace(sc, record_every=record_every) for sc in scs]
+        scs = [dataclasses.replace(sc, record_period=record_every * sc.dt_control)
+               for sc in scs]
     return scs
 
 

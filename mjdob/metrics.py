@@ -21,7 +21,8 @@ def _weights(res: Result, window: np.ndarray) -> np.ndarray:
     kept row, one controller period for the last. Every row when all ticks are kept."""
     t = res.arrays["t"]
     T = float(res.spec["dt_control"])
-    if int(res.spec.get("record_every", 1)) == 1:
+    from .scenario import record_every
+    if record_every(float(res.spec.get("record_period", 0.0)), T) == 1:
         return np.full(int(window.sum()), T)
     return np.diff(t, append=t[-1] + T)[window] if len(t) else np.zeros(0)
 
@@ -72,7 +73,7 @@ def time_saturated(res: Result, t_from=None, t_to=None) -> np.ndarray:
 
 def n_events(res: Result, t_from=None, t_to=None) -> int:
     """Number of events (replannings) of an event-based controller; 0 for others. (With
-    ``record_every`` > 1 a row counts the events since the previous kept row.)"""
+    ``record_period`` a row counts the events since the previous kept row.)"""
     return int(np.sum(res.arrays["event"][_window(res, t_from, t_to)]))
 
 

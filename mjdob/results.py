@@ -22,7 +22,7 @@ Arrays (one row per controller tick, ``T`` rows):
 ``extra``       plant-specific per-tick values, see ``signals['extra']`` (T, ne)
 ==============  ==================================================================
 
-A run may keep only every k-th tick (``record_every`` in the spec, and always the last):
+A run may keep only every k-th tick (``record_period`` in the spec, and always the last):
 rows are then the kept ticks, and the metrics weigh each row by the time to the next.
 """
 from __future__ import annotations

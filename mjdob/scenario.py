@@ -30,7 +30,7 @@ from .validation import (check_choice, check_finite, check_positive, from_dict,
 
 TOP_FIELDS = ("name", "plant", "description", "tags", "params", "mismatch", "disturbances",
               "noise", "observer", "controller", "reference", "horizon", "dt_control",
-              "dt_physics", "seed", "record_every")
+              "dt_physics", "seed", "record_period")
 
 
 @dataclass(frozen=True)
@@ -72,9 +72,10 @@ class Scenario:
     dt_control: float = 0.01       # s, controller period
     dt_physics: float = 0.001      # s, physics / ODE step
     seed: int = 0
-    #: keep every k-th controller tick in the Result (and always the last); the observer
-    #: and controller still run every tick
-    record_every: int = 1
+    #: s between kept rows of the Result (0: every controller tick). Rows are every k-th
+    #: tick with k = floor(record_period / dt_control) (at least 1), and always the last;
+    #: the observer and controller still run every tick
+    record_period: float = 0.0
 
     # ---- derived -------------------------------------------------------------------------
     @property
@@ -85,6 +86,11 @@ class Scenario:
     def substeps(self) -> int:
         """Physics steps per controller tick (checked whole at construction)."""
         return int(round(self.dt_control / self.dt_physics))
+
+    @property
+    def record_every(self) -> int:
+        """Controller ticks between kept rows (see ``record_period``)."""
+        return record_every(self.record_period, self.dt_control)
 
     @property
     def n_ticks(self) -> int:
@@ -101,7 +107,7 @@ class Scenario:
             "name": self.name, "plant": self.plant, "description": self.description,
             "tags": list(self.tags), "horizon": self.horizon, "dt_control": self.dt_control,
             "dt_physics": self.dt_physics, "seed": self.seed, "noise": list(self.noise),
-            "record_every": self.record_every,
+            "record_period": self.record_period,
             "params": to_plain(self.params), "mismatch": dict(self.mismatch),
             "observer": to_plain(self.observer),
             "controller": {"type": self.controller_type, **to_plain(self.controller)},
@@ -117,6 +123,11 @@ class Scenario:
     @property
     def reference_type(self) -> str:
         return _name_of(self.kind.references, self.reference)
+
+
+def record_every(record_period: float, dt_control: float) -> int:
+    """Ticks between kept rows: ``floor(record_period / dt_control)``, at least 1."""
+    return max(1, int(math.floor(record_period / dt_control + 1e-9)))
 
 
 def _name_of(components, params) -> str:
@@ -168,10 +179,10 @@ def from_spec(data: Mapping[str, Any]) -> Scenario:
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"seed: expected a whole number >= 0, got {seed!r}")
-    every = data.get("record_every", 1)
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise ConfigError(f"record_every: expected a whole number of controller ticks >= 1, "
-                          f"got {every!r}")
+    rec = check_finite("record_period", data.get("record_period", 0.0))
+    if rec.size != 1 or rec.item() < 0:
+        raise ConfigError(f"record_period: expected seconds >= 0 between kept rows "
+                          f"(0: every tick), got {data.get('record_period')!r}")
     tags = data.get("tags", ())
     if isinstance(tags, str) or not all(isinstance(t, str) for t in tags):
         raise ConfigError(f"tags: expected a list of strings, got {tags!r}")
@@ -182,7 +193,8 @@ def from_spec(data: Mapping[str, Any]) -> Scenario:
         observer=from_dict(ObserverSpec, data.get("observer", {}), "observer"),
         controller=_typed_section("controller", data["controller"], kind.controllers),
         reference=_typed_section("reference", data["reference"], kind.references),
-        horizon=horizon, dt_control=dt_c, dt_physics=dt_p, seed=seed, record_every=every,
+        horizon=horizon, dt_control=dt_c, dt_physics=dt_p, seed=seed,
+        record_period=float(rec.item()),
     )
 
 

@@ -53,7 +53,7 @@ def short_scenario(name):
     sc = mjdob.get_scenario(name)
     # every tick recorded: the replay below compares tick by tick
     return mjdob.apply_overrides(sc, [f"horizon={min(sc.horizon, 60 * sc.dt_control)}",
-                                      "record_every=1"])
+                                      "record_period=0"])
 
 
 @pytest.mark.parametrize("name", names())

@@ -27,7 +27,7 @@ def _paper(use_estimate: str) -> dict:
         "horizon": 24 * HOUR, "dt_control": 0.1, "dt_physics": 0.1, "seed": 0,
         # the loop runs every 0.1 s; a row every 10 s resolves the hour-long transients
         # and keeps the 24-h result at 8641 rows
-        "record_every": 100,
+        "record_period": 10.0,
     }
 
 
