@@ -6,6 +6,8 @@ nonlinear systems: application to flatness-based control".
 __version__ = "0.1.0"
 
 from .errors import ConfigError, PlantFailure  # noqa: E402
+from .registry import (Component, register_controller, register_observer,  # noqa: E402
+                       register_reference)
 from .results import Result  # noqa: E402
 from .scenario import Scenario, apply_overrides, from_spec, load_toml, save_toml  # noqa: E402
 
@@ -22,5 +24,6 @@ def get_scenario(name: str) -> Scenario:
     return get(name)
 
 
-__all__ = ["ConfigError", "PlantFailure", "Result", "Scenario", "apply_overrides",
-           "from_spec", "get_scenario", "load_toml", "run", "save_toml"]
+__all__ = ["Component", "ConfigError", "PlantFailure", "Result", "Scenario", "apply_overrides",
+           "from_spec", "get_scenario", "load_toml", "register_controller",
+           "register_observer", "register_reference", "run", "save_toml"]

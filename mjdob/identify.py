@@ -198,7 +198,7 @@ def identify(scenario, duration: float = 20.0, tolerance: float = 0.03,
     the scenario's nominal parameters. Only the U-CAT plant kind is supported."""
     if scenario.plant != "ucat":
         raise ConfigError(f"plant: identification is available for: ucat; got {scenario.plant!r}")
-    plant, _ = scenario.kind.build(scenario)
+    plant = scenario.kind.plant(scenario.true_params(), scenario.dt_physics)
     try:
         return identify_ucat(plant, scenario.params, duration=duration, tolerance=tolerance,
                              log_period=log_period)

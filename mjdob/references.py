@@ -2,14 +2,19 @@
 
 A reference is a callable ``r.derivatives(t, order)`` returning an array of shape
 ``(order + 1, m)``: row i is the i-th time derivative of the m reference signals.
+References are built from their parameters alone (``build(params) -> Reference``); the
+plant modules register which ones a plant can track.
 """
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from math import factorial
 
 import numpy as np
+
+from .errors import ConfigError
 
 
 class Reference(ABC):
@@ -88,3 +93,49 @@ class Stack(Reference):
 
     def derivatives(self, t: float, order: int) -> np.ndarray:
         return np.hstack([p.derivatives(t, order) for p in self.parts])
+
+
+@dataclass(frozen=True)
+class CircleParams:
+    """(X, Y) on a circle of ``radius`` m about ``center`` at ``omega`` rad/s, starting at
+    angle ``phase`` rad; psi a rest-to-rest quintic from ``psi_start`` to ``psi_end`` rad
+    over ``psi_duration`` s, then held."""
+
+    radius: float = 2.0
+    omega: float = 0.2
+    phase: float = 3 * math.pi / 4
+    center: tuple[float, float] = (0.0, 0.0)
+    psi_start: float = 0.0
+    psi_end: float = math.pi / 2
+    psi_duration: float = 10.0
+
+    def validate(self, where):
+        if self.radius < 0:
+            raise ConfigError(f"{where}.radius: must be >= 0 m, got {self.radius}")
+        if self.psi_duration <= 0:
+            raise ConfigError(f"{where}.psi_duration: must be > 0 s, got {self.psi_duration}")
+        if len(self.center) != 2:
+            raise ConfigError(f"{where}.center: expected 2 values (X, Y), got {len(self.center)}")
+
+
+class Circle(Reference):
+    """Reference for a planar pose (X, Y, psi): a circle for (X, Y) and a quintic for psi,
+    with analytic derivatives (rows r, r', ..)."""
+
+    def __init__(self, p: CircleParams):
+        self.p = p
+        self.psi = Quintic(p.psi_start, p.psi_end, p.psi_duration)
+
+    def derivatives(self, t: float, order: int) -> np.ndarray:
+        p = self.p
+        out = np.empty((order + 1, 3))
+        th = p.phase + p.omega * t
+        for k in range(order + 1):
+            # d^k/dt^k cos(th) = omega^k cos(th + k pi/2)
+            a = p.radius * p.omega**k
+            out[k, 0] = a * math.cos(th + k * math.pi / 2)
+            out[k, 1] = a * math.sin(th + k * math.pi / 2)
+        out[0, 0] += p.center[0]
+        out[0, 1] += p.center[1]
+        out[:, 2] = self.psi.derivatives(t, order)[:, 0]
+        return out

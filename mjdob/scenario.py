@@ -24,35 +24,17 @@ import tomli_w
 
 from .disturbances import term_from_dict, term_to_dict
 from .errors import ConfigError
-from .registry import OBSERVERS, plant_kind
+from .observers.spec import ObserverSpec  # lives beside the observers; re-exported here
+from .registry import plant_kind
 from .validation import (check_choice, check_finite, check_positive, from_dict,
                          tagged_from_dict, to_plain)
+
+__all__ = ["ObserverSpec", "Scenario", "apply_overrides", "dumps_toml", "from_spec",
+           "load_toml", "parse_value", "save_toml"]
 
 TOP_FIELDS = ("name", "plant", "description", "tags", "params", "mismatch", "disturbances",
               "noise", "observer", "controller", "reference", "horizon", "dt_control",
               "dt_physics", "seed")
-
-
-@dataclass(frozen=True)
-class ObserverSpec:
-    """Which disturbance observer runs and its design.
-
-    type: ``none``, ``bdo`` (generalized basic observer, eq. (4)) or ``eso`` (eqs. (22)-(23)).
-    poles: desired error poles in 1/s (BDO: ``order`` of them, the same for every
-    disturbance channel; ESO: one per extended state). order: BDO order k (k = 1 is eq. (2)).
-    x0: initial observer state (ESO: the extended state; BDO: the estimates w, w', ...);
-    zeros when omitted.
-    """
-
-    type: str = "none"
-    poles: tuple[float, ...] = ()
-    order: int = 1
-    x0: tuple[float, ...] | None = None
-
-    def validate(self, where):
-        check_choice(f"{where}.type", self.type, OBSERVERS)
-        if self.order < 1:
-            raise ConfigError(f"{where}.order: must be >= 1, got {self.order}")
 
 
 @dataclass(frozen=True)

@@ -42,17 +42,28 @@ class Parts:
 
 
 def build(scenario: Scenario) -> Parts:
-    """Build plant, nominal model, observer, controller, reference and disturbances."""
+    """Build plant, nominal model, observer, controller, reference and disturbances.
+
+    The one place that sees both sides of the boundary: the plant is built from the true
+    parameters, everything the observer and controller get from the nominal ones, and no
+    :class:`Scenario` is handed past this function. The belief side is built first so
+    that a configuration error is reported before a MuJoCo model is compiled.
+    """
     kind = scenario.kind
+    kind.check(scenario)
+    nominal = kind.nominal(scenario.params)   # no Scenario, no mismatch past this line
+    observer = OBSERVERS[scenario.observer.type].build(scenario.observer, nominal)
+    reference = kind.references[scenario.reference_type].build(scenario.reference)
+    controller = kind.controllers[scenario.controller_type].build(scenario.controller,
+                                                                  nominal, reference)
+    plant = kind.plant(scenario.true_params(), scenario.dt_physics)
     dist_seed, noise_seed = np.random.SeedSequence(scenario.seed).spawn(2)
-    plant, nominal = kind.build(scenario)
-    observer = OBSERVERS[scenario.observer.type].build(scenario.observer, nominal, scenario)
-    ref_comp = kind.references[scenario.reference_type]
-    reference = ref_comp.build(scenario.reference, scenario)
-    ctrl_comp = kind.controllers[scenario.controller_type]
-    controller = ctrl_comp.build(scenario.controller, nominal, reference, scenario)
-    dist = DisturbanceSignals(scenario.disturbances, plant.channels, scenario.horizon,
-                              plant.dt, np.random.default_rng(dist_seed))
+    try:
+        dist = DisturbanceSignals(scenario.disturbances, plant.channels, scenario.horizon,
+                                  plant.dt, np.random.default_rng(dist_seed))
+    except BaseException:
+        plant.close()
+        raise
     return Parts(plant, nominal, observer, controller, reference, dist,
                  np.random.default_rng(noise_seed))
 

@@ -43,7 +43,7 @@ def test_parameters_are_table_3_and_the_reading_notes():
 
 def test_plant_uses_the_scenario_physics_step_and_true_mass_split():
     sc = scenario("amb-unbalance", "dt_physics=2e-5")
-    plant, _ = sc.kind.build(sc)
+    plant = sc.kind.plant(sc.true_params(), sc.dt_physics)
     assert plant.model.opt.timestep == 2e-5
     m_u = sc.params.unbalance_mass
     assert plant.model.body("rotor").mass[0] == pytest.approx(2.5 - m_u)

@@ -76,7 +76,7 @@ def test_replay_from_measurements_alone_reproduces_estimates_and_inputs(name):
     assert res.ok, res.failure
     parts = build(sc)           # a fresh plant is built but never touched below
     parts.plant.close()
-    obs = OBSERVERS[sc.observer.type].build(sc.observer, parts.nominal, sc)
+    obs = OBSERVERS[sc.observer.type].build(sc.observer, parts.nominal)
     ctrl = parts.controller
     lo, hi = parts.plant.input_low, parts.plant.input_high
     u_prev = np.zeros(res.u.shape[1])

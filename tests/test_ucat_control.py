@@ -8,8 +8,8 @@ import pytest
 import mjdob
 from mjdob.controllers.event import EventFlatness, fit_plan, plan_derivatives
 from mjdob.observers.base import Estimate
-from mjdob.plants.ucat import (CircleParams, CircleReference, UCATModel, UCATParams,
-                               total_mass_mismatch)
+from mjdob.plants.ucat import UCATModel, UCATParams, total_mass_mismatch
+from mjdob.references import Circle, CircleParams
 
 NOM = UCATModel(UCATParams())
 MODES = {"continuous": "ucat-paper", "events": "ucat-paper-events", "none": "ucat-paper-nodob"}
@@ -48,7 +48,7 @@ def test_plan_polynomial_matches_initial_derivatives():
 
 
 def test_circle_reference_derivatives():
-    ref = CircleReference(CircleParams())
+    ref = Circle(CircleParams())
     R = ref.derivatives(0.0, 2)
     np.testing.assert_allclose(R[0], (-math.sqrt(2), math.sqrt(2), 0.0), atol=1e-12)
     h = 1e-5
@@ -60,7 +60,7 @@ def test_circle_reference_derivatives():
 
 def test_event_controller_keeps_input_continuous_at_events():
     """Replanning at an event reproduces the input applied just before it (eq. (20))."""
-    ref = CircleReference(CircleParams())
+    ref = Circle(CircleParams())
     for use in ("none", "continuous", "events"):
         ctrl = EventFlatness(NOM, ref, (2.0, 2.0, 2.0), 0.05, use)
         x0 = np.array([-4.0, 0, 4.0, 0, 0, 0])
@@ -78,7 +78,7 @@ def test_event_controller_keeps_input_continuous_at_events():
 
 
 def test_event_controller_rejects_bad_settings():
-    ref = CircleReference(CircleParams())
+    ref = Circle(CircleParams())
     with pytest.raises(mjdob.ConfigError, match="use_estimate"):
         EventFlatness(NOM, ref, 2.0, 0.05, "always")
     with pytest.raises(mjdob.ConfigError, match="K"):

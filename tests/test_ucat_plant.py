@@ -206,7 +206,7 @@ def test_rigid_body_mismatch_reaches_mujoco():
     inertia-derived constants, so the plant must recompute them) and identified."""
     sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"),
                                ["mismatch.m=0.1", "mismatch.Iz=0.5"])
-    plant, _ = sc.kind.build(sc)
+    plant = sc.kind.plant(sc.true_params(), sc.dt_physics)
     M = np.zeros((3, 3))
     mujoco.mj_fullM(plant.model, plant.data, M)
     np.testing.assert_allclose(np.diag(M), (20.9, 20.9, 0.76725))

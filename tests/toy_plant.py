@@ -91,22 +91,18 @@ class ToyRef:
     value: float = 0.0
 
 
-def _controller(params, nominal, reference, scenario):
+def _controller(params, nominal, reference):
     from mjdob.controllers.flatness import FeedbackLinearization, gains_from_poles
     return FeedbackLinearization(nominal, reference, [gains_from_poles("poles", params.poles)],
                                  params.use_estimate, lambda y, est: y)
 
 
-def _reference(params, scenario):
+def _reference(params):
     from mjdob.references import Constant
     return Constant((params.value,))
 
 
-def _build(scenario):
-    return ToyPlant(scenario.true_params(), scenario.dt_physics), ToyModel(scenario.params)
-
-
-register_plant(PlantKind("toy", ToyParams, _build,
+register_plant(PlantKind("toy", ToyParams, plant=ToyPlant, nominal=ToyModel,
                          controllers={"fl": Component(ToyControl, _controller)},
                          references={"constant": Component(ToyRef, _reference)}))
 

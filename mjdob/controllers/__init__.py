@@ -2,6 +2,7 @@
 flatness control (eqs. (19)-(20))."""
 from .base import ControlOutput, Controller
 from .event import EventFlatness
-from .flatness import FeedbackLinearization
+from .flatness import FeedbackLinearization, GuardedFlatness
 
-__all__ = ["ControlOutput", "Controller", "EventFlatness", "FeedbackLinearization"]
+__all__ = ["ControlOutput", "Controller", "EventFlatness", "FeedbackLinearization",
+           "GuardedFlatness"]

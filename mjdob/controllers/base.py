@@ -12,20 +12,13 @@ ticks at which they replanned through ``out.event``.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 
 import numpy as np
 
-from ..observers.base import Estimate
+# ControlOutput and ESTIMATE_USES live in mjdob.signals; re-exported here
+from ..signals import ESTIMATE_USES, ControlOutput, Estimate
 
-#: how a controller uses the disturbance estimate (paper Sec. 3 and Table 5)
-ESTIMATE_USES = ("none", "continuous", "events")
-
-
-@dataclass(frozen=True)
-class ControlOutput:
-    u: np.ndarray
-    event: bool = False
+__all__ = ["ESTIMATE_USES", "ControlOutput", "Controller"]
 
 
 class Controller(ABC):

@@ -29,8 +29,8 @@ from typing import Callable
 import numpy as np
 
 from ..errors import ConfigError
-from ..observers.base import Estimate
-from .base import ESTIMATE_USES, ControlOutput, Controller
+from ..signals import ESTIMATE_USES, ControlOutput, Estimate
+from .base import Controller
 from .flatness import zero_estimate
 
 

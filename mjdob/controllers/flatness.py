@@ -16,9 +16,9 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..observers.base import Estimate
-from .base import ESTIMATE_USES, ControlOutput, Controller
+from ..errors import ConfigError, PlantFailure
+from ..signals import ESTIMATE_USES, ControlOutput, Estimate
+from .base import Controller
 
 
 def zero_estimate(est: Estimate) -> Estimate:
@@ -62,3 +62,49 @@ class FeedbackLinearization(Controller):
         for i, (q, r) in enumerate(zip(self.gains, self.orders)):
             v[i] = R[r, i] - np.dot(q, ys[i][:r] - R[:r, i])
         return ControlOutput(self.nominal.flat_input(x, v, w))
+
+
+class GuardedFlatness(Controller):
+    """A controller behind a singularity guard on one measured component ``y[index]``.
+
+    Flatness maps that divide by a state (AMB's (25) divides by x4) blow up where it
+    crosses zero. The guard fails the run with a :class:`~mjdob.errors.PlantFailure` (a
+    recorded failure, not inf/NaN inputs) once ``y[index]`` leaves its initial sign or
+    comes within ``threshold`` of zero. The sign is part of the test because the
+    component may cross zero between two samples, which a band ``|y| < threshold`` alone
+    could miss.
+
+    Parameters
+    ----------
+    inner : Controller
+        The guarded controller (e.g. :class:`FeedbackLinearization`).
+    index : int
+        Which measured component is guarded.
+    threshold : float
+        Smallest allowed magnitude, in the component's unit.
+    label, unit : str
+        Name and unit of the component, for the failure text (``label_min`` names the
+        threshold).
+    who : str
+        What fails, for the failure text (e.g. ``"controller (25)"``).
+    """
+
+    def __init__(self, inner: Controller, index: int, threshold: float, label: str = "y",
+                 unit: str = "", who: str = "controller"):
+        if not threshold > 0:
+            raise ConfigError(f"controller.{label}_min: must be > 0 {unit}, got {threshold}")
+        self.inner, self.index, self.threshold = inner, int(index), float(threshold)
+        self.label, self.unit, self.who = label, unit, who
+
+    def reset(self, t, y, est):
+        self.sign = 1.0 if y[self.index] >= 0 else -1.0
+        self.inner.reset(t, y, est)
+
+    def step(self, t, y, est):
+        v = y[self.index]
+        if self.sign * v < self.threshold:
+            lab, unit = self.label, self.unit
+            raise PlantFailure(f"{self.who}: {lab} = {v:.3g} {unit} at t = {t:.6g} s has "
+                               f"reached the singularity {lab} = 0 (|{lab}| < {lab}_min = "
+                               f"{self.threshold} {unit} or sign change since the start)")
+        return self.inner.step(t, y, est)

@@ -12,41 +12,13 @@ it; an observer may use the previous and the new measurement.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 
 import numpy as np
 
-from ..plants.base import Signals
+# Estimate and NoEstimate live in mjdob.signals (shared with controllers); re-exported here
+from ..signals import Estimate, NoEstimate, Signals
 
-
-@dataclass(frozen=True)
-class Estimate:
-    """What an observer tells the controller.
-
-    ``w`` holds the disturbance estimates, ``derivatives[i]`` the estimate of the (i+1)-th
-    time derivative of ``w`` (empty for order 1), ``x`` the state estimate (``None`` when the
-    observer does not estimate the state).
-    """
-
-    w: np.ndarray
-    derivatives: tuple[np.ndarray, ...] = ()
-    x: np.ndarray | None = None
-
-    def flat(self) -> np.ndarray:
-        """w, w', ..., concatenated: what is recorded as ``w_hat``."""
-        return np.concatenate([self.w, *self.derivatives])
-
-
-@dataclass(frozen=True)
-class NoEstimate:
-    """Placeholder used when no observer runs: the controller gets zeros and no state."""
-
-    w: np.ndarray
-    derivatives: tuple[np.ndarray, ...] = ()
-    x: np.ndarray | None = None
-
-    def flat(self) -> np.ndarray:
-        return np.zeros(0)
+__all__ = ["Estimate", "NoEstimate", "Observer"]
 
 
 class Observer(ABC):

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
-from ..plants.base import NominalModel, Signals
+from ..signals import NominalModel, Signals
 from .base import Estimate, Observer
 from .gains import bdo_error_matrix, bdo_gains
 
@@ -82,5 +82,6 @@ class BDO(Observer):
         return Estimate(w=self.w_hat[0].copy(), derivatives=tuple(self.w_hat[1:].copy()))
 
 
-def build_bdo(spec, nominal: NominalModel, scenario) -> BDO:
+def build_bdo(spec, nominal: NominalModel) -> BDO:
+    """The BDO an :class:`~mjdob.observers.spec.ObserverSpec` asks for."""
     return BDO(nominal, spec.poles, spec.order, spec.x0)

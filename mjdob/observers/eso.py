@@ -11,30 +11,14 @@ taken at the midpoint of the last two samples, so it is advanced exactly
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable
-
 import numpy as np
-import scipy.linalg
 
 from ..errors import ConfigError
-from ..plants.base import NominalModel, Signals
+from ..signals import ExtendedSystem, NominalModel, Signals  # ExtendedSystem: re-exported
 from .base import Estimate, Observer
+
+__all__ = ["ESO", "ExtendedSystem", "build_eso"]
 from .gains import place_observer
-
-
-@dataclass(frozen=True)
-class ExtendedSystem:
-    """``x_bar' = A x_bar + g(y, u)``, ``y = C x_bar``; ``n`` states then ``rho*order``
-    disturbance states (w, then w', ...)."""
-
-    A: np.ndarray
-    C: np.ndarray
-    g: Callable[[np.ndarray, np.ndarray], np.ndarray]
-    n: int
-    rho: int
-    order: int
-    signals: Signals
 
 
 class ESO(Observer):
@@ -54,6 +38,8 @@ class ESO(Observer):
         self.state_signals = Signals(tuple(labels[:n]), tuple(units[:n]))
 
     def _discretize(self, T: float) -> None:
+        # imported here, not at the top: scipy.linalg costs ~0.5 s, too much for `import mjdob`
+        import scipy.linalg
         N = self.ALC.shape[0]
         M = np.zeros((2 * N, 2 * N))
         M[:N, :N] = self.ALC * T
@@ -81,7 +67,9 @@ class ESO(Observer):
         return Estimate(w=w.copy(), derivatives=tuple(d.copy() for d in ders), x=xh[:s.n].copy())
 
 
-def build_eso(spec, nominal: NominalModel, scenario) -> ESO:
+def build_eso(spec, nominal: NominalModel) -> ESO:
+    """The ESO an :class:`~mjdob.observers.spec.ObserverSpec` asks for, on the nominal
+    model's ``extended_system(order)``."""
     make = getattr(nominal, "extended_system", None)
     if make is None:
         raise ConfigError(f"observer.type: 'eso' needs a nominal model in observer form; "

@@ -5,7 +5,6 @@ Used by the ESO (eq. (23): ``A - L C`` Hurwitz) and the generalized BDO (eq. (6)
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
 
 from ..errors import ConfigError
 
@@ -67,6 +66,9 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles) -> np.ndarray:
         e_n[-1, 0] = 1.0
         L = phi @ np.linalg.solve(observability_matrix(A, C), e_n)
     else:
+        # imported here, not at the top: scipy.signal costs ~0.6 s, and only designs with
+        # several outputs need it
+        import scipy.signal
         L = scipy.signal.place_poles(A.T, C.T, p).gain_matrix.T
     # Compare characteristic polynomials, not eigenvalues: repeated poles are legitimate
     # but their computed eigenvalues scatter by eps^(1/multiplicity).

@@ -39,10 +39,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controllers.base import Controller
-from ..errors import ConfigError, PlantFailure
-from ..observers.base import Estimate
-from .base import Channel, NominalModel, Plant, Signals
+from ..errors import ConfigError
+from ..registry import Component, PlantKind, register_plant
+from ..signals import Channel, Estimate, NominalModel, Signals
+from .base import Plant
 
 ENGINES = ("mujoco", "ode")
 #: initial spin angle: the unbalance starts at -y, so its radial force is
@@ -400,64 +400,56 @@ class AMBSetpointParams:
             raise ConfigError(f"{where}.x4: a zero flux reference is singular for (25)")
 
 
-class _GuardedFlatness(Controller):
-    """Feedback linearization (18) with the x4 guard of (25): a recorded PlantFailure
-    instead of inf/NaN inputs when the measured x4 comes near zero."""
-
-    def __init__(self, inner, x4_min: float):
-        self.inner, self.x4_min = inner, x4_min
-
-    def reset(self, t, y, est):
-        # x4 keeps its initial sign unless it passes the singularity (possibly between two
-        # samples, so a band |x4| < x4_min alone could miss it)
-        self.sign = 1.0 if y[3] >= 0 else -1.0
-        self.inner.reset(t, y, est)
-
-    def step(self, t, y, est):
-        if self.sign * y[3] < self.x4_min:
-            raise PlantFailure(f"controller (25): x4 = {y[3]:.3g} Wb at t = {t:.6g} s has "
-                               f"reached the singularity x4 = 0 (|x4| < x4_min = "
-                               f"{self.x4_min} Wb or sign change since the start)")
-        return self.inner.step(t, y, est)
-
-
-def _build_controller(params, nominal, reference, scenario):
-    from ..controllers.flatness import FeedbackLinearization
-    x40 = scenario.params.x0[3]
-    if abs(x40) < params.x4_min:
-        raise ConfigError(f"params.x0: x4(0) = {x40} Wb is singular for controller (25), "
-                          f"which divides by x4; start with |x4(0)| >= controller.x4_min = "
-                          f"{params.x4_min} Wb (paper: 0.5e-3)")
-    if params.use_estimate == "continuous" and scenario.observer.type == "bdo" \
-            and scenario.observer.order < 2:
-        raise ConfigError("observer.order: controller (25) uses the estimate of w' as well; "
-                          "use a BDO of order >= 2 (paper: 2) or use_estimate = 'none'")
+def _build_controller(params, nominal, reference):
+    from ..controllers.flatness import FeedbackLinearization, GuardedFlatness
     inner = FeedbackLinearization(nominal, reference, [params.q1, params.q2],
                                   params.use_estimate, lambda y, est: y)
-    return _GuardedFlatness(inner, params.x4_min)
+    # (25) divides by x4 (measured: y = x)
+    return GuardedFlatness(inner, index=3, threshold=params.x4_min, label="x4", unit="Wb",
+                           who="controller (25)")
 
 
-def _build_reference(params, scenario):
+def _build_reference(params):
     from ..references import Constant, Stack
     return Stack((Constant((params.x1,)), Constant((params.x4,))))
 
 
-def _build(scenario):
-    p = scenario.true_params()
-    cls = AMBPlant if p.engine == "mujoco" else AMBODEPlant
-    return cls(p, scenario.dt_physics), AMBModel(scenario.params)
+def build_plant(p: AMBParams, dt: float) -> Plant:
+    """The true plant of ``engine``: MuJoCo rotor with flux side model, or eq. (24) alone."""
+    return (AMBPlant if p.engine == "mujoco" else AMBODEPlant)(p, dt)
+
+
+def check(scenario) -> None:
+    """Refuse what controller (25)-(26) cannot start from, before anything is built: a
+    configured x4(0) at its singularity, and a BDO that gives no estimate of w'."""
+    if scenario.controller_type != "flatness":
+        return
+    ctrl, obs = scenario.controller, scenario.observer
+    x40 = scenario.params.x0[3]
+    if abs(x40) < ctrl.x4_min:
+        raise ConfigError(f"params.x0: x4(0) = {x40} Wb is singular for controller (25), "
+                          f"which divides by x4; start with |x4(0)| >= controller.x4_min = "
+                          f"{ctrl.x4_min} Wb (paper: 0.5e-3)")
+    if ctrl.use_estimate == "continuous" and obs.type == "bdo" and obs.order < 2:
+        raise ConfigError("observer.order: controller (25) uses the estimate of w' as well; "
+                          "use a BDO of order >= 2 (paper: 2) or use_estimate = 'none'")
+
+
+def _view(result, model, qpos_fn, speed, fps, max_frames):
+    from ..viz.view_amb import amb_view  # lazily: importing a plant must not load meshcat
+    return amb_view(result, model, qpos_fn, speed, fps, max_frames)
 
 
 def _register():
-    from ..registry import Component, PlantKind, register_plant
     register_plant(PlantKind(
-        "amb", AMBParams, _build,
+        "amb", AMBParams, plant=build_plant, nominal=AMBModel,
         controllers={"flatness": Component(AMBFlatnessParams, _build_controller,
                                            "feedback linearization (25)-(26), y = (x1, x4)")},
         references={"setpoint": Component(AMBSetpointParams, _build_reference,
                                           "constant x1 and x4 references")},
         doc="active magnetic bearing, eq. (24): MuJoCo rotor + flux side model",
-        scene=("amb", "scene.xml"), qpos_from_result=qpos_from_result))
+        scene=("amb", "scene.xml"), qpos_from_result=qpos_from_result, check=check,
+        view=_view))
 
 
 _register()

@@ -1,56 +1,20 @@
-"""The two sides of every example: the true :class:`Plant` and the :class:`NominalModel`.
+"""The truth side: the :class:`Plant` interface.
 
 A plant is the truth (MuJoCo physics or an ODE side model) with its true parameters. The
-nominal model is what the engineer believes: the paper's equations with nominal parameters.
-Observers and controllers receive only the nominal model; only :func:`mjdob.sim.run`
-touches a plant.
+nominal model (:class:`~mjdob.signals.NominalModel`, re-exported here) is what the
+engineer believes: the paper's equations with nominal parameters. Observers and
+controllers receive only the nominal model; only :mod:`mjdob.sim` touches a plant.
 """
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 
 import numpy as np
 
+# the shared vocabulary lives in mjdob.signals; re-exported here for existing imports
+from ..signals import Channel, NominalModel, Signals
 
-@dataclass(frozen=True)
-class Signals:
-    """Labels and units of the columns of one recorded array."""
-
-    labels: tuple[str, ...]
-    units: tuple[str, ...]
-
-    def __post_init__(self):
-        if len(self.labels) != len(self.units):
-            raise ValueError("Signals: labels and units differ in length")
-
-    def __len__(self) -> int:
-        return len(self.labels)
-
-
-@dataclass(frozen=True)
-class Channel:
-    """Where a disturbance enters the plant, e.g. ``wrench`` (Fx, Fy, Mz) in N and N m."""
-
-    name: str
-    signals: Signals
-
-
-class NominalModel(ABC):
-    """The paper's equations with nominal parameters: ``x' = f(x) + g1(x) u + g2 w``, eq. (1).
-
-    Subclasses give ``dynamics``; disturbance-affine models with constant ``g2`` also set
-    :attr:`g2` (n x rho), which the generalized BDO (4) needs.
-    """
-
-    state: Signals
-    inputs: Signals
-    disturbance: Signals
-    g2: np.ndarray | None = None
-
-    @abstractmethod
-    def dynamics(self, x: np.ndarray, u: np.ndarray, w: np.ndarray) -> np.ndarray:
-        """Right-hand side ``x'`` of the nominal model for state, input and disturbance."""
+__all__ = ["Channel", "NominalModel", "Plant", "Signals"]
 
 
 class Plant(ABC):

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from ..observers.base import Estimate
-from ..observers.eso import ExtendedSystem
-from .base import Channel, NominalModel, Plant, Signals
+from ..registry import Component, PlantKind, register_plant
+from ..signals import Channel, Estimate, ExtendedSystem, NominalModel, Signals
+from .base import Plant
 
 HOUR = 3600.0
 
@@ -198,34 +198,39 @@ def _state_from(y, est: Estimate):
     return np.array([y[0], est.x[1]])
 
 
-def _build_controller(params, nominal, reference, scenario):
+def _build_controller(params, nominal, reference):
     from ..controllers.flatness import FeedbackLinearization, gains_from_poles
-    if scenario.observer.type != "eso":
-        raise ConfigError("observer.type: the HVAC flatness controller needs the ESO ('eso'): "
-                          "x2 is not measured and is taken from the ESO's state estimate; "
-                          "use controller.use_estimate = 'none' to ignore the load estimate")
     q = gains_from_poles("controller.poles", params.poles)
     return FeedbackLinearization(nominal, reference, [q], params.use_estimate, _state_from)
 
 
-def _build_reference(params, scenario):
+def _build_reference(params):
     from ..references import Quintic
     return Quintic(params.start, params.end, params.duration)
 
 
-def _build(scenario):
-    return HVACPlant(scenario.true_params(), scenario.dt_physics), HVACModel(scenario.params)
+def check(scenario) -> None:
+    """The flatness controller takes x2 from the ESO's state estimate: refuse other
+    observers before anything is built."""
+    if scenario.controller_type == "flatness" and scenario.observer.type != "eso":
+        raise ConfigError("observer.type: the HVAC flatness controller needs the ESO ('eso'): "
+                          "x2 is not measured and is taken from the ESO's state estimate; "
+                          "use controller.use_estimate = 'none' to ignore the load estimate")
+
+
+def _view(result, model, qpos_fn, speed, fps, max_frames):
+    from ..viz.view_hvac import hvac_view  # lazily: importing a plant must not load meshcat
+    return hvac_view(result, model, qpos_fn, speed, fps, max_frames)
 
 
 def _register():
-    from ..registry import Component, PlantKind, register_plant
     register_plant(PlantKind(
-        "hvac", HVACParams, _build,
+        "hvac", HVACParams, plant=HVACPlant, nominal=HVACModel,
         controllers={"flatness": Component(HVACFlatnessParams, _build_controller,
                                            "feedback linearization (18) on y = x2")},
         references={"quintic": Component(HVACQuinticParams, _build_reference,
                                          "rest-to-rest quintic for x2")},
-        doc="one-zone HVAC, eq. (21), ODE side model"))
+        doc="one-zone HVAC, eq. (21), ODE side model", check=check, view=_view))
 
 
 _register()

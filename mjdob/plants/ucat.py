@@ -24,8 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError, PlantFailure
-from ..observers.base import Estimate
-from .base import Channel, NominalModel, Plant, Signals
+from ..references import Circle, CircleParams
+from ..registry import Component, PlantKind, register_plant
+from ..signals import ESTIMATE_USES, Channel, Estimate, NominalModel, Signals
+from .base import Plant
 
 
 @dataclass(frozen=True)
@@ -299,56 +301,6 @@ def qpos_from_result(model, x_row, extra_row=None) -> np.ndarray:
     return np.array([x[0], x[2], x[4]])
 
 
-# ---- reference: circle for (X, Y), quintic for psi ---------------------------------------
-@dataclass(frozen=True)
-class CircleParams:
-    """(X, Y) on a circle of ``radius`` m about ``center`` at ``omega`` rad/s, starting at
-    angle ``phase`` rad; psi a rest-to-rest quintic from ``psi_start`` to ``psi_end`` rad
-    over ``psi_duration`` s, then held."""
-
-    radius: float = 2.0
-    omega: float = 0.2
-    phase: float = 3 * math.pi / 4
-    center: tuple[float, float] = (0.0, 0.0)
-    psi_start: float = 0.0
-    psi_end: float = math.pi / 2
-    psi_duration: float = 10.0
-
-    def validate(self, where):
-        if self.radius < 0:
-            raise ConfigError(f"{where}.radius: must be >= 0 m, got {self.radius}")
-        if self.psi_duration <= 0:
-            raise ConfigError(f"{where}.psi_duration: must be > 0 s, got {self.psi_duration}")
-        if len(self.center) != 2:
-            raise ConfigError(f"{where}.center: expected 2 values (X, Y), got {len(self.center)}")
-
-
-class CircleReference:
-    """Reference for (X, Y, psi) with analytic derivatives (rows r, r', ..)."""
-
-    def __init__(self, p: CircleParams):
-        from ..references import Quintic
-        self.p = p
-        self.psi = Quintic(p.psi_start, p.psi_end, p.psi_duration)
-
-    def derivatives(self, t: float, order: int) -> np.ndarray:
-        p = self.p
-        out = np.empty((order + 1, 3))
-        th = p.phase + p.omega * t
-        for k in range(order + 1):
-            # d^k/dt^k cos(th) = omega^k cos(th + k pi/2)
-            a = p.radius * p.omega**k
-            out[k, 0] = a * math.cos(th + k * math.pi / 2)
-            out[k, 1] = a * math.sin(th + k * math.pi / 2)
-        out[0, 0] += p.center[0]
-        out[0, 1] += p.center[1]
-        out[:, 2] = self.psi.derivatives(t, order)[:, 0]
-        return out
-
-    def __call__(self, t: float) -> np.ndarray:
-        return self.derivatives(t, 0)[0]
-
-
 # ---- controllers --------------------------------------------------------------------------
 @dataclass(frozen=True)
 class UCATEventParams:
@@ -361,7 +313,6 @@ class UCATEventParams:
     use_estimate: str = "continuous"
 
     def validate(self, where):
-        from ..controllers.base import ESTIMATE_USES
         if self.use_estimate not in ESTIMATE_USES:
             raise ConfigError(f"{where}.use_estimate: allowed: {', '.join(ESTIMATE_USES)}; "
                               f"got {self.use_estimate!r}")
@@ -385,35 +336,35 @@ class UCATFlatnessParams:
                               f"poles are needed, got {len(self.poles)}")
 
 
-def _build_event(params, nominal, reference, scenario):
+def _build_event(params, nominal, reference):
     from ..controllers.event import EventFlatness
     return EventFlatness(nominal, reference, params.K, params.eps, params.use_estimate)
 
 
-def _build_flatness(params, nominal, reference, scenario):
+def _build_flatness(params, nominal, reference):
     from ..controllers.flatness import FeedbackLinearization, gains_from_poles
     q = gains_from_poles("controller.poles", params.poles)
     return FeedbackLinearization(nominal, reference, [q, q, q], params.use_estimate,
                                  lambda y, est: np.asarray(y, float))
 
 
-def _build(scenario):
-    return UCATPlant(scenario.true_params(), scenario.dt_physics), UCATModel(scenario.params)
+def _view(result, model, qpos_fn, speed, fps, max_frames):
+    from ..viz.view_ucat import ucat_view  # lazily: importing a plant must not load meshcat
+    return ucat_view(result, model, qpos_fn, speed, fps, max_frames)
 
 
 def _register():
-    from ..registry import Component, PlantKind, register_plant
     register_plant(PlantKind(
-        "ucat", UCATParams, _build,
+        "ucat", UCATParams, plant=UCATPlant, nominal=UCATModel,
         controllers={
             "event": Component(UCATEventParams, _build_event,
                                "event-based flatness control (19)-(20) on X, Y, psi"),
             "flatness": Component(UCATFlatnessParams, _build_flatness,
                                   "feedback linearization (18) on X, Y, psi (baseline)")},
-        references={"circle": Component(CircleParams, lambda p, sc: CircleReference(p),
+        references={"circle": Component(CircleParams, Circle,
                                         "circle for (X, Y), quintic for psi")},
         doc="U-CAT underwater robot, eq. (28), MuJoCo with exact added mass",
-        scene=("ucat", "scene.xml"), qpos_from_result=qpos_from_result))
+        scene=("ucat", "scene.xml"), qpos_from_result=qpos_from_result, view=_view))
 
 
 _register()
