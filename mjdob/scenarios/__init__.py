@@ -1,77 +1,24 @@
 """Named scenarios with tags, and the figures/tables built from them.
 
-Each module in :data:`MODULES` registers its scenarios with :func:`scenario` and its
-paper figures/tables with :func:`report`; ``mjdob reproduce`` runs every scenario tagged
+Every module of this package (one per plant family, found with :mod:`pkgutil`, so a new
+plant's scenario module needs no list entry here) registers its scenarios with
+:func:`~mjdob.scenarios.catalog.scenario` and its paper figures/tables with
+:func:`~mjdob.scenarios.catalog.report`; ``mjdob reproduce`` runs every scenario tagged
 ``paper`` and then calls each report with the results it asked for.
 """
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Callable
+import pkgutil
 
-from ..errors import ConfigError
-from ..scenario import Scenario, from_spec
+from .catalog import _REPORTS, _SCENARIOS  # noqa: F401  (the CLI lists _SCENARIOS)
+from .catalog import Report, get, names, report, reports, scenario
 
-#: scenario modules, one per plant family
-MODULES = ("hvac", "ucat", "amb")
+__all__ = ["MODULES", "Report", "get", "names", "report", "reports", "scenario"]
 
-
-@dataclass(frozen=True)
-class Report:
-    """A figure or table made from the results of some named scenarios.
-
-    ``make(results, out_dir) -> list of written paths``; ``results`` maps scenario name to
-    :class:`~mjdob.results.Result`.
-    """
-
-    name: str
-    scenarios: tuple[str, ...]
-    make: Callable[..., list[Path]]
-
-
-_SCENARIOS: dict[str, Callable[[], dict]] = {}
-_REPORTS: dict[str, Report] = {}
-
-
-def scenario(name: str) -> Callable:
-    """Decorator registering a function that returns a scenario spec (a plain dict)."""
-    def wrap(fn: Callable[[], dict]) -> Callable[[], dict]:
-        if name in _SCENARIOS:
-            raise ValueError(f"scenario {name!r} registered twice")
-        _SCENARIOS[name] = fn
-        return fn
-    return wrap
-
-
-def report(name: str, *scenario_names: str) -> Callable:
-    """Decorator registering a paper figure/table built from the named scenarios."""
-    def wrap(fn):
-        _REPORTS[name] = Report(name, tuple(scenario_names), fn)
-        return fn
-    return wrap
-
-
-def get(name: str) -> Scenario:
-    """The named scenario, validated; clear error listing the names for an unknown one."""
-    if name not in _SCENARIOS:
-        raise ConfigError(f"scenario: unknown name {name!r}; known: {', '.join(names())}")
-    spec = dict(_SCENARIOS[name]())
-    spec.setdefault("name", name)
-    return from_spec(spec)
-
-
-def names(tag: str | None = None) -> list[str]:
-    """Registered scenario names (those carrying ``tag`` if given), sorted."""
-    if tag is None:
-        return sorted(_SCENARIOS)
-    return sorted(n for n in _SCENARIOS if tag in _SCENARIOS[n]().get("tags", ()))
-
-
-def reports() -> list[Report]:
-    return [_REPORTS[k] for k in sorted(_REPORTS)]
-
+#: scenario modules, one per plant family (every public module of this package)
+MODULES = tuple(m.name for m in pkgutil.iter_modules(__path__)
+                if not m.name.startswith("_") and m.name != "catalog")
 
 for _m in MODULES:
     importlib.import_module(f"{__name__}.{_m}")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 
 from ..plants import amb  # noqa: F401  (registers the plant kind)
-from . import report, scenario
+from .catalog import report, scenario
 
 
 def _paper(use_estimate: str) -> dict:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from ..plants import hvac  # noqa: F401  (registers the plant kind)
 from ..plants.hvac import HOUR
-from . import report, scenario
+from .catalog import report, scenario
 
 
 def _paper(use_estimate: str) -> dict:

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from ..plants import ucat  # noqa: F401  (registers the plant kind)
-from . import report, scenario
+from .catalog import report, scenario
 
 #: Table 5 of the paper: number of events per estimate use
 PAPER_EVENTS = {"none": 64, "continuous": 15, "events": 20}
