@@ -328,7 +328,8 @@ def _forbid(monkeypatch):
     for name, comp in list(OBSERVERS.items()):
         monkeypatch.setitem(OBSERVERS, name, type(comp)(comp.params, boom, comp.doc))
     kind = mjdob.scenario.plant_kind("ucat")
-    monkeypatch.setattr(kind, "build", boom)
+    monkeypatch.setattr(kind, "plant", boom)
+    monkeypatch.setattr(kind, "nominal", boom)
     for comp in list(kind.controllers):
         c = kind.controllers[comp]
         monkeypatch.setitem(kind.controllers, comp, type(c)(c.params, boom, c.doc))

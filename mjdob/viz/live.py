@@ -1,17 +1,14 @@
 """The live meshcat viewer: a local server (127.0.0.1 only) that is always stopped, and
-real-time playback of a :class:`~mjdob.viz.view.View` to the pages connected to it."""
+real-time playback of a :class:`~mjdob.viz.scene.View` to the pages connected to it."""
 from __future__ import annotations
 
 import signal
 import subprocess
 import sys
 import time
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
-from .scene import LiveSink
-
-if TYPE_CHECKING:
-    from .view import View
+from .scene import LiveSink, View
 
 
 class LiveServer:

@@ -9,7 +9,7 @@ view and the offline HTML recording share every line of drawing code.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import meshcat.geometry as mg
@@ -20,6 +20,7 @@ from meshcat.path import Path as MPath
 
 from ..results import Result
 from . import geometry as geo
+from .recorder import frame_camera
 
 ROOT = "mjdob"
 
@@ -220,3 +221,30 @@ def world_points(model: mujoco.MjModel, body_T: np.ndarray, groups=(0, 1, 2),
         c = body_T[:, model.geom_bodyid[g]] @ local
         pts += [c[:, :3] + r, c[:, :3] - r]
     return np.concatenate(pts) if pts else np.zeros((0, 3))
+
+
+# ---- a view: the layers of one replay ---------------------------------------------------
+@dataclass
+class View:
+    """The layers of one replay, the legend lines and the points the camera frames.
+
+    Built by :func:`mjdob.viz.view.build_view` (or a plant's ``PlantKind.view`` hook),
+    played by :mod:`mjdob.viz.live` or recorded by :func:`mjdob.viz.view.record`.
+    """
+
+    replay: Replay
+    layers: list = field(default_factory=list)
+    legend: list[str] = field(default_factory=list)
+    focus: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    has_floor: bool = False
+    #: values shown under the legend of a recording, per frame: (label, unit, values)
+    readouts: list = field(default_factory=list)
+
+    def draw(self, vis) -> None:
+        for layer in self.layers:
+            layer.draw(vis)
+        frame_camera(vis, self.focus, hide_grid=self.has_floor)
+
+    def update(self, sink, i: int) -> None:
+        for layer in self.layers:
+            layer.update(sink, i)

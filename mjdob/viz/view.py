@@ -1,50 +1,33 @@
-"""3D views of a recorded run: which layers each plant gets, the offline HTML recording
-and the live meshcat viewer.
+"""3D views of a recorded run: the generic layers of any MJCF plant, the per-plant hook,
+the offline HTML recording and (re-exported) the live meshcat viewer.
 
 Everything here reads only the MJCF model (through ``PlantKind.scene``), ``MjData`` it
 poses itself, and the :class:`~mjdob.results.Result` (arrays, signal labels, spec dict) —
 so a ``result.npz`` loaded with ``Result.load`` replays exactly like a fresh run.
+
+A plant kind chooses its own layers through ``PlantKind.view(result, model, qpos_fn,
+speed, fps, max_frames) -> View`` (e.g. :mod:`mjdob.viz.view_ucat`), built from the
+helpers below; a plant without a hook gets :func:`generic_view`.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import mujoco
 import numpy as np
 
+from ..registry import PLANTS, _load_builtin, plant_kind
 from ..results import Result
 from . import overlays as ov
-from .recorder import frame_camera, html_page, offline_visualizer, write_page
-from .scene import AnimationSink, ModelLayer, Replay, moving_bodies, world_points
+from .live import LiveServer, play_live, serve  # the live viewer, re-exported
+from .recorder import html_page, offline_visualizer, write_page
+from .scene import AnimationSink, ModelLayer, Replay, View, moving_bodies, world_points
 
-HULL_BODY = "hull"
-#: default playback speed of AMB runs (slow motion: its transients last milliseconds)
-AMB_SPEED = 0.1
-
-
-@dataclass
-class View:
-    """The layers of one replay, the legend lines and the points the camera frames."""
-
-    replay: Replay
-    layers: list = field(default_factory=list)
-    legend: list[str] = field(default_factory=list)
-    focus: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    has_floor: bool = False
-    #: values shown under the legend of a recording, per frame: (label, unit, values)
-    readouts: list = field(default_factory=list)
-
-    def draw(self, vis) -> None:
-        for layer in self.layers:
-            layer.draw(vis)
-        frame_camera(vis, self.focus, hide_grid=self.has_floor)
-
-    def update(self, sink, i: int) -> None:
-        for layer in self.layers:
-            layer.update(sink, i)
+__all__ = ["LiveServer", "View", "add_events", "add_force_arrow", "build_view",
+           "generic_overlays", "generic_view", "html_for_result", "model_view", "nice_down",
+           "play_live", "record", "reproduce_views", "serve", "time_line", "write_html"]
 
 
 # ---- building a view --------------------------------------------------------------------
@@ -56,28 +39,36 @@ def load_scene_model(kind) -> mujoco.MjModel:
 def build_view(result: Result, speed: float | None = None, fps: float = 30.0,
                max_frames: int = 1500, model: mujoco.MjModel | None = None,
                qpos_fn: Callable | None = None) -> View:
-    """The view of ``result``: the plant's MJCF model (or, for HVAC, a room) and overlays.
+    """The view of ``result``: the plant's MJCF model (or its own picture) and overlays.
 
     ``model`` / ``qpos_fn`` default to the plant kind's scene and ``qpos_from_result``;
-    passing them replays any MJCF model (tests use a fixture with every geom type).
+    passing them replays any MJCF model (tests use a fixture with every geom type). A plant
+    kind with a ``view`` hook draws its own layers; any other gets :func:`generic_view`.
     """
     plant = result.spec.get("plant", "")
     if model is None:
-        from ..registry import plant_kind
         kind = plant_kind(plant)
         if kind.scene is not None:
             model = load_scene_model(kind)
             qpos_fn = kind.qpos_from_result
-    if plant == "amb" and model is not None:
-        return _amb_view(result, model, qpos_fn, speed, fps, max_frames)
+    else:
+        _load_builtin()
+        kind = PLANTS.get(plant)   # a caller's own model may replay any result
+    if kind is not None and kind.view is not None:
+        return kind.view(result, model, qpos_fn, speed, fps, max_frames)
+    return generic_view(result, model, qpos_fn, speed, fps, max_frames)
+
+
+def generic_view(result: Result, model: mujoco.MjModel | None, qpos_fn: Callable | None,
+                 speed: float | None = None, fps: float = 30.0,
+                 max_frames: int = 1500) -> View:
+    """Any MJCF plant: the model as recorded, the travelled path, the injected force and
+    the controller's events; without a model, an empty view saying so."""
     rep = Replay.build(result, model, qpos_fn, speed, fps, max_frames)
     if model is None:
-        return _hvac_view(rep) if plant == "hvac" else View(rep, legend=[_no_model(plant)])
-    view = _model_view(rep)
-    if plant == "ucat":
-        _ucat_overlays(view)
-    else:
-        _generic_overlays(view)
+        return View(rep, legend=[_no_model(result.spec.get("plant", ""))])
+    view = model_view(rep)
+    generic_overlays(view)
     return view
 
 
@@ -85,7 +76,8 @@ def _no_model(plant: str) -> str:
     return f"plant {plant!r} has no MJCF scene and no 3D picture"
 
 
-def _model_view(rep: Replay) -> View:
+def model_view(rep: Replay) -> View:
+    """The MJCF model as recorded, framed on what moves, with the time line in the legend."""
     layer = ModelLayer(rep)
     m = rep.model
     # frame what moves (the vehicle, the rotor), not the tank or the floor
@@ -94,11 +86,12 @@ def _model_view(rep: Replay) -> View:
         focus = world_points(m, rep.body_T)
     view = View(rep, [layer], focus=focus,
                 has_floor=bool(np.any(m.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)))
-    view.legend.append(_time_line(rep))
+    view.legend.append(time_line(rep))
     return view
 
 
-def _time_line(rep: Replay) -> str:
+def time_line(rep: Replay) -> str:
+    """Legend line: run name, recorded span, frames, and the failure if it failed."""
     r = rep.result
     status = "" if r.status == "ok" else f" — run FAILED: {r.failure}"
     span = float(r.t[-1] - r.t[0]) if r.t.size else 0.0
@@ -106,16 +99,18 @@ def _time_line(rep: Replay) -> str:
     return f"{r.name or 'run'}: {span:.4g} s{hours} recorded, {rep.rows.size} frames{status}"
 
 
-def _body(model: mujoco.MjModel, name: str) -> int:
+def body_id(model: mujoco.MjModel, name: str) -> int:
+    """Body index of ``name`` (-1 when the model has no such body)."""
     return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
 
 
-def _root_moving_body(model: mujoco.MjModel) -> int:
+def root_moving_body(model: mujoco.MjModel) -> int:
+    """The first moving body attached to the world (-1: nothing moves)."""
     movers = [b for b in moving_bodies(model) if model.body_parentid[b] == 0]
     return movers[0] if movers else -1
 
 
-def _force_columns(result: Result) -> np.ndarray | None:
+def force_columns(result: Result) -> np.ndarray | None:
     """World-frame force (T, 3) from the injected disturbance's columns in N, if any."""
     sig = result.signals.get("d")
     if sig is None:
@@ -128,10 +123,11 @@ def _force_columns(result: Result) -> np.ndarray | None:
     return F
 
 
-def _add_force_arrow(view: View, body: int, size: float, where: str = "",
-                     lift: float = 0.0) -> None:
+def add_force_arrow(view: View, body: int, size: float, where: str = "",
+                    lift: float = 0.0) -> None:
+    """Arrow of the injected force at ``body``, scaled so the largest is ``size`` m long."""
     rep = view.replay
-    F = _force_columns(rep.result)
+    F = force_columns(rep.result)
     if F is None or body < 0:
         return
     F = F[rep.rows]
@@ -145,8 +141,9 @@ def _add_force_arrow(view: View, body: int, size: float, where: str = "",
                        f"(largest {peak:.3g} N)")
 
 
-def _add_events(view: View, body: int, radius: float, offset=(0.0, 0.0, 0.0),
-                where: str = "") -> None:
+def add_events(view: View, body: int, radius: float, offset=(0.0, 0.0, 0.0),
+               where: str = "") -> None:
+    """Dots where ``body`` was when the controller replanned (``event`` ticks)."""
     rep = view.replay
     ev = np.flatnonzero(rep.result.event > 0)
     if ev.size == 0 or body < 0:
@@ -160,9 +157,10 @@ def _add_events(view: View, body: int, radius: float, offset=(0.0, 0.0, 0.0),
     view.legend.append(f"purple dots{where}: {ev.size} events (controller replanned){more}")
 
 
-def _generic_overlays(view: View) -> None:
+def generic_overlays(view: View) -> None:
+    """Travelled path (if it moved visibly), force arrow and event dots on the root body."""
     rep = view.replay
-    b = _root_moving_body(rep.model)
+    b = root_moving_body(rep.model)
     if b < 0:
         return
     pos = rep.body_T[:, b, :3, 3]
@@ -170,42 +168,10 @@ def _generic_overlays(view: View) -> None:
     if np.ptp(pos, axis=0).max() > 0.05 * size:
         view.layers.append(ov.Trail(rep, pos))
         view.legend.append("orange line: travelled path")
-    _add_force_arrow(view, b, 0.3 * size)
-    _add_events(view, b, 0.01 * size)
+    add_force_arrow(view, b, 0.3 * size)
+    add_events(view, b, 0.01 * size)
 
 
-def _ucat_overlays(view: View) -> None:
-    rep, r = view.replay, view.replay.result
-    b = _body(rep.model, HULL_BODY)
-    if b < 0:
-        return _generic_overlays(view)
-    pos = rep.body_T[:, b, :3, 3]
-    z = float(pos[0, 2])
-    ref = r.y_ref
-    labels = r.signals["y_ref"].labels
-    if "X" in labels and "Y" in labels:
-        pts = np.stack([ref[:, labels.index("X")], ref[:, labels.index("Y")],
-                        np.full(len(ref), z)], axis=1)
-        view.layers.append(ov.StaticPath("reference", pts[::max(1, len(pts) // 2000)],
-                                         0x2CA02C))
-        view.legend.append("green line: reference path (X, Y)")
-        view.focus = np.concatenate([view.focus, pts])
-    view.layers.append(ov.Trail(rep, pos))
-    view.legend.append("orange line: travelled path of the hull")
-    _add_force_arrow(view, b, 1.0, " (Fx, Fy on the hull, drawn 0.2 m above it)", lift=0.2)
-    _add_events(view, b, 0.04, offset=(0, 0, 0.2), where=" (0.2 m above the hull's place)")
-    g = mujoco.mj_name2id(rep.model, mujoco.mjtObj.mjOBJ_GEOM, HULL_BODY)
-    if g >= 0:
-        dims = " x ".join(f"{2 * s:.2g}" for s in rep.model.geom_size[g])
-        view.legend.append(f"yellow: U-CAT hull ({dims} m)")
-    if "X" in labels and "Y" in labels:
-        err = np.hypot(r.column("z", "X") - ref[:, labels.index("X")],
-                       r.column("z", "Y") - ref[:, labels.index("Y")])[rep.rows]
-        view.readouts.append(("distance to reference", "m", err))
-    view.readouts.append(("events so far", "", np.cumsum(r.event)[rep.rows]))
-
-
-# ---- AMB: magnified rotor motion --------------------------------------------------------
 def nice_down(x: float) -> float:
     """The largest of 1, 2, 5 x 10^k not above ``x``."""
     if x <= 0:
@@ -215,87 +181,6 @@ def nice_down(x: float) -> float:
         if m * 10**e <= x:
             return m * 10**e
     return 10**e
-
-
-def _amb_view(result: Result, model, qpos_fn, speed, fps, max_frames) -> View:
-    """The bearing at true size, plus a gauge in front of it: the rotor displacement x1
-    times a gain G (stated in the legend and in the scene) between red blocks at
-    G x clearance (the touchdown bearings), with the force arrow riding on the cursor."""
-    clearance = float(result.spec.get("params", {}).get("clearance", 2e-4))
-    gain = nice_down(0.1 / clearance)  # clearance drawn 10 cm (at most)
-    # the interesting motion lasts tens of milliseconds: slow motion unless asked
-    rep = Replay.build(result, model, qpos_fn, speed or AMB_SPEED, fps, max_frames)
-    view = _model_view(rep)
-    x1 = result.column("x", "x1")[rep.rows]
-    rotor = _body(model, "rotor")
-    z = float(rep.body_T[0, rotor, 2, 3]) if rotor >= 0 else 0.0
-    centre = np.array([0.0, -0.2, z])
-    view.layers.append(ov.Gauge("gauge", centre, gain * x1, gain * clearance))
-    touch = _touchdown_frames(result, rep.rows)
-    if touch.size:
-        pos = centre + np.stack([gain * x1[touch], np.zeros(touch.size),
-                                 np.full(touch.size, 0.02)], 1)
-        view.layers.append(ov.EventMarks(rep, pos, touch, 0.006, rgb_hex=0xD62728))
-    view.layers.append(ov.Label("gain", f"rotor x1 x {gain:g}", centre + [0, 0, 0.06], 0.16))
-    view.readouts = [("x1", "um", result.column("x", "x1")[rep.rows] * 1e6)]
-    view.legend += [
-        f"gauge in front of the bearing: rotor displacement x1 MAGNIFIED {gain:g} times "
-        f"(orange cursor); the rotor itself is drawn at true size (micrometres)",
-        f"red blocks: touchdown bearings at x1 = +-{clearance * 1e3:.3g} mm "
-        f"(drawn at +-{gain * clearance * 1e3:.3g} mm); green tick: x1 = 0",
-        f"peak |x1| = {np.max(np.abs(result.column('x', 'x1'))) * 1e6:.3g} um; "
-        f"{touch.size} touchdown(s) marked red on the gauge",
-    ]
-    F = _force_columns(result)
-    if F is not None:
-        view.readouts.append(("force", "N", F[rep.rows, 0]))
-    if F is not None and np.max(np.abs(F)) > 0:
-        F = F[rep.rows]
-        peak = float(np.max(np.linalg.norm(F, axis=1)))
-        k = nice_down(0.08 / peak)
-        origins = centre + np.stack([gain * x1, np.zeros_like(x1), np.full_like(x1, 0.025)], 1)
-        view.layers.append(ov.ForceArrow("force", origins, F, k, radius=0.003))
-        view.legend.append(f"red arrow on the cursor: injected radial force on the rotor, "
-                           f"{k:.3g} m per N (largest {peak:.3g} N)")
-    # frame the bearing plane and the gauge, not the whole 0.6 m shaft
-    view.focus = np.array([[-0.13, -0.25, z - 0.1], [0.13, 0.12, z + 0.1]])
-    return view
-
-
-def _touchdown_frames(result: Result, rows: np.ndarray) -> np.ndarray:
-    labels = result.signals["extra"].labels
-    if "contact" not in labels:
-        return np.zeros(0, dtype=int)
-    c = result.column("extra", "contact") > 0.5
-    starts = np.flatnonzero(c & ~np.concatenate([[False], c[:-1]]))
-    return np.unique(np.clip(np.searchsorted(rows, starts), 0, rows.size - 1))
-
-
-# ---- HVAC: a room coloured by temperature -----------------------------------------------
-def _hvac_view(rep: Replay) -> View:
-    r = rep.result
-    x1, x2 = r.column("x", "x1")[rep.rows], r.column("x", "x2")[rep.rows]
-    # the colour scale spans the planned move too, so a short run is not over-coloured
-    ref = r.spec.get("reference", {})
-    planned = [float(ref[k]) for k in ("start", "end") if k in ref]
-    lo = math.floor(min(np.min(x1), np.min(x2), np.min(r.y_ref), *planned))
-    hi = math.ceil(max(np.max(x1), np.max(x2), np.max(r.y_ref), *planned))
-    u = r.u[rep.rows, 0]
-    u_max = float(r.spec.get("params", {}).get("u_max", np.max(r.u) or 1.0))
-    room = ov.Room(x1, x2, lo, hi, u, u_max)
-    view = View(rep, [room], focus=np.array([-room.size / 2, room.size / 2 * [1, 1, 2]]),
-                has_floor=True)  # the room's own floor: no grid through it
-    view.legend += [
-        _time_line(rep),
-        "HVAC has no MJCF model: a stand-in room (5 x 4 x 2.6 m, for the picture only)",
-        f"walls: thermal-mass temperature x2; translucent volume: air temperature x1; "
-        f"colour blue {lo} degC - pale yellow - red {hi} degC",
-        "blue cone at the ceiling: supply-air flow u (length = u / u_max)",
-    ]
-    view.readouts = [("air x1", "degC", x1), ("walls x2", "degC", x2),
-                     ("reference for x2", "degC", r.y_ref[rep.rows, 0]),
-                     ("supply air u", "kg/h", u * 3600.0)]
-    return view
 
 
 # ---- recording --------------------------------------------------------------------------
@@ -340,7 +225,3 @@ def reproduce_views(results: dict, out_dir: Path) -> list[Path]:
         print(f"wrote {path}")
         written.append(path)
     return written
-
-
-# the live viewer lives in .live; re-exported for callers of this module
-from .live import LiveServer, play_live, serve  # noqa: E402,F401

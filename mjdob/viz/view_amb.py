@@ -1,0 +1,74 @@
+"""AMB's 3D layers (the ``PlantKind.view`` hook of :mod:`mjdob.plants.amb`): the bearing
+at true size and a gauge magnifying the micrometre rotor motion x1."""
+from __future__ import annotations
+
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from ..results import Result
+from . import overlays as ov
+from .scene import Replay, View
+from .view import body_id, force_columns, generic_view, model_view, nice_down
+
+#: default playback speed of AMB runs (slow motion: its transients last milliseconds)
+AMB_SPEED = 0.1
+
+
+def amb_view(result: Result, model: mujoco.MjModel | None, qpos_fn: Callable | None,
+             speed: float | None = None, fps: float = 30.0, max_frames: int = 1500) -> View:
+    """The bearing at true size, plus a gauge in front of it: the rotor displacement x1
+    times a gain G (stated in the legend and in the scene) between red blocks at
+    G x clearance (the touchdown bearings), with the force arrow riding on the cursor.
+    Without a model: the generic (empty) view."""
+    if model is None:
+        return generic_view(result, model, qpos_fn, speed, fps, max_frames)
+    clearance = float(result.spec.get("params", {}).get("clearance", 2e-4))
+    gain = nice_down(0.1 / clearance)  # clearance drawn 10 cm (at most)
+    # the interesting motion lasts tens of milliseconds: slow motion unless asked
+    rep = Replay.build(result, model, qpos_fn, speed or AMB_SPEED, fps, max_frames)
+    view = model_view(rep)
+    x1 = result.column("x", "x1")[rep.rows]
+    rotor = body_id(model, "rotor")
+    z = float(rep.body_T[0, rotor, 2, 3]) if rotor >= 0 else 0.0
+    centre = np.array([0.0, -0.2, z])
+    view.layers.append(ov.Gauge("gauge", centre, gain * x1, gain * clearance))
+    touch = _touchdown_frames(result, rep.rows)
+    if touch.size:
+        pos = centre + np.stack([gain * x1[touch], np.zeros(touch.size),
+                                 np.full(touch.size, 0.02)], 1)
+        view.layers.append(ov.EventMarks(rep, pos, touch, 0.006, rgb_hex=0xD62728))
+    view.layers.append(ov.Label("gain", f"rotor x1 x {gain:g}", centre + [0, 0, 0.06], 0.16))
+    view.readouts = [("x1", "um", result.column("x", "x1")[rep.rows] * 1e6)]
+    view.legend += [
+        f"gauge in front of the bearing: rotor displacement x1 MAGNIFIED {gain:g} times "
+        f"(orange cursor); the rotor itself is drawn at true size (micrometres)",
+        f"red blocks: touchdown bearings at x1 = +-{clearance * 1e3:.3g} mm "
+        f"(drawn at +-{gain * clearance * 1e3:.3g} mm); green tick: x1 = 0",
+        f"peak |x1| = {np.max(np.abs(result.column('x', 'x1'))) * 1e6:.3g} um; "
+        f"{touch.size} touchdown(s) marked red on the gauge",
+    ]
+    F = force_columns(result)
+    if F is not None:
+        view.readouts.append(("force", "N", F[rep.rows, 0]))
+    if F is not None and np.max(np.abs(F)) > 0:
+        F = F[rep.rows]
+        peak = float(np.max(np.linalg.norm(F, axis=1)))
+        k = nice_down(0.08 / peak)
+        origins = centre + np.stack([gain * x1, np.zeros_like(x1), np.full_like(x1, 0.025)], 1)
+        view.layers.append(ov.ForceArrow("force", origins, F, k, radius=0.003))
+        view.legend.append(f"red arrow on the cursor: injected radial force on the rotor, "
+                           f"{k:.3g} m per N (largest {peak:.3g} N)")
+    # frame the bearing plane and the gauge, not the whole 0.6 m shaft
+    view.focus = np.array([[-0.13, -0.25, z - 0.1], [0.13, 0.12, z + 0.1]])
+    return view
+
+
+def _touchdown_frames(result: Result, rows: np.ndarray) -> np.ndarray:
+    labels = result.signals["extra"].labels
+    if "contact" not in labels:
+        return np.zeros(0, dtype=int)
+    c = result.column("extra", "contact") > 0.5
+    starts = np.flatnonzero(c & ~np.concatenate([[False], c[:-1]]))
+    return np.unique(np.clip(np.searchsorted(rows, starts), 0, rows.size - 1))
