@@ -11,6 +11,10 @@ from .registry import (Component, register_controller, register_observer,  # noq
 from .results import Result  # noqa: E402
 from .scenario import Scenario, apply_overrides, from_spec, load_toml, save_toml  # noqa: E402
 
+# the built-in kinds register themselves: observers, then every plant module (through its
+# scenario module); cheap, since no heavy dependency is imported at module level
+from . import observers, scenarios  # noqa: E402,F401
+
 
 def run(scenario, progress=None):
     """Run a :class:`Scenario` (see :func:`mjdob.sim.run`)."""

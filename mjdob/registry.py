@@ -1,10 +1,10 @@
 """Registries of the component kinds a scenario can name: plants (with their controllers and
 references) and observers.
 
-Plant modules register themselves when imported by :mod:`mjdob.scenarios`; the built-in
-observers register when :mod:`mjdob.observers` is imported. A user's own script adds
-components with :func:`register_observer`, :func:`register_controller` and
-:func:`register_reference`.
+Plant modules register themselves when imported by :mod:`mjdob.scenarios`, the built-in
+observers when :mod:`mjdob.observers` is imported; ``import mjdob`` imports both, so the
+registries are full before any lookup. A user's own script adds components with
+:func:`register_observer`, :func:`register_controller` and :func:`register_reference`.
 
 Builders see one side of the boundary each, never a :class:`~mjdob.scenario.Scenario`:
 
@@ -20,7 +20,8 @@ Checks that need several sections of a scenario at once (this controller needs t
 observer) go into the optional ``PlantKind.check(scenario)`` hook, which
 :func:`mjdob.sim.build` calls before anything is built.
 
-This module imports no plant, observer or controller module at import time.
+This module imports no plant, observer, controller or scenario module, not even lazily:
+it is the leaf every other module registers into.
 """
 from __future__ import annotations
 
@@ -131,11 +132,5 @@ def _add(table: dict[str, Component], what: str, name: str, component: Component
 
 
 def plant_kind(name: str, field_name: str = "plant") -> PlantKind:
-    """The registered plant kind ``name`` (built-in plants are loaded on first use)."""
-    _load_builtin()
+    """The registered plant kind ``name``; a ConfigError naming the known ones otherwise."""
     return PLANTS[check_choice(field_name, name, PLANTS)]
-
-
-def _load_builtin() -> None:
-    # Importing the scenarios package imports every plant module, which registers itself.
-    from . import observers, scenarios  # noqa: F401

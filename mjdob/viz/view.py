@@ -18,7 +18,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from ..registry import PLANTS, _load_builtin, plant_kind
+from ..registry import PLANTS, plant_kind
 from ..results import Result
 from . import overlays as ov
 from .live import LiveServer, play_live, serve  # the live viewer, re-exported
@@ -52,7 +52,6 @@ def build_view(result: Result, speed: float | None = None, fps: float = 30.0,
             model = load_scene_model(kind)
             qpos_fn = kind.qpos_from_result
     else:
-        _load_builtin()
         kind = PLANTS.get(plant)   # a caller's own model may replay any result
     if kind is not None and kind.view is not None:
         return kind.view(result, model, qpos_fn, speed, fps, max_frames)
