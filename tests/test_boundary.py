@@ -1,12 +1,16 @@
 """The observer/controller boundary: they see measurements, inputs, the nominal model and
 their own state — never the plant, its true parameters, MjModel/MjData or the disturbance.
 
-Two independent proofs, over every registered scenario:
-1. reachability: nothing on the plant side is reachable from the observer or controller
+Three independent proofs, over every registered scenario:
+1. structure: every registered builder of the belief side (nominal model, observer,
+   reference, controller) is called with no Scenario, no Plant and no true parameters —
+   checked by wrapping the builders, with a mismatch set so that true != nominal;
+2. reachability: nothing on the plant side is reachable from the observer or controller
    objects (instance attributes, containers, closures, bound methods);
-2. replay: fresh observer and controller built *without a plant*, fed only the recorded
+3. replay: fresh observer and controller built *without a plant*, fed only the recorded
    measurements and inputs, reproduce the recorded estimates and inputs bit for bit.
 """
+import dataclasses
 import types
 
 import mujoco
@@ -16,7 +20,8 @@ import pytest
 import mjdob
 from mjdob.disturbances import DisturbanceSignals
 from mjdob.plants.base import Plant
-from mjdob.registry import OBSERVERS
+from mjdob.registry import OBSERVERS, Component
+from mjdob.scenario import Scenario
 from mjdob.scenarios import names
 from mjdob.sim import build, run
 
@@ -52,6 +57,65 @@ def reachable(root):
 def short_scenario(name):
     sc = mjdob.get_scenario(name)
     return mjdob.apply_overrides(sc, [f"horizon={min(sc.horizon, 60 * sc.dt_control)}"])
+
+
+def with_mismatch(sc):
+    """``sc`` with a +10 % mismatch on its first non-zero float parameter: true != nominal."""
+    name = next(f.name for f in dataclasses.fields(sc.params)
+                if isinstance(getattr(sc.params, f.name), float) and getattr(sc.params, f.name))
+    sc = mjdob.apply_overrides(sc, [f"mismatch.{name}=0.1"])
+    assert sc.true_params() != sc.params
+    return sc
+
+
+def belief_guard(what, fn, sc, calls):
+    """``fn`` wrapped to refuse any argument that is, holds or reaches a Scenario or a Plant,
+    or parameters of the plant kind that are not the nominal ones."""
+    def wrapped(*args, **kwargs):
+        for arg in (*args, *kwargs.values()):
+            for obj in reachable(arg):
+                assert not isinstance(obj, (Scenario, Plant)), \
+                    f"{what} builder got a {type(obj).__name__}"
+                if isinstance(obj, sc.kind.params):
+                    assert obj == sc.params, f"{what} builder got the true parameters"
+        calls.append(what)
+        return fn(*args, **kwargs)
+    return wrapped
+
+
+def guard_builders(monkeypatch, sc, calls):
+    kind = sc.kind
+    monkeypatch.setattr(kind, "nominal", belief_guard("nominal", kind.nominal, sc, calls))
+    for what, table in (("observer", OBSERVERS), ("controller", kind.controllers),
+                        ("reference", kind.references)):
+        for key, comp in list(table.items()):
+            monkeypatch.setitem(table, key, Component(
+                comp.params, belief_guard(what, comp.build, sc, calls), comp.doc))
+
+
+@pytest.mark.parametrize("name", names())
+def test_belief_builders_get_no_scenario_plant_or_true_params(name, monkeypatch):
+    sc = with_mismatch(short_scenario(name))
+    calls = []
+    guard_builders(monkeypatch, sc, calls)
+    seen = []
+    plant_builder = sc.kind.plant
+    monkeypatch.setattr(sc.kind, "plant", lambda p, dt: seen.append(p) or plant_builder(p, dt))
+    build(sc).plant.close()
+    assert sorted(calls) == ["controller", "nominal", "observer", "reference"]
+    assert seen == [sc.true_params()]          # the mismatch reaches the truth only
+
+
+def test_the_builder_guard_can_fail(monkeypatch):
+    sc = with_mismatch(short_scenario("hvac-paper"))
+    guarded = belief_guard("nominal", lambda *a: None, sc, [])
+    with pytest.raises(AssertionError, match="got a Scenario"):
+        guarded(sc)
+    with pytest.raises(AssertionError, match="got the true parameters"):
+        guarded(sc.true_params())
+    with pytest.raises(AssertionError, match="got a HVACPlant"):
+        guarded([sc.kind.plant(sc.true_params(), sc.dt_physics)])
+    guarded(sc.params)
 
 
 @pytest.mark.parametrize("name", names())
