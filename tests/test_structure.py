@@ -213,6 +213,39 @@ def test_belief_side_reaches_no_plant_scenario_mujoco_or_disturbance_module():
     assert violations(import_graph(), BELIEF, BELIEF_MUST_NOT_REACH, transitive=True) == []
 
 
+def _compared_strings(source: str) -> set[str]:
+    """String constants a module compares something with (``x == "ucat"``, ``in (...)``)."""
+    out = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Compare):
+            for side in (node.left, *node.comparators):
+                for c in ast.walk(side):
+                    if isinstance(c, ast.Constant) and isinstance(c.value, str):
+                        out.add(c.value)
+    return out
+
+
+def test_compared_strings_finds_name_checks():
+    assert _compared_strings("if plant == 'ucat' or k in ('amb', 'x'): pass") == \
+        {"ucat", "amb", "x"}
+
+
+def test_no_shared_module_branches_on_a_plant_name():
+    """Per-plant behaviour goes through PlantKind hooks, so adding a plant touches only its
+    own modules: nothing else compares with a plant's name (identify.py is U-CAT's
+    identification, a feature of that plant alone)."""
+    from mjdob.registry import PLANTS
+    plants = {k for k, v in PLANTS.items() if v.plant.__module__.startswith("mjdob.")}
+    bad = []
+    for mod, path in package_modules().items():
+        own = {p for p in plants if mod.endswith(("." + p, "_" + p))}
+        if mod == "mjdob.identify":
+            own.add("ucat")
+        names = _compared_strings(path.read_text()) & (plants - own)
+        bad += [f"{mod} compares with {name!r}" for name in sorted(names)]
+    assert not bad
+
+
 def test_registry_is_a_leaf_even_counting_lazy_imports():
     """Every component registers into the registry, so it must import none of them, not even
     inside a function (it used to import the observers and scenarios to fill itself)."""
