@@ -19,3 +19,20 @@ def model_path(*parts: str) -> Path:
     if not path.is_file():
         raise FileNotFoundError(f"MJCF file {'/'.join(parts)!r} not found under {xml_models_dir()}")
     return path
+
+
+#: compiled MjModels by key, shared read-only by every plant built with the same
+#: configuration (parsing and compiling dominated building a batch of hundreds of plants)
+_MODELS: dict = {}
+_MAX_MODELS = 256
+
+
+def shared_model(key, make):
+    """The MjModel that ``make()`` builds, built once per ``key`` and shared: callers must
+    not change it (everything a plant sets on its model belongs in ``key``)."""
+    model = _MODELS.get(key)
+    if model is None:
+        if len(_MODELS) >= _MAX_MODELS:
+            _MODELS.pop(next(iter(_MODELS)))
+        model = _MODELS[key] = make()
+    return model

@@ -336,9 +336,10 @@ def load_model(p: AMBParams, dt: float):
     the physics step ``dt`` (the MJCF values are defaults, not a second source of truth)."""
     import mujoco
 
-    from ..paths import model_path
-    spec = mujoco.MjSpec.from_file(str(model_path("amb", "amb.xml")))
-    return _configure(spec, p, dt).compile()
+    from ..paths import model_path, shared_model
+    path = str(model_path("amb", "amb.xml"))
+    key = (path, p.m, p.unbalance_mass, p.unbalance_radius, p.clearance, dt)
+    return shared_model(key, lambda: _configure(mujoco.MjSpec.from_file(path), p, dt).compile())
 
 
 def _configure(spec, p: AMBParams, dt: float):

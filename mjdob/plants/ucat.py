@@ -162,6 +162,24 @@ class UCATModel(NominalModel):
                          s * du + c * dv + r * (c * uu - s * vv), dr])
 
 
+def _load_model(path: str, p: UCATParams, dt: float):
+    """The MJCF hull with the true rigid-body mass and yaw inertia and the physics step."""
+    import mujoco
+    m = mujoco.MjModel.from_xml_path(path)
+    if m.opt.density != 0 or m.opt.viscosity != 0:
+        # its drag would double the damping and it has no added-mass acceleration term
+        raise ConfigError(f"ucat MJCF {path}: MuJoCo's fluid model must stay off "
+                          "(option density = viscosity = 0)")
+    m.opt.timestep = dt
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    body = m.body("hull").id
+    m.body_mass[body] = p.m
+    m.body_inertia[body, 2] = p.Iz
+    # MuJoCo caches inertia-derived constants (e.g. dof_M0) at compile time: recompute
+    mujoco.mj_setConst(m, mujoco.MjData(m))
+    return m
+
+
 class UCATPlant(Plant):
     """The MuJoCo U-CAT (xml_models/ucat) with exact added-mass hydrodynamics.
 
@@ -185,26 +203,16 @@ class UCATPlant(Plant):
     def __init__(self, p: UCATParams, dt: float, xml: tuple[str, ...] = ("ucat", "scene.xml")):
         import mujoco
 
-        from ..paths import model_path
+        from ..paths import model_path, shared_model
         self._mj = mujoco
         self.p, self.dt = p, dt
-        self.model = mujoco.MjModel.from_xml_path(str(model_path(*xml)))
-        m = self.model
-        if m.opt.density != 0 or m.opt.viscosity != 0:
-            # its drag would double the damping and it has no added-mass acceleration term
-            raise ConfigError(f"ucat MJCF {'/'.join(xml)}: MuJoCo's fluid model must stay off "
-                              "(option density = viscosity = 0)")
-        m.opt.timestep = dt
-        m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
-        self.body = m.body("hull").id
-        m.body_mass[self.body] = p.m
-        m.body_inertia[self.body, 2] = p.Iz
-        self.data = mujoco.MjData(m)
-        # MuJoCo caches inertia-derived constants (e.g. dof_M0) at compile time: recompute
-        mujoco.mj_setConst(m, self.data)
+        path = str(model_path(*xml))
+        self.model = shared_model((path, p.m, p.Iz, dt), lambda: _load_model(path, p, dt))
+        self.body = self.model.body("hull").id
+        self.data = mujoco.MjData(self.model)
         self._check_rigid_body()
         # body-frame (Fx, Fy, Mz) per unit ctrl of each actuator, from the MJCF gears
-        self.B = np.array(m.actuator_gear[:, [0, 1, 5]]).T.copy()
+        self.B = np.array(self.model.actuator_gear[:, [0, 1, 5]]).T.copy()
         self.input_low = np.full(3, -np.inf)
         self.input_high = np.full(3, np.inf)
         self.reset()
