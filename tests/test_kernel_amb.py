@@ -1,0 +1,232 @@
+"""The compiled AMB closed loop (mjdob.kernels.amb) against the generic loop of mjdob.sim.
+
+Every member of a kernel group must reproduce its own generic run: every recorded array
+within 1e-9 relative (atol 1e-12 of the array's scale), the same status, failure text,
+number of rows and event ticks.
+"""
+import numpy as np
+import pytest
+
+import mjdob
+from mjdob import sim
+from mjdob.errors import PlantFailure
+from mjdob.scenario import from_spec
+
+pytest.importorskip("numba")
+from mjdob.kernels import amb, driver  # noqa: E402
+
+
+def scenario(name, horizon, *overrides, disturbances=None):
+    sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={horizon}", *overrides])
+    if disturbances is not None:  # replace the disturbance terms
+        spec = sc.to_dict()
+        spec["disturbances"] = disturbances
+        sc = from_spec(spec)
+    return sc
+
+
+@pytest.fixture
+def generic(monkeypatch):
+    """The generic loop of one scenario (kernels switched off, whatever sim.run does)."""
+    monkeypatch.setenv("MJDOB_KERNELS", "0")
+    return sim.run
+
+
+def kernel(scenarios, every=1, parts=None):
+    parts = parts or [sim.build(sc) for sc in scenarios]
+    assert all(amb.supports(p, sc) for p, sc in zip(parts, scenarios))
+    assert len({amb.group_key(sc) for sc in scenarios}) == 1
+    return driver.run_group(amb, parts, scenarios, every=every)
+
+
+def differences(got, ref) -> list[str]:
+    """What differs between a kernel result and a generic one (empty: they match)."""
+    out = []
+    if got.status != ref.status:
+        out.append(f"status {got.status} != {ref.status}")
+    if got.failure != ref.failure:
+        out.append(f"failure {got.failure!r} != {ref.failure!r}")
+    if len(got.t) != len(ref.t):
+        return out + [f"rows {len(got.t)} != {len(ref.t)}"]
+    for name, want in ref.arrays.items():
+        have = got.arrays[name]
+        if have.shape != want.shape:
+            out.append(f"{name}: shape {have.shape} != {want.shape}")
+            continue
+        want, have = want.astype(float), have.astype(float)
+        scale = float(np.max(np.abs(want))) if want.size else 0.0
+        if not np.allclose(have, want, rtol=1e-9, atol=1e-12 * scale):
+            err = np.max(np.abs(have - want))
+            out.append(f"{name}: max |kernel - generic| = {err:.3g} (scale {scale:.3g})")
+    if not np.array_equal(np.flatnonzero(got.event), np.flatnonzero(ref.event)):
+        out.append("event ticks differ")
+    return out
+
+
+def assert_matches(got, ref):
+    diff = differences(got, ref)
+    assert not diff, "; ".join(diff)
+
+
+@pytest.mark.parametrize("name, overrides", [
+    ("amb-paper", ()),
+    ("amb-paper-nodob", ()),
+    ("amb-unbalance", ()),
+    ("amb-unbalance-nodob", ("noise=[1e-7, 1e-6, 1e-8, 1e-8]",)),
+    ("amb-paper", ("params.engine=ode",)),
+    ("amb-paper", ("observer.type=none", "controller.use_estimate=none")),
+    ("amb-paper", ("observer.order=3", "observer.poles=[-40, -100, -160]",
+                   "observer.x0=[0.1, 2.0, -30.0]", "noise=1e-7")),
+    ("amb-paper", ("observer.order=1", "observer.poles=[-80]",
+                   "controller.use_estimate=none", "params.engine=ode")),
+])
+def test_single_member_matches_generic_loop(generic, name, overrides):
+    sc = scenario(name, 0.06, *overrides)
+    got, = kernel([sc])
+    ref = generic(sc)
+    assert ref.ok and len(ref.t) == sc.n_ticks + 1
+    assert_matches(got, ref)
+
+
+def mixed_batch(engine):
+    """Members that differ in everything numeric: seed, noise, mismatch, disturbance, gains,
+    observer poles and x0, estimate use, reference, unbalance."""
+    e = f"params.engine={engine}"
+    unb = ("params.unbalance_mass=0.03", "params.unbalance_radius=0.04",
+           "params.spin_speed=12.566370614359172") if engine == "mujoco" else ()
+    return [
+        scenario("amb-paper", 0.05, e, "seed=1", "noise=1e-7"),
+        scenario("amb-paper", 0.05, e, "seed=2", "noise=[2e-7, 1e-6, 1e-8, 3e-8]",
+                 "mismatch.m=0.1", "mismatch.kf=-0.05", "controller.use_estimate=none"),
+        scenario("amb-paper", 0.05, e, "seed=3", "mismatch.R=0.2",
+                 "controller.q1=[27000, 2700, 90]", "controller.q2=[60]",
+                 "observer.poles=[-30, -200]", "observer.x0=[0.5, -3]",
+                 "reference.x1=2e-5", "reference.x4=1.2e-3",
+                 disturbances=[{"kind": "step", "channel": "force", "time": 0.01,
+                                "value": 0.5},
+                               {"kind": "white", "channel": "force", "std": 0.05}]),
+        scenario("amb-paper", 0.05, e, "seed=4", "disturbances.0.amplitude=3.0",
+                 "disturbances.0.frequency=30", "params.x0=[-5e-5, 0.01, 1e-4, 8e-4]",
+                 *unb),
+    ]
+
+
+@pytest.mark.parametrize("engine", ["mujoco", "ode"])
+def test_mixed_batch_every_member_matches_its_own_run(generic, engine):
+    scs = mixed_batch(engine)
+    results = kernel(scs)
+    refs = [generic(sc) for sc in scs]
+    for got, ref in zip(results, refs):
+        assert ref.ok
+        assert_matches(got, ref)
+    # the comparison can tell members apart: member 0 is not its seed-twin's run
+    twin = generic(mjdob.apply_overrides(scs[0], ["seed=5"]))
+    assert differences(results[0], twin)
+    assert differences(results[0], refs[1])
+
+
+def test_diverging_members_fail_like_their_generic_runs(generic):
+    """A member pushed through the validity bound (|x1| > 0.8 mm), one that drives x4
+    through the singularity of (25) (guard), one beyond the bound at t = 0 (ODE in its own
+    group): each stops at the generic run's tick with its text; the others finish."""
+    scs = [
+        scenario("amb-paper", 0.05, "seed=1", "noise=1e-7"),
+        scenario("amb-paper", 0.05, "disturbances.0.amplitude=1e9"),
+        scenario("amb-paper", 0.05, "reference.x4=-1e-3"),
+        scenario("amb-unbalance", 0.05),
+    ]
+    results = kernel(scs)
+    refs = [generic(sc) for sc in scs]
+    assert [r.status for r in refs] == ["ok", "failed", "failed", "ok"]
+    assert "exceeds the plant's validity bound" in refs[1].failure
+    assert "reached the singularity x4 = 0" in refs[2].failure
+    for got, ref in zip(results, refs):
+        assert_matches(got, ref)
+    assert 0 < len(results[1].t) < len(results[0].t)
+
+    odes = [scenario("amb-paper", 0.02, "params.engine=ode", "params.x0=[1e-4, 20, 0, 5e-4]"),
+            scenario("amb-paper", 0.02, "params.engine=ode", "disturbances.0.amplitude=1e12"),
+            scenario("amb-paper", 0.02, "params.engine=ode")]
+    for got, ref in zip(kernel(odes), [generic(sc) for sc in odes]):
+        assert_matches(got, ref)
+    assert [len(r.t) for r in kernel(odes[:2])] == [0, 18]
+
+
+def test_kernel_runs_are_deterministic():
+    scs = mixed_batch("mujoco")[:3]
+    a, b = kernel(scs), kernel(scs)
+    for ra, rb in zip(a, b):
+        assert ra.status == rb.status and ra.failure == rb.failure
+        for name in ra.arrays:
+            assert np.array_equal(ra.arrays[name], rb.arrays[name]), name
+
+
+def test_every_k_keeps_rows_0_k_2k_and_the_last():
+    scs = mixed_batch("mujoco")[:2]
+    full, sparse = kernel(scs), kernel(scs, every=7)
+    n = scs[0].n_ticks + 1
+    keep = np.append(np.arange(0, n, 7), n - 1)
+    for f, s in zip(full, sparse):
+        assert len(s.t) == len(keep)
+        np.testing.assert_array_equal(s.t, f.t[keep])
+        for name in f.arrays:
+            assert np.array_equal(s.arrays[name], f.arrays[name][keep]), name
+
+
+def test_plants_hold_the_final_state():
+    """After the run, each member's MjData (and the plant's flux side model) is at the last
+    recorded tick: plant.state() gives the last row of x."""
+    scs = mixed_batch("mujoco")[:2] + mixed_batch("ode")[:1]
+    for sc in scs:
+        parts = sim.build(sc)
+        res, = kernel([sc], parts=[parts])
+        np.testing.assert_array_equal(parts.plant.state(), res.x[-1])
+        extras = np.array(list(parts.plant.extras().values()))
+        np.testing.assert_array_equal(extras, res.extra[-1])
+
+
+def test_supports_and_group_key():
+    sc = scenario("amb-paper", 0.01)
+    parts = sim.build(sc)
+    assert amb.supports(parts, sc)
+    assert amb.group_key(sc) != amb.group_key(mjdob.apply_overrides(sc, ["params.engine=ode"]))
+    assert amb.group_key(sc) == amb.group_key(mjdob.apply_overrides(sc, ["mismatch.m=0.2"]))
+    other = sim.Parts(**{**parts.__dict__, "controller": parts.controller.inner.reference})
+    assert not amb.supports(other, sc)
+    from mjdob.references import Constant
+    ramp = sim.Parts(**{**parts.__dict__, "reference": Constant((0.0, 1e-3, 2.0))})
+    assert not amb.supports(ramp, sc)
+
+
+class GuardedFlatness:
+    """Stand-in for ``mjdob.controllers.flatness.GuardedFlatness`` (the guard's new home):
+    guarded component ``index`` and ``threshold`` instead of ``x4_min``."""
+
+    def __init__(self, inner, index, threshold):
+        self.inner, self.index, self.threshold = inner, index, threshold
+
+    def reset(self, t, y, est):
+        self.sign = 1.0 if y[self.index] >= 0 else -1.0
+        self.inner.reset(t, y, est)
+
+    def step(self, t, y, est):
+        if self.sign * y[self.index] < self.threshold:
+            raise PlantFailure(f"controller (25): x4 = {y[self.index]:.3g} Wb at t = {t:.6g} s "
+                               "has reached the singularity x4 = 0")
+        return self.inner.step(t, y, est)
+
+
+def test_guard_under_its_new_name(monkeypatch):
+    sc = scenario("amb-paper", 0.02, "reference.x4=-1e-3", "controller.x4_min=2e-4")
+
+    def parts_with_new_guard():
+        parts = sim.build(sc)
+        guard = GuardedFlatness(parts.controller.inner, 3, 2e-4)
+        return sim.Parts(**{**parts.__dict__, "controller": guard})
+
+    monkeypatch.setenv("MJDOB_KERNELS", "0")
+    ref_parts = parts_with_new_guard()
+    ref = sim._loop(sc, ref_parts, None)
+    got, = kernel([sc], parts=[parts_with_new_guard()])
+    assert ref.status == "failed" and "singularity" in ref.failure
+    assert_matches(got, ref)
