@@ -119,6 +119,7 @@ def test_mixed_batch_every_member_matches_its_own_run(generic, engine):
     for got, ref in zip(results, refs):
         assert ref.ok
         assert_matches(got, ref)
+    assert max(r.extra[-1, 4] for r in refs) >= 1  # touchdowns are among what is compared
     # the comparison can tell members apart: member 0 is not its seed-twin's run
     twin = generic(mjdob.apply_overrides(scs[0], ["seed=5"]))
     assert differences(results[0], twin)
