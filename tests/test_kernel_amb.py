@@ -10,7 +10,6 @@ import pytest
 import mjdob
 from mjdob import sim
 from mjdob.errors import PlantFailure
-from mjdob.scenario import from_spec
 
 pytest.importorskip("numba")
 from mjdob.kernels import amb, driver  # noqa: E402
@@ -21,7 +20,7 @@ def scenario(name, horizon, *overrides, disturbances=None):
     if disturbances is not None:  # replace the disturbance terms
         spec = sc.to_dict()
         spec["disturbances"] = disturbances
-        sc = from_spec(spec)
+        sc = mjdob.from_spec(spec)
     return sc
 
 

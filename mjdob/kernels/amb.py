@@ -21,6 +21,7 @@ import numba
 import numpy as np
 from numba import njit
 
+from ..plants.amb import SPIN_ANGLE0  # the ODE plant's constant spin angle
 from . import base
 
 _call2 = base.call2()
@@ -47,8 +48,6 @@ A_MODEL, A_DATA, A_QPOS, A_QVEL, A_QACC, A_QFRC, A_XFRC = range(7)
 J_QX, J_VX, J_QS, J_VS, J_ROTOR, J_NQ, J_NV, J_NBODY = range(8)
 # recorded extras (mjdob.plants.amb.EXTRA)
 E_SPIN, E_SPIN_RATE, E_FMAG, E_CONTACT, E_TOUCHDOWNS, E_TOUCHDOWN_TIME = range(6)
-
-SPIN_ANGLE0 = -0.5 * math.pi  # mjdob.plants.amb.SPIN_ANGLE0 (the ODE plant's constant spin)
 
 
 # ---- plant ---------------------------------------------------------------------------------
