@@ -226,7 +226,7 @@ def test_guard_under_its_new_name(monkeypatch):
 
     monkeypatch.setenv("MJDOB_KERNELS", "0")
     ref_parts = parts_with_new_guard()
-    ref = sim._loop(sc, ref_parts, None)
+    ref = sim.run_loop(sc, ref_parts, None)
     got, = kernel([sc], parts=[parts_with_new_guard()])
     assert ref.status == "failed" and "singularity" in ref.failure
     assert_matches(got, ref)
