@@ -1,0 +1,664 @@
+"""Compiled closed loop of the U-CAT underwater robot (paper Sec. 4.3): MuJoCo plant with
+the eq. (28) hydrodynamics, generalized BDO (4) of any order (or no observer), the
+event-based flatness controller (19)-(20) in all three estimate uses or feedback
+linearization (18), circle reference for (X, Y) and a quintic for psi.
+
+Every member of a group has its own MjModel/MjData (``parts[b].plant``; the rigid-body
+mass differs with the mismatch) and its own numbers (true and nominal parameters, BDO
+gains, K, eps, poles, reference, estimate use); the kernel repeats the generic loop of
+:mod:`mjdob.sim` tick for tick with the same operations in the same order as the Python
+classes, so the two agree to rounding (numpy's ``@``, ``dot`` and ``norm`` go through BLAS,
+whose summation order may differ in the last bit). MuJoCo's ``mj_step`` is called from
+compiled code on the member's own MjData, whose buffers the kernel views in place, so
+after a run each plant's MjData holds the final state as after the generic loop.
+
+Per tick k of a member (t_k = k T)::
+
+    y_k = x(t_k) + noise                      x = (X, u, Y, v, psi, r) from qpos, qvel
+    k = 0: BDO reset          k > 0: BDO step (4) with u_{k-1}          (or w_hat = 0)
+    k = 0: controller reset (first plan, eq. (20))
+    u_cmd = event-based (19)-(20) or feedback linearization (18); finite check; clip
+    check the state (sim._check_state); record row k
+    substeps: hydrodynamics (28) from start-of-step forces -> ctrl, xfrc, qfrc; mj_step
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from . import base
+from .base import NOT_FINITE_INPUT, NOT_FINITE_STATE, OK, PLANT_FAILURE, STATE_BOUND
+
+_JIT = dict(cache=True, nogil=True)
+_call2 = base.call2()
+_as_ptr = base.as_ptr()
+
+# ---- packed per-member numbers: column indices ----------------------------------------
+# eq. (28) parameters (true ones for the plant, nominal ones for observer and controller)
+H_M11, H_M22, H_M33, H_XUU, H_YVV, H_NRR, H_M, H_IZ = range(8)
+N_HYDRO = 8
+# circle (X, Y) + quintic psi reference: phase, omega, centre, radius omega^k, k pi / 2,
+# psi duration and end; the quintic's derivative coefficients are in a (6, 6) table
+R_PHASE, R_OMEGA, R_CX, R_CY, R_AMP, R_OFF, R_DUR, R_END = 0, 1, 2, 3, 4, 7, 10, 11
+N_REF = 12
+R_ORDER = 2          # rows r, r', r'' (every flat output has relative degree 2)
+# estimate use (controllers.base.ESTIMATE_USES) and controller kinds
+USE_NONE, USE_CONTINUOUS, USE_EVENTS = 0, 1, 2
+USES = {"none": USE_NONE, "continuous": USE_CONTINUOUS, "events": USE_EVENTS}
+CTRL_EVENT, CTRL_FLATNESS = 0, 1
+# plant failures inside the physics steps (UCATPlant.step)
+FAIL_ACCEL, FAIL_VELOCITY = 1, 2
+
+
+# ---- eq. (28): body-frame accelerations --------------------------------------------------
+@numba.njit(**_JIT)
+def body_accel(H, u, v, r, tau1, tau2, tau3):
+    """(u', v', r') of eq. (28) for total body-frame forces tau (plants.ucat.body_accel)."""
+    m11, m22, m33 = H[H_M11], H[H_M22], H[H_M33]
+    du = (m22 * v * r - H[H_XUU] * u * abs(u) + tau1) / m11
+    dv = (-m11 * u * r - H[H_YVV] * v * abs(v) + tau2) / m22
+    dr = (-(m22 - m11) * u * v - H[H_NRR] * r * abs(r) + tau3) / m33
+    return du, dv, dr
+
+
+# ---- plant: MuJoCo rigid body + eq. (28) hydrodynamics through qfrc_applied --------------
+@numba.njit(**_JIT)
+def ucat_state(qpos, qvel, x):
+    """x = (X, u, Y, v, psi, r) from the planar joints (UCATPlant.state)."""
+    Xd, Yd, r = qvel[0], qvel[1], qvel[2]
+    psi = qpos[2]
+    c, s = math.cos(psi), math.sin(psi)
+    x[0], x[1], x[2] = qpos[0], c * Xd + s * Yd, qpos[1]
+    x[3], x[4], x[5] = -s * Xd + c * Yd, psi, r
+
+
+@numba.njit(**_JIT)
+def plant_step(H, G, body, qpos, qvel, ctrl, qfrc, xfrc, u, F, mj_step, m_addr, d_addr):
+    """One physics step of UCATPlant.step: the eq. (28) joint accelerations from the forces
+    at the start of the step (thrust G u, world wrench F, damping, Coriolis/Munk), written
+    as ctrl, xfrc_applied (wrench at the hull) and qfrc_applied, then mj_step. Returns 0,
+    FAIL_ACCEL (nothing written) or FAIL_VELOCITY (after the step)."""
+    Xd, Yd, r = qvel[0], qvel[1], qvel[2]
+    psi = qpos[2]
+    c, s = math.cos(psi), math.sin(psi)
+    uu, vv = c * Xd + s * Yd, -s * Xd + c * Yd
+    t1 = G[0, 0] * u[0] + G[0, 1] * u[1] + G[0, 2] * u[2]     # body-frame thrust B u
+    t2 = G[1, 0] * u[0] + G[1, 1] * u[1] + G[1, 2] * u[2]
+    t3 = G[2, 0] * u[0] + G[2, 1] * u[1] + G[2, 2] * u[2]
+    du, dv, dr = body_accel(H, uu, vv, r, t1 + c * F[0] + s * F[1],
+                            t2 - s * F[0] + c * F[1], t3 + F[2])
+    ax, ay, ar = c * du - s * dv - r * Yd, s * du + c * dv + r * Xd, dr
+    if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(ar)):
+        return FAIL_ACCEL
+    ctrl[0], ctrl[1], ctrl[2] = u[0], u[1], u[2]
+    o = 6 * body
+    xfrc[o], xfrc[o + 1], xfrc[o + 2] = F[0], F[1], 0.0
+    xfrc[o + 3], xfrc[o + 4], xfrc[o + 5] = 0.0, 0.0, F[2]
+    # what MuJoCo adds itself (actuators, xfrc_applied) is removed from M_RB qdd
+    qfrc[0] = H[H_M] * ax - (c * t1 - s * t2) - F[0]
+    qfrc[1] = H[H_M] * ay - (s * t1 + c * t2) - F[1]
+    qfrc[2] = H[H_IZ] * ar - t3 - F[2]
+    _call2(mj_step, m_addr, d_addr)
+    if abs(qvel[0]) + abs(qvel[1]) > 1e3 or abs(qvel[2]) > 1e4:
+        return FAIL_VELOCITY
+    return 0
+
+
+@numba.njit(**_JIT)
+def nominal_disturbance(H, psi, F, w):
+    """The wrench F as eq. (28)'s w: body-frame force over the true m11, m22, moment over
+    the true m33 (UCATPlant.nominal_disturbance)."""
+    c, s = math.cos(psi), math.sin(psi)
+    w[0] = (c * F[0] + s * F[1]) / H[H_M11]
+    w[1] = (-s * F[0] + c * F[1]) / H[H_M22]
+    w[2] = F[2] / H[H_M33]
+
+
+# ---- observer: generalized BDO, eq. (4), nominal drift of eq. (28) ------------------------
+@numba.njit(**_JIT)
+def nominal_drift(H, x, u, f):
+    """f = UCATModel.dynamics(x, u, 0): eq. (28) with nominal parameters and w = 0."""
+    uu, v, psi, r = x[1], x[3], x[4], x[5]
+    c, s = math.cos(psi), math.sin(psi)
+    du, dv, dr = body_accel(H, uu, v, r, u[0], u[1], u[2])
+    f[0], f[1], f[2] = c * uu - s * v, du + 0.0, s * uu + c * v
+    f[3], f[4], f[5] = dv + 0.0, r, dr + 0.0
+
+
+@numba.njit(**_JIT)
+def bdo_reset(L, w0, y, z, w_hat, x_prev):
+    """BDO.reset: hat(w^(i)) = z_i + L_i x  =>  z_i = w0_i - L_i y0."""
+    k, rho, n = L.shape
+    for i in range(k):
+        for a in range(rho):
+            acc = 0.0
+            for j in range(n):
+                acc += L[i, a, j] * y[j]
+            z[i, a] = w0[i, a] - acc
+            w_hat[i, a] = w0[i, a]
+    for j in range(n):
+        x_prev[j] = y[j]
+
+
+@numba.njit(**_JIT)
+def bdo_update(H, L, g2, T, y, u, z, w_hat, x_prev, f0, f1, innov, z_new):
+    """BDO.update, eq. (4) discretized over one period T with u held:
+    z_i <- z_i + T (-L_i [F + g2 w0_hat] + w_{i+1}_hat), F the trapezoid of the drift;
+    then hat(w^(i)) = z_i + L_i y."""
+    k, rho, n = L.shape
+    nominal_drift(H, x_prev, u, f0)
+    nominal_drift(H, y, u, f1)
+    for j in range(n):
+        acc = 0.0
+        for a in range(rho):
+            acc += g2[j, a] * w_hat[0, a]
+        innov[j] = 0.5 * (f0[j] + f1[j]) + acc
+    for i in range(k):
+        for a in range(rho):
+            acc = 0.0
+            for j in range(n):
+                acc += -L[i, a, j] * innov[j]
+            if i + 1 < k:
+                acc = acc + w_hat[i + 1, a]
+            z_new[i, a] = z[i, a] + T * acc
+    for i in range(k):
+        for a in range(rho):
+            z[i, a] = z_new[i, a]
+            acc = 0.0
+            for j in range(n):
+                acc += L[i, a, j] * y[j]
+            w_hat[i, a] = z[i, a] + acc
+    for j in range(n):
+        x_prev[j] = y[j]
+
+
+# ---- reference: circle for (X, Y), quintic for psi (CircleReference / references.Circle)
+@numba.njit(**_JIT)
+def horner(c, s):
+    acc = 0.0
+    for j in range(c.shape[0] - 1, -1, -1):
+        acc = acc * s + c[j]
+    return acc
+
+
+@numba.njit(**_JIT)
+def circle_reference(Rf, dc, t, R):
+    """Rows r, r', r'' of (X, Y, psi) at t: d^k/dt^k cos(th) = omega^k cos(th + k pi/2)."""
+    th = Rf[R_PHASE] + Rf[R_OMEGA] * t
+    for k in range(R_ORDER + 1):
+        a = Rf[R_AMP + k]
+        R[k, 0] = a * math.cos(th + Rf[R_OFF + k])
+        R[k, 1] = a * math.sin(th + Rf[R_OFF + k])
+    R[0, 0] += Rf[R_CX]
+    R[0, 1] += Rf[R_CY]
+    if t >= Rf[R_DUR]:          # references.Quintic: held at the end after the duration
+        R[0, 2], R[1, 2], R[2, 2] = Rf[R_END], 0.0, 0.0
+    else:
+        s = max(t, 0.0)
+        for k in range(R_ORDER + 1):
+            R[k, 2] = horner(dc[k], s)
+
+
+# ---- flatness maps of U-CAT, relations (16)/(17), nominal parameters --------------------
+@numba.njit(**_JIT)
+def flat_rates(H, x, u, w):
+    """(X'', Y'', psi'') that input u produces at state x with estimate w
+    (UCATModel.flat_rates, the inverse of flat_input)."""
+    uu, vv, psi, r = x[1], x[3], x[4], x[5]
+    c, s = math.cos(psi), math.sin(psi)
+    du, dv, dr = body_accel(H, uu, vv, r, u[0], u[1], u[2])
+    du, dv, dr = du + w[0], dv + w[1], dr + w[2]
+    return (c * du - s * dv - r * (s * uu + c * vv),
+            s * du + c * dv + r * (c * uu - s * vv), dr)
+
+
+@numba.njit(**_JIT)
+def flat_input(H, X, uu, Y, vv, psi, r, v0, v1, v2, w, u):
+    """phi_u, eq. (14)/(17): the input giving (X'', Y'', psi'') = v at state
+    (X, u, Y, v, psi, r) with estimate w (UCATModel.flat_input)."""
+    c, s = math.cos(psi), math.sin(psi)
+    du = c * v0 + s * v1 + r * vv
+    dv = -s * v0 + c * v1 - r * uu
+    dr = v2
+    m11, m22, m33 = H[H_M11], H[H_M22], H[H_M33]
+    u[0] = m11 * (du - w[0]) - m22 * vv * r + H[H_XUU] * uu * abs(uu)
+    u[1] = m22 * (dv - w[1]) + m11 * uu * r + H[H_YVV] * vv * abs(vv)
+    u[2] = m33 * (dr - w[2]) + (m22 - m11) * uu * vv + H[H_NRR] * r * abs(r)
+
+
+# ---- event-based flatness control, eqs. (19)-(20) ---------------------------------------
+@numba.njit(**_JIT)
+def fit_plan(e, powK, comb, fact, dp, a):
+    """Eq. (20): coefficients a_j of p with (p e^{-K s})^(j)(0) = e[j] (event.fit_plan);
+    powK[n] = (-K)^n, comb[j, l] = C(j, l), fact[j] = j!."""
+    r = e.shape[0] - 1
+    for j in range(r + 1):
+        acc = 0.0
+        for l in range(j):
+            acc += comb[j, l] * dp[l] * powK[j - l]
+        dp[j] = e[j] - acc
+    for j in range(r + 1):
+        a[j] = dp[j] / fact[j]
+
+
+@numba.njit(**_JIT)
+def plan_derivatives(a, K, powK, comb, fact, s, order, dp, out):
+    """Eq. (19) without r(t): (p e^{-K s})^(j) at s for j = 0..order (event.plan_derivatives,
+    polynomial derivatives by references.polynomial_derivatives)."""
+    n = a.shape[0]
+    for i in range(order + 1):
+        acc = 0.0
+        for j in range(n - 1, i - 1, -1):
+            acc = acc * s + a[j] * fact[j] / fact[j - i]
+        dp[i] = acc
+    ex = math.exp(-K * s)
+    for j in range(order + 1):
+        acc = 0.0
+        for l in range(j + 1):
+            acc += comb[j, l] * dp[l] * powK[j - l]
+        out[j] = acc * ex
+
+
+@numba.njit(**_JIT)
+def event_replan(H, K, powK, comb, fact, R, t, x, u_prev, w, coeffs, t_e, e, dp):
+    """Eq. (20): each plan starts at the measured flat outputs (X, X'), (Y, Y'), (psi, r)
+    (relations (16)) and at the second derivatives that the previous input gives."""
+    psi, r = x[4], x[5]
+    c, s = math.cos(psi), math.sin(psi)
+    ys1 = (c * x[1] - s * x[3], s * x[1] + c * x[3], r)
+    top = flat_rates(H, x, u_prev, w)
+    for i in range(3):
+        e[0] = x[2 * i] - R[0, i]
+        e[1] = ys1[i] - R[1, i]
+        e[2] = top[i] - R[2, i]
+        fit_plan(e, powK[i], comb, fact, dp, coeffs[i])
+    t_e[0] = t
+
+
+@numba.njit(**_JIT)
+def event_step(H, K, powK, comb, fact, eps, use, R, t, x, w_obs, u_prev, latched, coeffs,
+               t_e, wz, pd, yr, e, dp, u):
+    """EventFlatness.step: planned outputs (19), the event test ||(X, Y, psi) - planned||
+    > eps, the replan (20) at an event (latching the estimate in use 'events'), then
+    u = phi_u(y_r, y_r', y_r'', w) with phi_x from the plan. Returns the event flag."""
+    dev = 0.0
+    for i in range(3):
+        plan_derivatives(coeffs[i], K[i], powK[i], comb, fact, t - t_e[0], 0, dp, pd)
+        d = x[2 * i] - (pd[0] + R[0, i])
+        dev += d * d
+    event = math.sqrt(dev) > eps
+    if event:
+        if use == USE_EVENTS:
+            for a in range(3):
+                latched[a] = w_obs[a]
+        event_replan(H, K, powK, comb, fact, R, t, x, u_prev,
+                     estimate_in_use(use, w_obs, latched, wz), coeffs, t_e, e, dp)
+    w = estimate_in_use(use, w_obs, latched, wz)
+    for i in range(3):
+        plan_derivatives(coeffs[i], K[i], powK[i], comb, fact, t - t_e[0], 2, dp, pd)
+        for j in range(3):
+            yr[i, j] = pd[j] + R[j, i]
+    # phi_x, relations (13)/(16), from the planned (X, X'), (Y, Y'), (psi, psi')
+    psi, r = yr[2, 0], yr[2, 1]
+    c, s = math.cos(psi), math.sin(psi)
+    dX, dY = yr[0, 1], yr[1, 1]
+    flat_input(H, yr[0, 0], c * dX + s * dY, yr[1, 0], -s * dX + c * dY, psi, r,
+               yr[0, 2], yr[1, 2], yr[2, 2], w, u)
+    for a in range(3):
+        u_prev[a] = u[a]
+    return event
+
+
+@numba.njit(**_JIT)
+def estimate_in_use(use, w_obs, latched, wz):
+    """EventFlatness._estimate: zeros ('none'), the latched estimate ('events') or the
+    latest one ('continuous')."""
+    if use == USE_NONE:
+        return wz
+    if use == USE_EVENTS:
+        return latched
+    return w_obs
+
+
+# ---- feedback linearization, eq. (18) ----------------------------------------------------
+@numba.njit(**_JIT)
+def flatness_step(H, q, use, R, x, w_obs, wz, u):
+    """FeedbackLinearization.step: v_i = r_i'' - q_i0 (y_i - r_i) - q_i1 (y_i' - r_i') on
+    (X, Y, psi) with (16), then u = phi_u(x, v, w)."""
+    w = w_obs if use == USE_CONTINUOUS else wz
+    psi, r = x[4], x[5]
+    c, s = math.cos(psi), math.sin(psi)
+    ys1 = (c * x[1] - s * x[3], s * x[1] + c * x[3], r)
+    v0 = R[2, 0] - (q[0, 0] * (x[0] - R[0, 0]) + q[0, 1] * (ys1[0] - R[1, 0]))
+    v1 = R[2, 1] - (q[1, 0] * (x[2] - R[0, 1]) + q[1, 1] * (ys1[1] - R[1, 1]))
+    v2 = R[2, 2] - (q[2, 0] * (x[4] - R[0, 2]) + q[2, 1] * (ys1[2] - R[1, 2]))
+    flat_input(H, x[0], x[1], x[2], x[3], x[4], x[5], v0, v1, v2, w, u)
+
+
+# ---- the loop over members and ticks ---------------------------------------------------
+@numba.njit(**_JIT)
+def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, ctrl_kind, has_obs,
+                mj_step, m_addr, d_addr, buf, body, HP, G, HN, bound, u_lo, u_hi,
+                L, g2, w0, Rf, dc, K, powK, comb, fact, eps, use, q,
+                z, w_hat, x_prev, u_app, u_prev, latched, coeffs, t_e, n_phys,
+                status, ticks, fail_kind, fail_t, fail_v,
+                r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref, r_event):
+    """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim._loop).
+
+    buf[b] holds the addresses of member b's qpos, qvel, ctrl, qfrc_applied, xfrc_applied
+    and its number of bodies."""
+    n, rho = 6, 3
+    k_obs = L.shape[1]
+    x = np.empty(n)
+    y = np.empty(n)
+    u_cmd = np.empty(3)
+    u = np.empty(3)
+    w = np.empty(3)
+    wz = np.zeros(3)
+    R = np.empty((R_ORDER + 1, 3))
+    f0, f1, innov = np.empty(n), np.empty(n), np.empty(n)
+    z_new = np.empty((k_obs, rho))
+    pd, e, dp = np.empty(3), np.empty(3), np.empty(3)
+    yr = np.empty((3, 3))
+    for b in range(lo, hi):
+        if status[b] != OK:
+            continue
+        qpos = numba.carray(_as_ptr(buf[b, 0]), 3)
+        qvel = numba.carray(_as_ptr(buf[b, 1]), 3)
+        ctrl = numba.carray(_as_ptr(buf[b, 2]), 3)
+        qfrc = numba.carray(_as_ptr(buf[b, 3]), 3)
+        xfrc = numba.carray(_as_ptr(buf[b, 4]), 6 * buf[b, 5])
+        Hp, Hn, Rb = HP[b], HN[b], Rf[b]
+        ub = u_app[b]
+        w_obs = w_hat[b, 0] if has_obs else wz
+        for k in range(k0, k1):
+            j = k - k0
+            t = k * T
+            ucat_state(qpos, qvel, x)                    # measure the full state
+            for i in range(n):
+                y[i] = x[i] + Nz[b, j, i]                # sensor noise
+            if has_obs:                                  # BDO (4): reset / update
+                if k == 0:
+                    bdo_reset(L[b], w0[b], y, z[b], w_hat[b], x_prev[b])
+                else:
+                    bdo_update(Hn, L[b], g2[b], T, y, ub, z[b], w_hat[b], x_prev[b],
+                               f0, f1, innov, z_new)
+            circle_reference(Rb, dc[b], t, R)
+            event = False
+            if ctrl_kind == CTRL_EVENT:
+                if k == 0:                               # first plan, not an event
+                    for a in range(3):
+                        u_prev[b, a] = 0.0
+                        latched[b, a] = w_obs[a] if use[b] == USE_EVENTS else 0.0
+                    event_replan(Hn, K[b], powK[b], comb, fact, R, t, y, u_prev[b],
+                                 estimate_in_use(use[b], w_obs, latched[b], wz),
+                                 coeffs[b], t_e[b:b + 1], e, dp)
+                event = event_step(Hn, K[b], powK[b], comb, fact, eps[b], use[b], R, t, y,
+                                   w_obs, u_prev[b], latched[b], coeffs[b], t_e[b:b + 1],
+                                   wz, pd, yr, e, dp, u_cmd)
+            else:
+                flatness_step(Hn, q[b], use[b], R, y, w_obs, wz, u_cmd)
+            if not math.isfinite(u_cmd[0] + u_cmd[1] + u_cmd[2]):
+                status[b], ticks[b], fail_t[b] = NOT_FINITE_INPUT, k, t
+                for a in range(3):
+                    fail_v[b, a] = u_cmd[a]
+                break
+            for a in range(3):                           # actuator limits
+                u[a] = min(max(u_cmd[a], u_lo[b, a]), u_hi[b, a])
+            F = D[b, j * sub]                            # held over the first physics step
+            ucat_state(qpos, qvel, x)
+            acc = 0.0
+            out = False
+            for i in range(n):
+                acc += x[i]
+                out = out or abs(x[i]) > bound[b, i]
+            if not math.isfinite(acc) or out:            # sim._check_state
+                status[b] = NOT_FINITE_STATE if not math.isfinite(acc) else STATE_BOUND
+                ticks[b], fail_t[b] = k, t
+                for i in range(n):
+                    fail_v[b, i] = x[i]
+                break
+            r = row_of[k]
+            if r >= 0:
+                r_t[b, r] = t
+                for i in range(n):
+                    r_x[b, r, i] = x[i]
+                    r_y[b, r, i] = y[i]
+                for a in range(3):
+                    r_u[b, r, a] = u[a]
+                    r_sat[b, r, a] = (u[a] != u_cmd[a]) or (u[a] <= u_lo[b, a]) or \
+                        (u[a] >= u_hi[b, a])
+                nominal_disturbance(Hp, qpos[2], F, w)
+                for a in range(3):
+                    r_w[b, r, a] = w[a]
+                if has_obs:
+                    for i in range(k_obs):
+                        for a in range(rho):
+                            r_what[b, r, i * rho + a] = w_hat[b, i, a]
+                for a in range(3):
+                    r_z[b, r, a] = qpos[a]
+                    r_yref[b, r, a] = R[0, a]
+                r_event[b, r] = event
+            ticks[b] = k + 1
+            for a in range(3):
+                ub[a] = u[a]
+            if k == n_ticks - 1:
+                break
+            failed = 0
+            for s in range(sub):                         # physics, u held, eq. (28)
+                failed = plant_step(Hp, G[b], body[b], qpos, qvel, ctrl, qfrc, xfrc, u,
+                                    D[b, j * sub + s], mj_step, m_addr[b], d_addr[b])
+                if failed == FAIL_VELOCITY:
+                    n_phys[b] += 1
+                if failed:
+                    status[b], fail_kind[b] = PLANT_FAILURE, failed
+                    fail_t[b] = n_phys[b] * HP[b, N_HYDRO]
+                    for a in range(3):
+                        fail_v[b, a] = qvel[a]
+                    break
+                n_phys[b] += 1
+            if failed:
+                break
+
+
+# ---- protocol ---------------------------------------------------------------------------
+def _name(obj) -> str:
+    return type(obj).__name__
+
+
+def _identity_state(ctrl) -> bool:
+    """The controller's state_from gives the measurement itself (U-CAT measures x)."""
+    probe = np.array([0.5, -0.25, 2.0, 0.125, 1.5, -0.75])
+    try:
+        return np.array_equal(np.asarray(ctrl.state_from(probe.copy(), None), float), probe)
+    except Exception:  # noqa: BLE001 - any other state map is not the kernel's
+        return False
+
+
+def supports(parts, scenario) -> bool:
+    """UCATPlant + UCATModel, BDO (any order) or no observer, EventFlatness (any estimate
+    use) or FeedbackLinearization (18), circle reference (old or new class name)."""
+    plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
+                                      parts.controller, parts.reference)
+    if _name(plant) != "UCATPlant" or _name(nominal) != "UCATModel":
+        return False
+    if len(plant.extra_signals()) or np.asarray(scenario.noise).size not in (0, 1, 6):
+        return False
+    if getattr(plant, "model", None) is None or plant.model.nq != 3 or plant.model.nv != 3 \
+            or plant.model.nu != 3 or np.shape(plant.B) != (3, 3):
+        return False
+    if scenario.observer.type == "none":
+        if obs is not None:
+            return False
+    elif scenario.observer.type == "bdo":
+        if _name(obs) != "BDO" or obs.nominal is not nominal or (obs.n, obs.rho) != (6, 3):
+            return False
+    else:
+        return False
+    if _name(ref) not in ("CircleReference", "Circle") or not hasattr(ref, "p") or \
+            not hasattr(ref, "psi") or _name(ref.psi) != "Quintic":
+        return False
+    if getattr(ctrl, "nominal", None) is not nominal or ctrl.reference is not ref or \
+            not _identity_state(ctrl):
+        return False
+    if _name(ctrl) == "EventFlatness":
+        return tuple(ctrl.orders) == (2, 2, 2) and ctrl.use in USES
+    if _name(ctrl) == "FeedbackLinearization":
+        return list(ctrl.orders) == [2, 2, 2] and ctrl.use in ("none", "continuous")
+    return False
+
+
+def group_key(scenario) -> tuple:
+    return ()  # every number is per member
+
+
+def _pack_hydro(p) -> np.ndarray:
+    row = np.zeros(N_HYDRO + 1)  # the last column: the plant's physics step (HP only)
+    row[H_M11], row[H_M22], row[H_M33] = p.m11, p.m22, p.m33
+    row[H_XUU], row[H_YVV], row[H_NRR], row[H_M], row[H_IZ] = p.Xuu, p.Yvv, p.Nrr, p.m, p.Iz
+    return row
+
+
+def _pack_reference(ref) -> tuple[np.ndarray, np.ndarray]:
+    from ..references import derivative_coefficients, quintic_coefficients
+    p, psi = ref.p, ref.psi
+    row = np.empty(N_REF)
+    row[R_PHASE], row[R_OMEGA] = p.phase, p.omega
+    row[R_CX], row[R_CY] = p.center[0], p.center[1]
+    for k in range(R_ORDER + 1):  # as CircleReference.derivatives computes them
+        row[R_AMP + k] = p.radius * p.omega**k
+        row[R_OFF + k] = k * math.pi / 2
+    row[R_DUR], row[R_END] = psi.duration, psi.end
+    dcs = getattr(psi, "_dc", None) or derivative_coefficients(
+        quintic_coefficients(psi.start, psi.end, psi.duration), 5)
+    dc = np.zeros((6, 6))  # zero-padded high powers leave Horner's result unchanged
+    for i, c in enumerate(dcs):
+        dc[i, :len(c)] = c
+    return row, dc
+
+
+class Group:
+    """Members of one group: packed numbers, running state, views of each MjData."""
+
+    def __init__(self, parts_list, scenarios):
+        from math import comb, factorial
+        sc0 = scenarios[0]
+        B = len(parts_list)
+        self.parts, self.scenarios = parts_list, scenarios
+        self.T, self.sub, self.n_ticks = sc0.dt_control, sc0.substeps, sc0.n_ticks + 1
+        plants = [pt.plant for pt in parts_list]
+        for pl in plants:
+            pl.reset()
+        self.mj_step = np.uint64(base.mj_step_address())
+        self.m_addr = np.array([pl.model._address for pl in plants], dtype=np.uint64)
+        self.d_addr = np.array([pl.data._address for pl in plants], dtype=np.uint64)
+        self.buf = np.array([[pl.data.qpos.ctypes.data, pl.data.qvel.ctypes.data,
+                              pl.data.ctrl.ctypes.data, pl.data.qfrc_applied.ctypes.data,
+                              pl.data.xfrc_applied.ctypes.data, pl.model.nbody]
+                             for pl in plants], dtype=np.int64)
+        for pl in plants:
+            for a in (pl.data.qpos, pl.data.qvel, pl.data.ctrl, pl.data.qfrc_applied,
+                      pl.data.xfrc_applied):
+                if not (a.flags.c_contiguous and a.dtype == np.float64):
+                    raise RuntimeError("ucat kernel: MjData buffers must be contiguous float64")
+        self.body = np.array([pl.body for pl in plants], dtype=np.int64)
+        self.HP = np.stack([_pack_hydro(pl.p) for pl in plants])
+        self.HP[:, N_HYDRO] = [pl.dt for pl in plants]
+        self.G = np.stack([np.asarray(pl.B, float) for pl in plants])
+        self.HN = np.stack([_pack_hydro(pt.nominal.p) for pt in parts_list])
+        self.bound = np.stack([np.asarray(pl.state_bound, float) for pl in plants])
+        self.u_lo = np.stack([np.asarray(pl.input_low, float) for pl in plants])
+        self.u_hi = np.stack([np.asarray(pl.input_high, float) for pl in plants])
+        # observer: BDO gains L_i (k, rho, n), g2, initial estimates (k, rho)
+        obs0 = parts_list[0].observer
+        self.has_obs = obs0 is not None
+        k_obs = obs0.k if self.has_obs else 1
+        if self.has_obs:
+            self.L = np.stack([np.array(pt.observer.L, float) for pt in parts_list])
+            self.g2 = np.stack([pt.observer.g2 for pt in parts_list]).astype(float)
+            self.w0 = np.stack([np.asarray(pt.observer.x0, float).reshape(k_obs, 3)
+                                for pt in parts_list])
+        else:
+            self.L, self.g2, self.w0 = np.zeros((B, 1, 3, 6)), np.zeros((B, 6, 3)), \
+                np.zeros((B, 1, 3))
+        # controller
+        ctrls = [pt.controller for pt in parts_list]
+        self.ctrl_kind = CTRL_EVENT if _name(ctrls[0]) == "EventFlatness" else CTRL_FLATNESS
+        self.use = np.array([USES[c.use] for c in ctrls], dtype=np.int64)
+        self.K = np.ones((B, 3))
+        self.powK = np.ones((B, 3, 3))
+        self.eps = np.zeros(B)
+        self.q = np.zeros((B, 3, 2))
+        for b, c in enumerate(ctrls):
+            if self.ctrl_kind == CTRL_EVENT:
+                self.K[b] = c.K
+                self.eps[b] = c.eps
+                for i in range(3):  # (-K)^n as fit_plan / plan_derivatives compute them
+                    self.powK[b, i] = [(-c.K[i]) ** m for m in range(3)]
+            else:
+                self.q[b] = np.stack([np.asarray(g, float) for g in c.gains])
+        self.comb = np.array([[float(comb(j, l)) for l in range(3)] for j in range(3)])
+        self.fact = np.array([float(factorial(j)) for j in range(3)])
+        refs = [_pack_reference(pt.reference) for pt in parts_list]
+        self.Rf = np.stack([r for r, _ in refs])
+        self.dc = np.stack([d for _, d in refs])
+        # running state
+        self.z = np.zeros((B, k_obs, 3))
+        self.w_hat = np.zeros((B, k_obs, 3))
+        self.x_prev = np.zeros((B, 6))
+        self.u_app = np.zeros((B, 3))
+        self.u_prev = np.zeros((B, 3))
+        self.latched = np.zeros((B, 3))
+        self.coeffs = np.zeros((B, 3, 3))
+        self.t_e = np.zeros(B)
+        self.n_phys = np.zeros(B, dtype=np.int64)
+        self.status = np.zeros(B, dtype=np.int64)
+        self.ticks = np.zeros(B, dtype=np.int64)
+        self.fail_kind = np.zeros(B, dtype=np.int64)
+        self.fail_t = np.zeros(B)
+        self.fail_v = np.zeros((B, 6))
+
+    def run(self, k0, k1, D, N, rec):
+        D = np.ascontiguousarray(D, dtype=float)
+        N = np.ascontiguousarray(N, dtype=float)
+        a = rec.arrays
+        base.parallel_members(
+            run_members, len(self.status), k0, k1, self.n_ticks, self.T, self.sub, D, N,
+            rec.row_of, self.ctrl_kind, self.has_obs, self.mj_step, self.m_addr,
+            self.d_addr, self.buf, self.body, self.HP, self.G, self.HN, self.bound,
+            self.u_lo, self.u_hi, self.L, self.g2, self.w0, self.Rf, self.dc, self.K,
+            self.powK, self.comb, self.fact, self.eps, self.use, self.q,
+            self.z, self.w_hat, self.x_prev, self.u_app, self.u_prev, self.latched,
+            self.coeffs, self.t_e, self.n_phys, self.status, self.ticks, self.fail_kind,
+            self.fail_t, self.fail_v, a["t"], a["x"], a["y"], a["u"], a["saturated"],
+            a["w"], a["w_hat"], a["z"], a["y_ref"], a["event"], min_per_thread=1)
+        for pt, n in zip(self.parts, self.n_phys):  # the plants' own step counters
+            pt.plant.k = int(n)
+            pt.plant.t = pt.plant.k * pt.plant.dt
+
+    def failure_text(self, b) -> str:
+        code, t = int(self.status[b]), float(self.fail_t[b])
+        plant = self.parts[b].plant
+        if code == NOT_FINITE_STATE:
+            return f"PlantFailure: plant state is not finite at t = {t:.6g} s"
+        if code == STATE_BOUND:  # as sim._check_state words it
+            x, bound, sig = self.fail_v[b], plant.state_bound, plant.state_signals
+            i = int(np.argmax(np.abs(x) / bound))
+            return (f"PlantFailure: diverged: |{sig.labels[i]}| = {abs(x[i]):.4g} "
+                    f"{sig.units[i]} exceeds the plant's validity bound {bound[i]:.4g} at "
+                    f"t = {t:.6g} s")
+        if code == NOT_FINITE_INPUT:
+            u_cmd = self.fail_v[b, :3].copy()
+            return (f"PlantFailure: controller returned a non-finite input {u_cmd} at "
+                    f"t = {t:.6g} s")
+        if code == PLANT_FAILURE:  # UCATPlant.step's messages
+            if self.fail_kind[b] == FAIL_ACCEL:
+                return f"PlantFailure: ucat: non-finite acceleration at t = {t:.6g} s"
+            qvel = self.fail_v[b, :3].copy()
+            return f"PlantFailure: ucat: velocity diverged ({qvel}) at t = {t:.6g} s"
+        return ""
+
+    def close(self):
+        pass
