@@ -1,0 +1,228 @@
+"""The compiled U-CAT closed loop (mjdob.kernels.ucat) against the generic loop
+(mjdob.sim.run) on the registered U-CAT scenarios: every recorded array, status, rows,
+event ticks and failure texts; mixed batches, a diverging member, determinism, ``every``."""
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+import mjdob  # noqa: E402
+from mjdob.kernels import ucat as kernel  # noqa: E402
+from mjdob.kernels.driver import run_group  # noqa: E402
+from mjdob.sim import _loop, build  # noqa: E402
+
+#: what the kernel records (the driver fills d and d_dot)
+RECORDED = ("t", "x", "y", "u", "saturated", "w", "w_hat", "x_hat", "z", "y_ref", "event",
+            "extra")
+
+
+def scenario(name: str, horizon: float, *overrides: str, **fields):
+    """A registered scenario, shortened, with ``--set`` overrides and whole fields replaced
+    (e.g. ``disturbances=[...]``)."""
+    sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={horizon}", *overrides])
+    if fields:
+        sc = mjdob.from_spec({**sc.to_dict(), **fields})
+    return sc
+
+
+def run_kernel(scenarios, every=1):
+    parts = [build(sc) for sc in scenarios]
+    assert all(kernel.supports(pt, sc) for pt, sc in zip(parts, scenarios))
+    return run_group(kernel, parts, scenarios, every=every)
+
+
+def mismatches(k, g) -> list[str]:
+    """Why kernel result ``k`` does not reproduce generic result ``g`` (empty: it does)."""
+    bad = []
+    if k.status != g.status:
+        bad.append(f"status {k.status} != {g.status}")
+    if k.failure != g.failure:
+        bad.append(f"failure {k.failure!r} != {g.failure!r}")
+    if len(k.t) != len(g.t):
+        return bad + [f"rows {len(k.t)} != {len(g.t)}"]
+    if not np.array_equal(k.event_times, g.event_times):
+        bad.append(f"event times {k.event_times} != {g.event_times}")
+    for name in RECORDED + ("d", "d_dot"):
+        a, b = np.asarray(k.arrays[name], float), np.asarray(g.arrays[name], float)
+        if a.shape != b.shape:
+            bad.append(f"{name}: shape {a.shape} != {b.shape}")
+        elif b.size:
+            scale = np.max(np.abs(b))
+            if not np.allclose(a, b, rtol=1e-9, atol=1e-12 * scale):
+                bad.append(f"{name}: max |kernel - generic| = {np.max(np.abs(a - b)):.3g} "
+                           f"(scale {scale:.3g})")
+    return bad
+
+
+def assert_matches(k, g):
+    bad = mismatches(k, g)
+    assert not bad, "; ".join(bad)
+
+
+@pytest.mark.parametrize("name", ["ucat-paper", "ucat-paper-events", "ucat-paper-nodob",
+                                  "ucat-flatness"])
+def test_scenario_matches_generic_loop(name):
+    sc = scenario(name, 8.0)
+    k, = run_kernel([sc])
+    g = mjdob.run(sc)
+    assert g.ok and len(g.t) == 801
+    assert_matches(k, g)
+    if name != "ucat-flatness":
+        assert np.sum(g.event) >= 1  # the comparison covers replanning
+
+
+def test_paper_event_counts_over_the_full_horizon():
+    """Table 5's scenarios over their 60 s in one batch: the generic loop's event counts
+    (8, 14, 29 today; it takes 7 s for the three, so the counts are written here)."""
+    names = ("ucat-paper", "ucat-paper-events", "ucat-paper-nodob")
+    ks = run_kernel([mjdob.get_scenario(n) for n in names])
+    assert all(k.ok and len(k.t) == 6001 for k in ks)
+    assert [int(np.sum(k.event)) for k in ks] == [8, 14, 29]
+
+
+def _mixed_batch():
+    """Event-controlled members differing in every per-member number."""
+    wrench = [{"kind": "constant", "channel": "wrench", "value": [1.0, -1.0, 0.03]},
+              {"kind": "ou", "channel": "wrench", "std": [0.5, 0.5, 0.02], "tau": 0.2}]
+    other = [{"kind": "sine", "channel": "wrench", "amplitude": [2.0, 1.0, 0.05],
+              "frequency": 0.3, "phase": [0.0, 1.0, 2.0]},
+             {"kind": "white", "channel": "wrench", "std": 0.3},
+             {"kind": "step", "channel": "wrench", "time": 1.234, "value": [-3.0, 2.0, 0.1]}]
+    return [
+        scenario("ucat-paper", 5.0),
+        scenario("ucat-paper-events", 5.0, "seed=3", "mismatch.a11=0.2", "mismatch.m=-0.1",
+                 "controller.K=[1.5, 2.5, 3.0]", "controller.eps=0.03",
+                 "noise=[0.001, 0.002, 0.001, 0.002, 0.0005, 0.001]"),
+        scenario("ucat-paper-nodob", 5.0, "seed=7", "observer.poles=[-8.0]",
+                 "mismatch.Yvv=-0.3", "mismatch.Iz=0.25", "observer.x0=[0.1, -0.1, 0.01]",
+                 disturbances=other),
+        scenario("ucat-paper", 5.0, "seed=11", "noise=0.002", "controller.eps=0.02",
+                 "reference.radius=1.5", "reference.omega=0.3", "reference.center=[0.5, -0.5]",
+                 "reference.psi_end=-1.0", "reference.psi_duration=3.0", "params.x0=[-3.0, 0.2,"
+                 " 3.5, -0.1, 0.3, 0.05]", "mismatch.Nrr=0.5",
+                 disturbances=[{**wrench[0], "value": [-2.0, 0.5, -0.05]}, wrench[1]]),
+    ]
+
+
+def test_mixed_batch_every_member_matches_its_own_run():
+    scs = _mixed_batch()
+    ks = run_kernel(scs)
+    gs = [mjdob.run(sc) for sc in scs]
+    for k, g in zip(ks, gs):
+        assert_matches(k, g)
+    assert {k.spec["controller"]["use_estimate"] for k in ks} == {"none", "continuous", "events"}
+    assert sum(int(np.sum(k.event)) for k in ks) >= 4
+    # the comparison is sharp: a member with another seed is not its neighbour's run
+    other = mjdob.run(scenario("ucat-paper-events", 5.0, "seed=4", "mismatch.a11=0.2",
+                               "mismatch.m=-0.1", "controller.K=[1.5, 2.5, 3.0]",
+                               "controller.eps=0.03",
+                               "noise=[0.001, 0.002, 0.001, 0.002, 0.0005, 0.001]"))
+    assert mismatches(ks[1], other)
+    assert mismatches(ks[0], gs[3])
+
+
+def test_higher_order_bdo_batch():
+    """The general BDO chain (4) with k = 2 and k = 3: w_hat holds w, w', (w'')."""
+    for poles, x0 in (([-5.0, -6.0], [0.01, -0.02, 0.0, 0.0, 0.0, 0.001]),
+                      ([-4.0, -5.0, -6.0], None)):
+        sets = [f"observer.order={len(poles)}", f"observer.poles={poles}"]
+        if x0:
+            sets.append(f"observer.x0={x0}")
+        scs = [scenario("ucat-paper", 4.0, *sets),
+               scenario("ucat-paper-events", 4.0, *sets, "seed=5", "mismatch.a22=0.3"),
+               scenario("ucat-flatness", 4.0, *sets, "seed=2")]
+        ks = run_kernel(scs[:2]) + run_kernel(scs[2:])   # one group per controller type
+        for k, sc in zip(ks, scs):
+            g = mjdob.run(sc)
+            assert g.w_hat.shape[1] == 3 * len(poles)
+            assert_matches(k, g)
+
+
+def test_no_observer_and_flatness_batch():
+    """observer.type = none (the controller gets zeros), and (18) with per-member poles
+    and estimate use."""
+    scs = [scenario("ucat-paper", 4.0, "observer.type=none"),
+           scenario("ucat-paper-events", 4.0, "observer.type=none", "seed=9")]
+    fl = [scenario("ucat-flatness", 4.0),
+          scenario("ucat-flatness", 4.0, "controller.poles=[-1.0, -3.0]",
+                   "controller.use_estimate=none", "seed=1", "mismatch.m=0.2"),
+          scenario("ucat-flatness", 4.0, "controller.poles=[-2.5, -2.5]",
+                   "observer.poles=[-10.0]", "noise=0.001")]
+    for group in (scs, fl):
+        for k, sc in zip(run_kernel(group), group):
+            assert_matches(k, mjdob.run(sc))
+
+
+def test_diverging_members_fail_like_their_own_runs():
+    """A member beyond the validity bound and one whose velocity diverges inside the
+    physics steps stop at the generic loop's tick with its status and words; the others
+    finish."""
+    kick = [{"kind": "step", "channel": "wrench", "time": 0.503, "value": [1e8, 0.0, 0.0]}]
+    scs = [scenario("ucat-paper", 3.0),
+           scenario("ucat-paper", 3.0, "disturbances.0.value=[0.0, 0.0, 1e3]", "seed=1"),
+           scenario("ucat-paper-events", 3.0, "seed=2"),
+           scenario("ucat-paper", 3.0, "seed=3", disturbances=kick),
+           scenario("ucat-paper-nodob", 3.0, "disturbances.0.value=[1e4, 0.0, 0.0]")]
+    ks = run_kernel(scs)
+    gs = [mjdob.run(sc) for sc in scs]
+    for k, g in zip(ks, gs):
+        assert_matches(k, g)
+    assert [k.status for k in ks] == ["ok", "failed", "ok", "failed", "failed"]
+    assert len(ks[0].t) == len(ks[2].t) == 301
+    assert "|r|" in ks[1].failure and "validity bound" in ks[1].failure and len(ks[1].t) == 7
+    assert "ucat: velocity diverged" in ks[3].failure and len(ks[3].t) == 51
+    assert "|u|" in ks[4].failure
+
+
+def test_kernel_runs_are_bit_for_bit_deterministic():
+    scs = _mixed_batch()[1:]
+    a, b = run_kernel(scs), run_kernel(scs)
+    for ra, rb in zip(a, b):
+        assert ra.status == rb.status and ra.failure == rb.failure
+        for name in ra.arrays:
+            assert np.array_equal(ra.arrays[name], rb.arrays[name], equal_nan=True), name
+
+
+def test_every_keeps_rows_0_k_2k_and_the_last():
+    scs = [scenario("ucat-paper-events", 2.0, "seed=1"),
+           scenario("ucat-paper", 2.0, "disturbances.0.value=[0.0, 0.0, 1e3]")]
+    full = run_kernel(scs)
+    sparse = run_kernel(scs, every=7)
+    n = len(full[0].t)
+    keep = list(range(0, n, 7)) + ([n - 1] if (n - 1) % 7 else [])
+    assert np.allclose(sparse[0].t, np.arange(n)[keep] * scs[0].dt_control)
+    for f, s in zip(full, sparse):
+        assert f.status == s.status and f.failure == s.failure
+        rows = [i for i in keep if i < len(f.t)]
+        for name in f.arrays:
+            assert np.array_equal(s.arrays[name], f.arrays[name][rows], equal_nan=True), name
+    assert full[1].status == "failed" and len(sparse[1].t) == 1  # rows 0 (and 7 not reached)
+
+
+def test_plants_hold_the_final_state_after_a_run():
+    sc = scenario("ucat-paper-events", 1.0, "seed=4")
+    generic = build(sc)
+    _loop(sc, generic, None)
+    parts = build(sc)
+    run_group(kernel, [parts], [sc])
+    a, b = parts.plant, generic.plant
+    for name in ("qpos", "qvel", "ctrl", "qfrc_applied", "xfrc_applied", "time"):
+        assert np.allclose(getattr(a.data, name), getattr(b.data, name), rtol=1e-9,
+                           atol=1e-12), name
+    assert (a.k, a.t) == (b.k, b.t)
+
+
+def test_supports_only_what_the_kernel_implements():
+    for name in ("ucat-paper", "ucat-paper-events", "ucat-paper-nodob", "ucat-flatness"):
+        sc = mjdob.get_scenario(name)
+        assert kernel.supports(build(sc), sc)
+    sc = mjdob.get_scenario("ucat-paper")
+    parts = build(sc)
+    ref_class = type(parts.reference)
+    parts.reference.__class__ = type("Circle", (ref_class,), {})  # its new name
+    assert kernel.supports(parts, sc)
+    parts.reference.__class__ = type("Spiral", (ref_class,), {})  # another reference
+    assert not kernel.supports(parts, sc)
+    hvac = mjdob.get_scenario("hvac-paper")
+    assert not kernel.supports(build(hvac), hvac)
+    assert kernel.group_key(sc) == ()
