@@ -75,9 +75,10 @@ def ucat_state(qpos, qvel, x):
 
 
 @numba.njit(**_JIT)
-def plant_step(H, G, body, qpos, qvel, ctrl, qfrc, xfrc, u, F, mj_step, m_addr, d_addr):
+def plant_step(H, G, body, qpos, qvel, ctrl, qfrc, xfrc, u, F0, F1, F2, mj_step, m_addr,
+               d_addr):
     """One physics step of UCATPlant.step: the eq. (28) joint accelerations from the forces
-    at the start of the step (thrust G u, world wrench F, damping, Coriolis/Munk), written
+    at the start of the step (thrust G u, world wrench F = (F0, F1, F2), damping, Coriolis/Munk), written
     as ctrl, xfrc_applied (wrench at the hull) and qfrc_applied, then mj_step. Returns 0,
     FAIL_ACCEL (nothing written) or FAIL_VELOCITY (after the step)."""
     Xd, Yd, r = qvel[0], qvel[1], qvel[2]
@@ -87,19 +88,19 @@ def plant_step(H, G, body, qpos, qvel, ctrl, qfrc, xfrc, u, F, mj_step, m_addr, 
     t1 = G[0, 0] * u[0] + G[0, 1] * u[1] + G[0, 2] * u[2]     # body-frame thrust B u
     t2 = G[1, 0] * u[0] + G[1, 1] * u[1] + G[1, 2] * u[2]
     t3 = G[2, 0] * u[0] + G[2, 1] * u[1] + G[2, 2] * u[2]
-    du, dv, dr = body_accel(H, uu, vv, r, t1 + c * F[0] + s * F[1],
-                            t2 - s * F[0] + c * F[1], t3 + F[2])
+    du, dv, dr = body_accel(H, uu, vv, r, t1 + c * F0 + s * F1, t2 - s * F0 + c * F1,
+                            t3 + F2)
     ax, ay, ar = c * du - s * dv - r * Yd, s * du + c * dv + r * Xd, dr
     if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(ar)):
         return FAIL_ACCEL
     ctrl[0], ctrl[1], ctrl[2] = u[0], u[1], u[2]
     o = 6 * body
-    xfrc[o], xfrc[o + 1], xfrc[o + 2] = F[0], F[1], 0.0
-    xfrc[o + 3], xfrc[o + 4], xfrc[o + 5] = 0.0, 0.0, F[2]
+    xfrc[o], xfrc[o + 1], xfrc[o + 2] = F0, F1, 0.0
+    xfrc[o + 3], xfrc[o + 4], xfrc[o + 5] = 0.0, 0.0, F2
     # what MuJoCo adds itself (actuators, xfrc_applied) is removed from M_RB qdd
-    qfrc[0] = H[H_M] * ax - (c * t1 - s * t2) - F[0]
-    qfrc[1] = H[H_M] * ay - (s * t1 + c * t2) - F[1]
-    qfrc[2] = H[H_IZ] * ar - t3 - F[2]
+    qfrc[0] = H[H_M] * ax - (c * t1 - s * t2) - F0
+    qfrc[1] = H[H_M] * ay - (s * t1 + c * t2) - F1
+    qfrc[2] = H[H_IZ] * ar - t3 - F2
     _call2(mj_step, m_addr, d_addr)
     if abs(qvel[0]) + abs(qvel[1]) > 1e3 or abs(qvel[2]) > 1e4:
         return FAIL_VELOCITY
@@ -230,34 +231,35 @@ def flat_input(H, X, uu, Y, vv, psi, r, v0, v1, v2, w, u):
 
 # ---- event-based flatness control, eqs. (19)-(20) ---------------------------------------
 @numba.njit(**_JIT)
-def fit_plan(e, powK, comb, fact, dp, a):
-    """Eq. (20): coefficients a_j of p with (p e^{-K s})^(j)(0) = e[j] (event.fit_plan);
-    powK[n] = (-K)^n, comb[j, l] = C(j, l), fact[j] = j!."""
+def fit_plan(e, powK, i, comb, fact, dp, coeffs):
+    """Eq. (20) for flat output i: coefficients a_j = coeffs[i, j] of p with
+    (p e^{-K s})^(j)(0) = e[j] (event.fit_plan); powK[i, n] = (-K_i)^n, comb[j, l] =
+    C(j, l), fact[j] = j!."""
     r = e.shape[0] - 1
     for j in range(r + 1):
         acc = 0.0
         for l in range(j):
-            acc += comb[j, l] * dp[l] * powK[j - l]
+            acc += comb[j, l] * dp[l] * powK[i, j - l]
         dp[j] = e[j] - acc
     for j in range(r + 1):
-        a[j] = dp[j] / fact[j]
+        coeffs[i, j] = dp[j] / fact[j]
 
 
 @numba.njit(**_JIT)
-def plan_derivatives(a, K, powK, comb, fact, s, order, dp, out):
-    """Eq. (19) without r(t): (p e^{-K s})^(j) at s for j = 0..order (event.plan_derivatives,
-    polynomial derivatives by references.polynomial_derivatives)."""
-    n = a.shape[0]
-    for i in range(order + 1):
+def plan_derivatives(coeffs, i, K, powK, comb, fact, s, order, dp, out):
+    """Eq. (19) without r(t) for flat output i: (p e^{-K s})^(j) at s for j = 0..order
+    (event.plan_derivatives; p's derivatives as references.polynomial_derivatives)."""
+    n = coeffs.shape[1]
+    for m in range(order + 1):
         acc = 0.0
-        for j in range(n - 1, i - 1, -1):
-            acc = acc * s + a[j] * fact[j] / fact[j - i]
-        dp[i] = acc
-    ex = math.exp(-K * s)
+        for j in range(n - 1, m - 1, -1):
+            acc = acc * s + coeffs[i, j] * fact[j] / fact[j - m]
+        dp[m] = acc
+    ex = math.exp(-K[i] * s)
     for j in range(order + 1):
         acc = 0.0
         for l in range(j + 1):
-            acc += comb[j, l] * dp[l] * powK[j - l]
+            acc += comb[j, l] * dp[l] * powK[i, j - l]
         out[j] = acc * ex
 
 
@@ -273,7 +275,7 @@ def event_replan(H, K, powK, comb, fact, R, t, x, u_prev, w, coeffs, t_e, e, dp)
         e[0] = x[2 * i] - R[0, i]
         e[1] = ys1[i] - R[1, i]
         e[2] = top[i] - R[2, i]
-        fit_plan(e, powK[i], comb, fact, dp, coeffs[i])
+        fit_plan(e, powK, i, comb, fact, dp, coeffs)
     t_e[0] = t
 
 
@@ -285,7 +287,7 @@ def event_step(H, K, powK, comb, fact, eps, use, R, t, x, w_obs, u_prev, latched
     u = phi_u(y_r, y_r', y_r'', w) with phi_x from the plan. Returns the event flag."""
     dev = 0.0
     for i in range(3):
-        plan_derivatives(coeffs[i], K[i], powK[i], comb, fact, t - t_e[0], 0, dp, pd)
+        plan_derivatives(coeffs, i, K, powK, comb, fact, t - t_e[0], 0, dp, pd)
         d = x[2 * i] - (pd[0] + R[0, i])
         dev += d * d
     event = math.sqrt(dev) > eps
@@ -297,7 +299,7 @@ def event_step(H, K, powK, comb, fact, eps, use, R, t, x, w_obs, u_prev, latched
                      estimate_in_use(use, w_obs, latched, wz), coeffs, t_e, e, dp)
     w = estimate_in_use(use, w_obs, latched, wz)
     for i in range(3):
-        plan_derivatives(coeffs[i], K[i], powK[i], comb, fact, t - t_e[0], 2, dp, pd)
+        plan_derivatives(coeffs, i, K, powK, comb, fact, t - t_e[0], 2, dp, pd)
         for j in range(3):
             yr[i, j] = pd[j] + R[j, i]
     # phi_x, relations (13)/(16), from the planned (X, X'), (Y, Y'), (psi, psi')
@@ -370,50 +372,51 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, ctrl_kind, has_o
         ctrl = numba.carray(_as_ptr(buf[b, 2]), 3)
         qfrc = numba.carray(_as_ptr(buf[b, 3]), 3)
         xfrc = numba.carray(_as_ptr(buf[b, 4]), 6 * buf[b, 5])
-        Hp, Hn, Rb = HP[b], HN[b], Rf[b]
-        ub = u_app[b]
-        w_obs = w_hat[b, 0] if has_obs else wz
+        # this member's numbers and state (views, taken once per chunk)
+        Hp, Hn, Rb, dcb, Gb, Db, Nb = HP[b], HN[b], Rf[b], dc[b], G[b], D[b], Nz[b]
+        Lb, g2b, w0b, zb, whb, xpb = L[b], g2[b], w0[b], z[b], w_hat[b], x_prev[b]
+        Kb, powKb, qb, cb, teb = K[b], powK[b], q[b], coeffs[b], t_e[b:b + 1]
+        ub, upb, latb = u_app[b], u_prev[b], latched[b]
+        useb, epsb, bodyb, mb, db = use[b], eps[b], body[b], m_addr[b], d_addr[b]
+        lo_b, hi_b, bound_b = u_lo[b], u_hi[b], bound[b]
+        w_obs = whb[0] if has_obs else wz
         for k in range(k0, k1):
             j = k - k0
             t = k * T
             ucat_state(qpos, qvel, x)                    # measure the full state
             for i in range(n):
-                y[i] = x[i] + Nz[b, j, i]                # sensor noise
+                y[i] = x[i] + Nb[j, i]                   # sensor noise
             if has_obs:                                  # BDO (4): reset / update
                 if k == 0:
-                    bdo_reset(L[b], w0[b], y, z[b], w_hat[b], x_prev[b])
+                    bdo_reset(Lb, w0b, y, zb, whb, xpb)
                 else:
-                    bdo_update(Hn, L[b], g2[b], T, y, ub, z[b], w_hat[b], x_prev[b],
-                               f0, f1, innov, z_new)
-            circle_reference(Rb, dc[b], t, R)
+                    bdo_update(Hn, Lb, g2b, T, y, ub, zb, whb, xpb, f0, f1, innov, z_new)
+            circle_reference(Rb, dcb, t, R)
             event = False
             if ctrl_kind == CTRL_EVENT:
                 if k == 0:                               # first plan, not an event
                     for a in range(3):
-                        u_prev[b, a] = 0.0
-                        latched[b, a] = w_obs[a] if use[b] == USE_EVENTS else 0.0
-                    event_replan(Hn, K[b], powK[b], comb, fact, R, t, y, u_prev[b],
-                                 estimate_in_use(use[b], w_obs, latched[b], wz),
-                                 coeffs[b], t_e[b:b + 1], e, dp)
-                event = event_step(Hn, K[b], powK[b], comb, fact, eps[b], use[b], R, t, y,
-                                   w_obs, u_prev[b], latched[b], coeffs[b], t_e[b:b + 1],
-                                   wz, pd, yr, e, dp, u_cmd)
+                        upb[a] = 0.0
+                        latb[a] = w_obs[a] if useb == USE_EVENTS else 0.0
+                    event_replan(Hn, Kb, powKb, comb, fact, R, t, y, upb,
+                                 estimate_in_use(useb, w_obs, latb, wz), cb, teb, e, dp)
+                event = event_step(Hn, Kb, powKb, comb, fact, epsb, useb, R, t, y, w_obs,
+                                   upb, latb, cb, teb, wz, pd, yr, e, dp, u_cmd)
             else:
-                flatness_step(Hn, q[b], use[b], R, y, w_obs, wz, u_cmd)
+                flatness_step(Hn, qb, useb, R, y, w_obs, wz, u_cmd)
             if not math.isfinite(u_cmd[0] + u_cmd[1] + u_cmd[2]):
                 status[b], ticks[b], fail_t[b] = NOT_FINITE_INPUT, k, t
                 for a in range(3):
                     fail_v[b, a] = u_cmd[a]
                 break
             for a in range(3):                           # actuator limits
-                u[a] = min(max(u_cmd[a], u_lo[b, a]), u_hi[b, a])
-            F = D[b, j * sub]                            # held over the first physics step
+                u[a] = min(max(u_cmd[a], lo_b[a]), hi_b[a])
             ucat_state(qpos, qvel, x)
             acc = 0.0
             out = False
             for i in range(n):
                 acc += x[i]
-                out = out or abs(x[i]) > bound[b, i]
+                out = out or abs(x[i]) > bound_b[i]
             if not math.isfinite(acc) or out:            # sim._check_state
                 status[b] = NOT_FINITE_STATE if not math.isfinite(acc) else STATE_BOUND
                 ticks[b], fail_t[b] = k, t
@@ -428,15 +431,15 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, ctrl_kind, has_o
                     r_y[b, r, i] = y[i]
                 for a in range(3):
                     r_u[b, r, a] = u[a]
-                    r_sat[b, r, a] = (u[a] != u_cmd[a]) or (u[a] <= u_lo[b, a]) or \
-                        (u[a] >= u_hi[b, a])
-                nominal_disturbance(Hp, qpos[2], F, w)
+                    r_sat[b, r, a] = (u[a] != u_cmd[a]) or (u[a] <= lo_b[a]) or \
+                        (u[a] >= hi_b[a])
+                nominal_disturbance(Hp, qpos[2], Db[j * sub], w)  # d of the 1st step
                 for a in range(3):
                     r_w[b, r, a] = w[a]
                 if has_obs:
                     for i in range(k_obs):
                         for a in range(rho):
-                            r_what[b, r, i * rho + a] = w_hat[b, i, a]
+                            r_what[b, r, i * rho + a] = whb[i, a]
                 for a in range(3):
                     r_z[b, r, a] = qpos[a]
                     r_yref[b, r, a] = R[0, a]
@@ -448,8 +451,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, ctrl_kind, has_o
                 break
             failed = 0
             for s in range(sub):                         # physics, u held, eq. (28)
-                failed = plant_step(Hp, G[b], body[b], qpos, qvel, ctrl, qfrc, xfrc, u,
-                                    D[b, j * sub + s], mj_step, m_addr[b], d_addr[b])
+                i = j * sub + s
+                failed = plant_step(Hp, Gb, bodyb, qpos, qvel, ctrl, qfrc, xfrc, u,
+                                    Db[i, 0], Db[i, 1], Db[i, 2], mj_step, mb, db)
                 if failed == FAIL_VELOCITY:
                     n_phys[b] += 1
                 if failed:
