@@ -7,10 +7,12 @@ Every member of a group has its own MjModel/MjData (``parts[b].plant``; the rigi
 mass differs with the mismatch) and its own numbers (true and nominal parameters, BDO
 gains, K, eps, poles, reference, estimate use); the kernel repeats the generic loop of
 :mod:`mjdob.sim` tick for tick with the same operations in the same order as the Python
-classes, so the two agree to rounding (numpy's ``@``, ``dot`` and ``norm`` go through BLAS,
-whose summation order may differ in the last bit). MuJoCo's ``mj_step`` is called from
-compiled code on the member's own MjData, whose buffers the kernel views in place, so
-after a run each plant's MjData holds the final state as after the generic loop.
+classes, so the two agree to rounding: bit for bit for feedback linearization; the event
+controller's plan (19) takes ``np.exp``, whose SIMD loop (AVX-512) may differ from
+``math.exp`` in the last bit, and numpy's ``@``, ``dot`` and ``norm`` go through BLAS, whose
+summation order may differ too. MuJoCo's ``mj_step`` is called from compiled code on the
+member's own MjData, whose buffers the kernel views in place, so after a run each plant's
+MjData holds the final state as after the generic loop.
 
 Per tick k of a member (t_k = k T)::
 
@@ -78,9 +80,9 @@ def ucat_state(qpos, qvel, x):
 def plant_step(H, G, body, qpos, qvel, ctrl, qfrc, xfrc, u, F0, F1, F2, mj_step, m_addr,
                d_addr):
     """One physics step of UCATPlant.step: the eq. (28) joint accelerations from the forces
-    at the start of the step (thrust G u, world wrench F = (F0, F1, F2), damping, Coriolis/Munk), written
-    as ctrl, xfrc_applied (wrench at the hull) and qfrc_applied, then mj_step. Returns 0,
-    FAIL_ACCEL (nothing written) or FAIL_VELOCITY (after the step)."""
+    at the start of the step (thrust G u, world wrench F = (F0, F1, F2), damping,
+    Coriolis/Munk), written as ctrl, xfrc_applied (wrench at the hull) and qfrc_applied,
+    then mj_step. Returns 0, FAIL_ACCEL (nothing written) or FAIL_VELOCITY (after it)."""
     Xd, Yd, r = qvel[0], qvel[1], qvel[2]
     psi = qpos[2]
     c, s = math.cos(psi), math.sin(psi)
