@@ -413,8 +413,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, ctrl_kind, has_o
                 break
             for a in range(3):                           # actuator limits
                 u[a] = min(max(u_cmd[a], lo_b[a]), hi_b[a])
-            ucat_state(qpos, qvel, x)
-            acc = 0.0
+            acc = 0.0                                    # x: the state measured above
             out = False
             for i in range(n):
                 acc += x[i]
