@@ -9,7 +9,7 @@ pytest.importorskip("numba")
 import mjdob  # noqa: E402
 from mjdob.kernels import ucat as kernel  # noqa: E402
 from mjdob.kernels.driver import run_group  # noqa: E402
-from mjdob.sim import _loop, build  # noqa: E402
+from mjdob.sim import build, run_loop  # noqa: E402
 
 #: what the kernel records (the driver fills d and d_dot)
 RECORDED = ("t", "x", "y", "u", "saturated", "w", "w_hat", "x_hat", "z", "y_ref", "event",
@@ -195,14 +195,18 @@ def test_every_keeps_rows_0_k_2k_and_the_last():
         assert f.status == s.status and f.failure == s.failure
         rows = [i for i in keep if i < len(f.t)]
         for name in f.arrays:
-            assert np.array_equal(s.arrays[name], f.arrays[name][rows], equal_nan=True), name
+            if name != "event":
+                assert np.array_equal(s.arrays[name], f.arrays[name][rows], equal_nan=True), name
+        # a kept row counts the events of the ticks since the previous kept row
+        starts = [0] + [r + 1 for r in rows[:-1]]
+        assert [int(f.event[a:r + 1].sum()) for a, r in zip(starts, rows)] == s.event.tolist()
     assert full[1].status == "failed" and len(sparse[1].t) == 1  # rows 0 (and 7 not reached)
 
 
 def test_plants_hold_the_final_state_after_a_run():
     sc = scenario("ucat-paper-events", 1.0, "seed=4")
     generic = build(sc)
-    _loop(sc, generic, None)
+    run_loop(sc, generic, None)
     parts = build(sc)
     run_group(kernel, [parts], [sc])
     a, b = parts.plant, generic.plant

@@ -343,13 +343,13 @@ def flatness_step(H, q, use, R, x, w_obs, wz, u):
 
 # ---- the loop over members and ticks ---------------------------------------------------
 @numba.njit(**_JIT)
-def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, ctrl_kind, has_obs,
+def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_kind, has_obs,
                 mj_step, m_addr, d_addr, buf, body, HP, G, HN, bound, u_lo, u_hi,
                 L, g2, w0, Rf, dc, K, powK, comb, fact, eps, use, q,
                 z, w_hat, x_prev, u_app, u_prev, latched, coeffs, t_e, n_phys,
                 status, ticks, fail_kind, fail_t, fail_v,
                 r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref, r_event):
-    """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim._loop).
+    """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim.run_loop).
 
     buf[b] holds the addresses of member b's qpos, qvel, ctrl, qfrc_applied, xfrc_applied
     and its number of bodies."""
@@ -444,7 +444,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, ctrl_kind, has_o
                 for a in range(3):
                     r_z[b, r, a] = qpos[a]
                     r_yref[b, r, a] = R[0, a]
-                r_event[b, r] = event
+            if event:  # counted into the next kept row (every k-th tick kept)
+                r_event[b, next_row[k]] += 1
             ticks[b] = k + 1
             for a in range(3):
                 ub[a] = u[a]
@@ -631,7 +632,7 @@ class Group:
         a = rec.arrays
         base.parallel_members(
             run_members, len(self.status), k0, k1, self.n_ticks, self.T, self.sub, D, N,
-            rec.row_of, self.ctrl_kind, self.has_obs, self.mj_step, self.m_addr,
+            rec.row_of, rec.next_row, self.ctrl_kind, self.has_obs, self.mj_step, self.m_addr,
             self.d_addr, self.buf, self.body, self.HP, self.G, self.HN, self.bound,
             self.u_lo, self.u_hi, self.L, self.g2, self.w0, self.Rf, self.dc, self.K,
             self.powK, self.comb, self.fact, self.eps, self.use, self.q,
