@@ -1,0 +1,371 @@
+"""Compiled closed loop of the one-zone HVAC (paper Sec. 4.1): plant (21) by RK4 per
+physics step, ESO (22)-(23) of any order, feedback linearization (18) on y = x2, quintic
+reference, supply flow limited to [0, u_max].
+
+Every member of a group carries its own numbers (true and nominal parameters, observer
+and controller gains, reference, initial states, estimate use); the kernel repeats the
+generic loop of :mod:`mjdob.sim` tick for tick, with the same operations in the same
+order as the Python classes, so the two agree to rounding (the Python ESO's matrix
+products go through BLAS, whose summation order may differ in the last bit).
+
+Per tick k of a member (t_k = k T)::
+
+    y_k = x1 + noise
+    k = 0: x_hat = x_hat0, y_prev = y_0      k > 0: ESO step with u_{k-1}   (22)-(23)
+    u_cmd = flat_input(y_k, x_hat, v(r(t_k)))                                (18)
+    u_k = clip(u_cmd, 0, u_max); check the state; record row k
+    substeps RK4 steps of (21) with u_k and the disturbance of each physics step
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from . import base
+
+# ---- packed per-member numbers: column indices ----------------------------------------
+# true plant (21), combined as plants.hvac.rhs / HVACPlant.step combine them; limits; bound
+P_CP_C1, P_C1R, P_C1RO, P_C2R, P_TS, P_TO, P_H, P_LO, P_HI, P_B1, P_B2 = range(11)
+N_PLANT = 11
+# nominal model: the ESO's g(y, u) of (22) and the flatness maps of (18); gains q0, q1;
+# use of the load estimate (1: continuous, 0: none)
+M_CP_C1, M_C1R, M_C1RO, M_C2R, M_TS, M_TO, M_G_B, M_Q0, M_Q1, M_USE = range(10)
+N_MODEL = 10
+# quintic reference: duration, end, then the coefficients of r, r', r'' (6 + 5 + 4)
+R_DUR, R_END, R_C0, R_C1, R_C2 = 0, 1, 2, 8, 13
+N_REF = 17
+
+OK, NOT_FINITE_STATE, STATE_BOUND, NOT_FINITE_INPUT = (base.OK, base.NOT_FINITE_STATE,
+                                                     base.STATE_BOUND, base.NOT_FINITE_INPUT)
+_JIT = dict(cache=True, nogil=True)
+
+
+# ---- plant: eq. (21), RK4 over one physics step with u and w held -----------------------
+@numba.njit(**_JIT)
+def hvac_rhs1(P, x1, x2, u, w):
+    """dx1/dt of eq. (21), as plants.hvac.rhs evaluates it."""
+    return (P[P_CP_C1] * (P[P_TS] - x1) * u + (x2 - x1) / P[P_C1R]
+            + (P[P_TO] - x1) / P[P_C1RO] + w)
+
+
+@numba.njit(**_JIT)
+def hvac_rhs2(P, x1, x2):
+    """dx2/dt of eq. (21)."""
+    return (x1 - x2) / P[P_C2R]
+
+
+@numba.njit(**_JIT)
+def plant_rk4_step(P, x, u, w):
+    """One classical RK4 step of eq. (21) of length h = P[P_H], in place on x = (x1, x2)
+    (HVACPlant.step)."""
+    h = P[P_H]
+    x1, x2 = x[0], x[1]
+    a1, a2 = hvac_rhs1(P, x1, x2, u, w), hvac_rhs2(P, x1, x2)
+    s1, s2 = x1 + 0.5 * h * a1, x2 + 0.5 * h * a2
+    b1, b2 = hvac_rhs1(P, s1, s2, u, w), hvac_rhs2(P, s1, s2)
+    s1, s2 = x1 + 0.5 * h * b1, x2 + 0.5 * h * b2
+    c1, c2 = hvac_rhs1(P, s1, s2, u, w), hvac_rhs2(P, s1, s2)
+    s1, s2 = x1 + h * c1, x2 + h * c2
+    d1, d2 = hvac_rhs1(P, s1, s2, u, w), hvac_rhs2(P, s1, s2)
+    x[0] = x1 + h / 6 * (a1 + 2 * b1 + 2 * c1 + d1)
+    x[1] = x2 + h / 6 * (a2 + 2 * b2 + 2 * c2 + d2)
+
+
+# ---- observer: ESO (23) on the extended system (22), exact discrete step ---------------
+@numba.njit(**_JIT)
+def eso_g0(M, y, u):
+    """First row of g(y, u) of (22), a (Ts - y) u + To / (C1 Ro); the other rows are zero."""
+    return M[M_CP_C1] * (M[M_TS] - y) * u + M[M_G_B]
+
+
+@numba.njit(**_JIT)
+def eso_update_order1(M, Phi, Gamma, L, xh, xn, y_mid, u):
+    """ESO.update for the paper's (22), x_hat = (x1, x2, w): xn = Phi x_hat +
+    Gamma (g(y_mid, u) + L y_mid), written out for N = 3 (the general loop below is
+    several times slower for so small a matrix)."""
+    v0 = eso_g0(M, y_mid, u) + L[0] * y_mid
+    v1 = L[1] * y_mid
+    v2 = L[2] * y_mid
+    a0, a1, a2 = xh[0], xh[1], xh[2]
+    xn[0] = ((Phi[0, 0] * a0 + Phi[0, 1] * a1 + Phi[0, 2] * a2)
+             + (Gamma[0, 0] * v0 + Gamma[0, 1] * v1 + Gamma[0, 2] * v2))
+    xn[1] = ((Phi[1, 0] * a0 + Phi[1, 1] * a1 + Phi[1, 2] * a2)
+             + (Gamma[1, 0] * v0 + Gamma[1, 1] * v1 + Gamma[1, 2] * v2))
+    xn[2] = ((Phi[2, 0] * a0 + Phi[2, 1] * a1 + Phi[2, 2] * a2)
+             + (Gamma[2, 0] * v0 + Gamma[2, 1] * v1 + Gamma[2, 2] * v2))
+
+
+@numba.njit(**_JIT)
+def eso_update(M, Phi, Gamma, L, xh, vec, xn, y_mid, u):
+    """ESO.update for any order, x_hat = (x1, x2, w, w', ...): (23) advanced exactly over
+    one period with u held and y at the midpoint of the last two samples,
+    xn = Phi x_hat + Gamma (g(y_mid, u) + L y_mid); ``vec`` is scratch."""
+    N = xh.shape[0]
+    for i in range(N):
+        vec[i] = L[i] * y_mid
+    vec[0] = eso_g0(M, y_mid, u) + vec[0]
+    for i in range(N):
+        acc = 0.0
+        for j in range(N):
+            acc += Phi[i, j] * xh[j]
+        gam = 0.0
+        for j in range(N):
+            gam += Gamma[i, j] * vec[j]
+        xn[i] = acc + gam
+
+
+# ---- reference: rest-to-rest quintic (references.Quintic) ------------------------------
+@numba.njit(**_JIT)
+def horner(c, lo, hi, s):
+    """sum c[lo + j] s^j, highest power first (references._horner)."""
+    acc = 0.0
+    for j in range(hi - 1, lo - 1, -1):
+        acc = acc * s + c[j]
+    return acc
+
+
+@numba.njit(**_JIT)
+def quintic_r(Rf, t):
+    """(r, r', r'') at t: the quintic on [0, duration), then held at ``end``."""
+    if t >= Rf[R_DUR]:
+        return Rf[R_END], 0.0, 0.0
+    s = max(t, 0.0)
+    return (horner(Rf, R_C0, R_C1, s), horner(Rf, R_C1, R_C2, s),
+            horner(Rf, R_C2, N_REF, s))
+
+
+# ---- controller: feedback linearization (18) on y = x2 ---------------------------------
+@numba.njit(**_JIT)
+def flatness_input(M, r0, r1, r2, y1, x2_hat, w_hat):
+    """u_cmd of eq. (18): state (y, x2_hat), flat outputs (x2, x2'), v = r'' - q0 (x2 - r)
+    - q1 (x2' - r'), then (21) solved for u (HVACModel.flat_input, with its small-gain
+    guard); ``w_hat`` is the load estimate (0 when the estimate is not used)."""
+    x1, x2 = y1, x2_hat
+    dy = (x1 - x2) / M[M_C2R]
+    v = r2 - (M[M_Q0] * (x2 - r0) + M[M_Q1] * (dy - r1))
+    dx1 = M[M_C2R] * v + dy
+    rest = (x2 - x1) / M[M_C1R] + (M[M_TO] - x1) / M[M_C1RO] + w_hat
+    gain = M[M_CP_C1] * (M[M_TS] - x1)
+    if abs(gain) < 1e-9:
+        gain = -1e-9
+    return (dx1 - rest) / gain
+
+
+# ---- the loop over members and ticks ---------------------------------------------------
+@numba.njit(**_JIT)
+def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
+                P, M, Rf, Phi, Gamma, L, xh0,
+                x, xh, y_prev, u_prev, status, ticks, fail_t, fail_v,
+                r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_xhat, r_z, r_yref):
+    """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim._loop)."""
+    N = xh.shape[1]
+    n_w = N - 2
+    vec = np.empty(N)
+    xn = np.empty(N)
+    for b in range(lo, hi):
+        if status[b] != OK:
+            continue
+        Pb, Mb, Rb = P[b], M[b], Rf[b]
+        Phib, Gammab, Lb = Phi[b], Gamma[b], L[b]
+        xb, xhb = x[b], xh[b]
+        lo_u, hi_u = Pb[P_LO], Pb[P_HI]
+        u = u_prev[b]
+        yp = y_prev[b]
+        for k in range(k0, k1):
+            j = k - k0
+            t = k * T
+            y = xb[0] + Nz[b, j, 0]                      # measure x1, add sensor noise
+            # observer (23): reset at k = 0, else one step with the last applied input;
+            # the new estimate xn replaces x_hat once the input is known to be finite
+            if k == 0:
+                for i in range(N):
+                    xn[i] = xh0[b, i]
+            elif N == 3:
+                eso_update_order1(Mb, Phib, Gammab, Lb, xhb, xn, 0.5 * (yp + y), u)
+            else:
+                eso_update(Mb, Phib, Gammab, Lb, xhb, vec, xn, 0.5 * (yp + y), u)
+            w_use = xn[2] if Mb[M_USE] != 0.0 else 0.0
+            r0, r1, r2 = quintic_r(Rb, t)
+            u_cmd = flatness_input(Mb, r0, r1, r2, y, xn[1], w_use)   # (18)
+            if not math.isfinite(u_cmd):
+                # x_hat, y_prev, u_prev stay those before this tick: failure_text replays it
+                status[b], ticks[b], fail_t[b] = NOT_FINITE_INPUT, k, t
+                fail_v[b, 0], fail_v[b, 1] = u_cmd, y
+                break
+            for i in range(N):
+                xhb[i] = xn[i]
+            yp = y
+            u = min(max(u_cmd, lo_u), hi_u)
+            d0 = D[b, j * sub, 0]                        # load over the first physics step
+            x1, x2 = xb[0], xb[1]
+            if not math.isfinite(x1 + x2):
+                status[b], ticks[b], fail_t[b] = NOT_FINITE_STATE, k, t
+                break
+            if abs(x1) > Pb[P_B1] or abs(x2) > Pb[P_B2]:
+                status[b], ticks[b], fail_t[b] = STATE_BOUND, k, t
+                fail_v[b, 0], fail_v[b, 1] = x1, x2
+                break
+            r = row_of[k]
+            if r >= 0:
+                r_t[b, r] = t
+                r_x[b, r, 0], r_x[b, r, 1] = x1, x2
+                r_y[b, r, 0] = y
+                r_u[b, r, 0] = u
+                r_sat[b, r, 0] = (u != u_cmd) or (u <= lo_u) or (u >= hi_u)
+                r_w[b, r, 0] = d0
+                for i in range(n_w):
+                    r_what[b, r, i] = xhb[2 + i]
+                r_xhat[b, r, 0], r_xhat[b, r, 1] = xhb[0], xhb[1]
+                r_z[b, r, 0] = x2
+                r_yref[b, r, 0] = r0
+            ticks[b] = k + 1
+            if k == n_ticks - 1:
+                break
+            for s in range(sub):                          # physics, u and w held (21)
+                plant_rk4_step(Pb, xb, u, D[b, j * sub + s, 0])
+        u_prev[b] = u
+        y_prev[b] = yp
+
+
+# ---- protocol ---------------------------------------------------------------------------
+def _components():
+    from ..controllers.flatness import FeedbackLinearization
+    from ..observers.eso import ESO
+    from ..plants import hvac
+    from ..references import Quintic
+    return hvac, ESO, FeedbackLinearization, Quintic
+
+
+def supports(parts, scenario) -> bool:
+    """HVACPlant + HVACModel + ESO (any order) + the HVAC flatness controller + Quintic."""
+    hvac, ESO, FL, Quintic = _components()
+    obs, ctrl = parts.observer, parts.controller
+    if not (type(parts.plant) is hvac.HVACPlant and type(parts.nominal) is hvac.HVACModel
+            and type(obs) is ESO and type(ctrl) is FL and type(parts.reference) is Quintic):
+        return False
+    if len(parts.plant.extra_signals()) or np.asarray(scenario.noise).size not in (0, 1):
+        return False
+    s = obs.sys
+    if (s.n, s.rho) != (2, 1) or s.A.shape != (2 + s.order, 2 + s.order):
+        return False
+    return (ctrl.state_from is hvac._state_from and ctrl.nominal is parts.nominal
+            and ctrl.reference is parts.reference and ctrl.orders == [2]
+            and ctrl.use in ("none", "continuous"))
+
+
+def group_key(scenario) -> tuple:
+    return ()  # every number is per member
+
+
+def _pack_plant(plant) -> np.ndarray:
+    p = plant.p
+    row = np.empty(N_PLANT)
+    row[P_CP_C1], row[P_C1R], row[P_C1RO], row[P_C2R] = p.cp / p.C1, p.C1 * p.R, p.C1 * p.Ro, p.C2 * p.R
+    row[P_TS], row[P_TO], row[P_H] = p.Ts, p.To, plant.dt
+    row[P_LO], row[P_HI] = plant.input_low[0], plant.input_high[0]
+    row[P_B1], row[P_B2] = plant.state_bound
+    return row
+
+
+def _pack_model(nominal, ctrl) -> np.ndarray:
+    p = nominal.p
+    row = np.empty(N_MODEL)
+    row[M_CP_C1], row[M_C1R], row[M_C1RO], row[M_C2R] = p.cp / p.C1, p.C1 * p.R, p.C1 * p.Ro, p.C2 * p.R
+    row[M_TS], row[M_TO], row[M_G_B] = p.Ts, p.To, p.To / (p.C1 * p.Ro)
+    row[M_Q0], row[M_Q1] = ctrl.gains[0]
+    row[M_USE] = 1.0 if ctrl.use == "continuous" else 0.0
+    return row
+
+
+def _pack_reference(ref) -> np.ndarray:
+    row = np.empty(N_REF)
+    row[R_DUR], row[R_END] = ref.duration, ref.end
+    row[R_C0:R_C1], row[R_C1:R_C2], row[R_C2:N_REF] = ref._dc[0], ref._dc[1], ref._dc[2]
+    return row
+
+
+class Group:
+    """Members of one group: packed numbers and running state (see :mod:`.base`)."""
+
+    def __init__(self, parts_list, scenarios):
+        sc0 = scenarios[0]
+        B = len(parts_list)
+        self.parts, self.scenarios = parts_list, scenarios
+        self.T, self.sub, self.n_ticks = sc0.dt_control, sc0.substeps, sc0.n_ticks + 1
+        self.P = np.stack([_pack_plant(pt.plant) for pt in parts_list])
+        self.M = np.stack([_pack_model(pt.nominal, pt.controller) for pt in parts_list])
+        self.R = np.stack([_pack_reference(pt.reference) for pt in parts_list])
+        for pt in parts_list:  # the ESO's own discretization for this period
+            if pt.observer._T != self.T:
+                pt.observer._discretize(self.T)
+        self.Phi = np.stack([pt.observer.Phi for pt in parts_list])
+        self.Gamma = np.stack([pt.observer.Gamma for pt in parts_list])
+        self.L = np.stack([pt.observer.L[:, 0] for pt in parts_list])
+        self.xh0 = np.stack([pt.observer.x0 for pt in parts_list]).astype(float)
+        self.x = np.array([pt.plant.p.x0 for pt in parts_list], dtype=float).reshape(B, 2)
+        self.xh = self.xh0.copy()
+        self.y_prev = np.zeros(B)
+        self.u_prev = np.zeros(B)
+        self.status = np.zeros(B, dtype=np.int64)
+        self.ticks = np.zeros(B, dtype=np.int64)
+        self.fail_t = np.zeros(B)
+        self.fail_v = np.zeros((B, 2))
+
+    def run(self, k0, k1, D, N, rec):
+        D = np.ascontiguousarray(D, dtype=float)
+        N = np.ascontiguousarray(N, dtype=float)
+        a = rec.arrays
+        base.parallel_members(
+            run_members, len(self.status), k0, k1, self.n_ticks, self.T, self.sub, D, N,
+            rec.row_of, self.P, self.M, self.R, self.Phi, self.Gamma, self.L, self.xh0,
+            self.x, self.xh, self.y_prev, self.u_prev, self.status, self.ticks,
+            self.fail_t, self.fail_v, a["t"], a["x"], a["y"], a["u"], a["saturated"],
+            a["w"], a["w_hat"], a["x_hat"], a["z"], a["y_ref"])
+
+    def failure_text(self, b) -> str:
+        code, t = int(self.status[b]), float(self.fail_t[b])
+        plant = self.parts[b].plant
+        if code == base.NOT_FINITE_STATE:
+            return f"PlantFailure: plant state is not finite at t = {t:.6g} s"
+        if code == base.STATE_BOUND:  # as sim._check_state words it
+            x, bound, sig = self.fail_v[b], plant.state_bound, plant.state_signals
+            i = int(np.argmax(np.abs(x) / bound))
+            return (f"PlantFailure: diverged: |{sig.labels[i]}| = {abs(x[i]):.4g} "
+                    f"{sig.units[i]} exceeds the plant's validity bound {bound[i]:.4g} at "
+                    f"t = {t:.6g} s")
+        if code == base.NOT_FINITE_INPUT:
+            return self._replay_tick(b, t)
+        return ""
+
+    def _replay_tick(self, b, t) -> str:
+        """The failing tick's observer and controller once more, in Python and under the
+        generic loop's ``np.errstate(all="raise")``, from the state before that tick (the
+        kernel keeps it): the generic loop mostly stops such a tick with a
+        FloatingPointError (an overflow in the flatness map, a NaN made in the ESO), and
+        this gives its exact words; otherwise the non-finite input as sim._loop says it."""
+        from ..errors import PlantFailure
+        from ..sim import _observe
+        pt, k = self.parts[b], int(self.ticks[b])
+        obs, ctrl = pt.observer, pt.controller
+        y = np.array([self.fail_v[b, 1]])
+        u_cmd = self.fail_v[b, :1].copy()
+        try:
+            with np.errstate(all="raise"):
+                if k > 0:
+                    obs.reset(np.array([self.y_prev[b]]), None)
+                    obs.x_hat = self.xh[b].copy()
+                est = _observe(obs, k, y, np.array([self.u_prev[b]]), self.T, 1)
+                if k == 0:
+                    ctrl.reset(t, y, est)
+                out = np.asarray(ctrl.step(t, y, est).u, dtype=float)
+                if not np.isfinite(out).all():
+                    u_cmd = out
+        except (PlantFailure, FloatingPointError, np.linalg.LinAlgError) as err:
+            return f"{type(err).__name__}: {err}"
+        return (f"PlantFailure: controller returned a non-finite input {u_cmd} at "
+                f"t = {t:.6g} s")
+
+    def close(self):
+        pass
