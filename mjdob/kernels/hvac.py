@@ -286,6 +286,21 @@ def _pack_reference(ref) -> np.ndarray:
     return row
 
 
+def _discretize_all(observers, T) -> None:
+    """Each ESO's own discretization for period T (ESO._discretize, a matrix exponential),
+    computed once per distinct A - LC: members that differ only in the true plant share it."""
+    done = {}
+    for obs in observers:
+        if obs._T == T:
+            continue
+        key = (obs.ALC.shape, obs.ALC.tobytes())
+        if key in done:
+            obs.Phi, obs.Gamma, obs._T = done[key]
+        else:
+            obs._discretize(T)
+            done[key] = (obs.Phi, obs.Gamma, T)
+
+
 class Group:
     """Members of one group: packed numbers and running state (see :mod:`.base`)."""
 
@@ -297,9 +312,7 @@ class Group:
         self.P = np.stack([_pack_plant(pt.plant) for pt in parts_list])
         self.M = np.stack([_pack_model(pt.nominal, pt.controller) for pt in parts_list])
         self.R = np.stack([_pack_reference(pt.reference) for pt in parts_list])
-        for pt in parts_list:  # the ESO's own discretization for this period
-            if pt.observer._T != self.T:
-                pt.observer._discretize(self.T)
+        _discretize_all([pt.observer for pt in parts_list], self.T)
         self.Phi = np.stack([pt.observer.Phi for pt in parts_list])
         self.Gamma = np.stack([pt.observer.Gamma for pt in parts_list])
         self.L = np.stack([pt.observer.L[:, 0] for pt in parts_list])
