@@ -67,14 +67,19 @@ def _fill_d(rec: Recording, parts, D: np.ndarray, k0: int, k1: int, sub: int,
     rows = rec.row_of[k0:k1]
     keep = rows >= 0
     ticks, rows = np.arange(k0, k1)[keep], rows[keep]
-    rec["d"][:, rows] = D[:, (ticks - k0) * sub]
+    if len(ticks) and ticks[-1] - ticks[0] == len(ticks) - 1:  # every tick kept: slices,
+        rows = slice(rows[0], rows[-1] + 1)                  # far cheaper than an index
+        rec["d"][:, rows] = D[:, (ticks[0] - k0) * sub:(ticks[-1] - k0) * sub + 1:sub]
+    else:
+        rec["d"][:, rows] = D[:, (ticks - k0) * sub]
     for b, pt in enumerate(parts):
         rec["d_dot"][b, rows] = pt.disturbances.derivative_block(ticks * T)
 
 
 def _result(rec: Recording, b: int, group, scenario, sig) -> Result:
     n = int(np.searchsorted(rec.ticks, group.ticks[b]))  # rows whose tick was reached
-    arrays = {k: v[b, :n].copy() for k, v in rec.arrays.items()}
+    # views (contiguous: member b's rows are one block), not copies of the whole record
+    arrays = {k: v[b, :n] for k, v in rec.arrays.items()}
     status = "ok" if group.status[b] == OK else "failed"
     failure = "" if status == "ok" else group.failure_text(b)
     res = Result(arrays=arrays, signals=sig, spec=scenario.to_dict(), status=status,
