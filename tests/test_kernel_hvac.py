@@ -205,6 +205,15 @@ def test_non_finite_input_fails_like_the_generic_loop(overrides, failure):
     assert got[0].failure == failure
 
 
+def test_small_gain_guard_of_the_flatness_map_matches():
+    """x1 a hair below Ts: the true gain cp/C1 (Ts - x1) is tiny and positive; the guard
+    replaces it by -1e-9, which sends the supply to u_max instead of 0."""
+    x0 = 17.0 - 5e-9
+    (res,), _ = assert_matches_generic([short("hvac-paper", 2.0, f"params.x0=[{x0!r}, {x0!r}]",
+                                             f"observer.x0=[{x0!r}, {x0!r}, 0.0]")])
+    assert res.u[0, 0] == 5000.0 / 3600
+
+
 def test_two_kernel_runs_are_bit_identical():
     scs = mixed_batch(120.0)
     for a, b in zip(kernel_runs(scs), kernel_runs(scs)):
