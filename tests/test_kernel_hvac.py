@@ -236,15 +236,20 @@ def test_every_k_keeps_rows_0_k_2k_and_the_last():
 
 
 def test_chunks_and_member_threads_give_the_same_bits(monkeypatch):
-    """Chunk boundaries carry the state (x, x_hat, y_prev, u_prev); 16 members run on the
-    member threads; each equals its own single-member kernel run."""
+    """Chunk boundaries carry the state (x, x_hat, y_prev, u_prev), also when recording
+    every 7th tick; 16 members run on the member threads; each equals its own
+    single-member kernel run."""
     scs = [mjdob.apply_overrides(sc, [f"seed={10 + i}"]) for i, sc in
            enumerate(mixed_batch(60.0) * 4)]
     whole = kernel_runs(scs)
     monkeypatch.setattr(driver, "CHUNK_BYTES", 8 * len(scs) * 123)   # 123 ticks a chunk
     chunked = kernel_runs(scs)
+    sparse = kernel_runs(scs, every=7)                                # and every=7
+    keep = np.r_[np.arange(0, 601, 7), 600]
     for i, sc in enumerate(scs):
         assert_identical(chunked[i], whole[i])
+        for name, full in whole[i].arrays.items():
+            assert np.array_equal(sparse[i].arrays[name], full[keep]), name
         if i % 5 == 0:
             assert_identical(kernel_runs([sc])[0], whole[i])
 
