@@ -4,9 +4,13 @@ reference, supply flow limited to [0, u_max].
 
 Every member of a group carries its own numbers (true and nominal parameters, observer
 and controller gains, reference, initial states, estimate use); the kernel repeats the
-generic loop of :mod:`mjdob.sim` tick for tick, with the same operations in the same
-order as the Python classes, so the two agree to rounding (the Python ESO's matrix
-products go through BLAS, whose summation order may differ in the last bit).
+generic loop of :mod:`mjdob.sim` tick for tick, with the same floating-point operations
+in the same order as the Python classes. The one difference is summation order: the
+Python ESO's matrix-vector products and the gain dot product of (18) go through BLAS,
+which may sum (and fuse) differently in the last bit; the kernel sums left to right.
+With those summed left to right in Python too, the two loops give the same bits
+(tests/test_kernel_hvac.py checks it). A high-order ESO with fast poles is so
+ill-conditioned that these last-bit differences grow far beyond 1e-9 relative.
 
 Per tick k of a member (t_k = k T)::
 
@@ -15,6 +19,10 @@ Per tick k of a member (t_k = k T)::
     u_cmd = flat_input(y_k, x_hat, v(r(t_k)))                                (18)
     u_k = clip(u_cmd, 0, u_max); check the state; record row k
     substeps RK4 steps of (21) with u_k and the disturbance of each physics step
+
+A non-finite input stops a member with the state before that tick kept, so that
+:meth:`Group.failure_text` can replay the tick in Python and give the generic loop's
+words (which are mostly a FloatingPointError raised inside the ESO or the flatness map).
 """
 from __future__ import annotations
 
@@ -262,7 +270,8 @@ def group_key(scenario) -> tuple:
 def _pack_plant(plant) -> np.ndarray:
     p = plant.p
     row = np.empty(N_PLANT)
-    row[P_CP_C1], row[P_C1R], row[P_C1RO], row[P_C2R] = p.cp / p.C1, p.C1 * p.R, p.C1 * p.Ro, p.C2 * p.R
+    row[P_CP_C1], row[P_C1R], row[P_C1RO] = p.cp / p.C1, p.C1 * p.R, p.C1 * p.Ro
+    row[P_C2R] = p.C2 * p.R
     row[P_TS], row[P_TO], row[P_H] = p.Ts, p.To, plant.dt
     row[P_LO], row[P_HI] = plant.input_low[0], plant.input_high[0]
     row[P_B1], row[P_B2] = plant.state_bound
@@ -272,7 +281,8 @@ def _pack_plant(plant) -> np.ndarray:
 def _pack_model(nominal, ctrl) -> np.ndarray:
     p = nominal.p
     row = np.empty(N_MODEL)
-    row[M_CP_C1], row[M_C1R], row[M_C1RO], row[M_C2R] = p.cp / p.C1, p.C1 * p.R, p.C1 * p.Ro, p.C2 * p.R
+    row[M_CP_C1], row[M_C1R], row[M_C1RO] = p.cp / p.C1, p.C1 * p.R, p.C1 * p.Ro
+    row[M_C2R] = p.C2 * p.R
     row[M_TS], row[M_TO], row[M_G_B] = p.Ts, p.To, p.To / (p.C1 * p.Ro)
     row[M_Q0], row[M_Q1] = ctrl.gains[0]
     row[M_USE] = 1.0 if ctrl.use == "continuous" else 0.0
