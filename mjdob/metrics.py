@@ -9,10 +9,8 @@ import numpy as np
 from .results import Result
 
 
-def _window(res: Result, t_from: float | None, t_to: float | None):
+def _window(res: Result, t_from: float | None, t_to: float | None) -> np.ndarray:
     t = res.arrays["t"]
-    if t_from is None and t_to is None:
-        return slice(None)  # the whole run: a view, not a copy of every row
     lo = -np.inf if t_from is None else t_from
     hi = np.inf if t_to is None else t_to
     return (t >= lo - 1e-12) & (t <= hi + 1e-12)

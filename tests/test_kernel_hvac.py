@@ -16,8 +16,17 @@ from mjdob.sim import build
 pytest.importorskip("numba")
 
 
+@pytest.fixture(autouse=True)
+def generic_loop_for_mjdob_run(monkeypatch):
+    """mjdob.run is the reference: the generic loop, also where it would pick a kernel."""
+    monkeypatch.setenv("MJDOB_KERNELS", "0")
+
+
 def short(name, horizon, *overrides):
-    return mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={horizon}", *overrides])
+    """A named scenario shortened to ``horizon`` s, every tick recorded."""
+    sc = mjdob.get_scenario(name)
+    keep_all = ["record_period=0"] if "record_period" in sc.to_dict() else []
+    return mjdob.apply_overrides(sc, [f"horizon={horizon}", *keep_all, *overrides])
 
 
 def with_terms(sc, *terms, **fields):
