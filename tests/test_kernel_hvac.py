@@ -263,6 +263,20 @@ def test_chunks_and_member_threads_give_the_same_bits(monkeypatch):
             assert_identical(kernel_runs([sc])[0], whole[i])
 
 
+def test_a_thread_whose_members_all_fail_leaves_the_others_running(monkeypatch):
+    """Members 0-7 (one member thread, two blocks) overheat; 8-15 run on, chunk after
+    chunk, and match their own generic runs."""
+    base = short("hvac-paper", 30.0, *PAPER)
+    hot = mjdob.apply_overrides(base, ["disturbances.0.value=50.0"])
+    scs = [hot] * 8 + [mjdob.apply_overrides(base, [f"seed={i}", "noise=[0.01]"])
+                       for i in range(8)]
+    monkeypatch.setattr(driver, "CHUNK_BYTES", 8 * len(scs) * 50)    # 50 ticks a chunk
+    got = kernel_runs(scs)
+    assert [len(r.t) for r in got] == [39] * 8 + [301] * 8
+    assert_same_run(got[5], mjdob.run(hot))
+    assert_same_run(got[13], mjdob.run(scs[13]))
+
+
 def test_supports_only_the_hvac_components():
     sc = short("hvac-paper", 1.0)
     pt = build(sc)

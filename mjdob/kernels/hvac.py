@@ -47,115 +47,115 @@ N_REF = 17
 
 OK, NOT_FINITE_STATE, STATE_BOUND, NOT_FINITE_INPUT = (base.OK, base.NOT_FINITE_STATE,
                                                      base.STATE_BOUND, base.NOT_FINITE_INPUT)
+#: members whose ticks are interleaved in one loop (see run_members)
+BLOCK = 4
 _JIT = dict(cache=True, nogil=True)
+
+# The functions below take the packed (B, ...) arrays and the member index b (not row
+# views): they are small and inlined, and a row view per call would cost a reference count.
 
 
 # ---- plant: eq. (21), RK4 over one physics step with u and w held -----------------------
 @numba.njit(**_JIT)
-def hvac_rhs1(P, x1, x2, u, w):
+def hvac_rhs1(P, b, x1, x2, u, w):
     """dx1/dt of eq. (21), as plants.hvac.rhs evaluates it."""
-    return (P[P_CP_C1] * (P[P_TS] - x1) * u + (x2 - x1) / P[P_C1R]
-            + (P[P_TO] - x1) / P[P_C1RO] + w)
+    return (P[b, P_CP_C1] * (P[b, P_TS] - x1) * u + (x2 - x1) / P[b, P_C1R]
+            + (P[b, P_TO] - x1) / P[b, P_C1RO] + w)
 
 
 @numba.njit(**_JIT)
-def hvac_rhs2(P, x1, x2):
+def hvac_rhs2(P, b, x1, x2):
     """dx2/dt of eq. (21)."""
-    return (x1 - x2) / P[P_C2R]
+    return (x1 - x2) / P[b, P_C2R]
 
 
 @numba.njit(**_JIT)
-def plant_rk4_step(P, x, u, w):
-    """One classical RK4 step of eq. (21) of length h = P[P_H], in place on x = (x1, x2)
-    (HVACPlant.step)."""
-    h = P[P_H]
-    x1, x2 = x[0], x[1]
-    a1, a2 = hvac_rhs1(P, x1, x2, u, w), hvac_rhs2(P, x1, x2)
+def plant_rk4_step(P, b, x1, x2, u, w):
+    """(x1, x2) after one classical RK4 step of eq. (21) of length h (HVACPlant.step)."""
+    h = P[b, P_H]
+    a1, a2 = hvac_rhs1(P, b, x1, x2, u, w), hvac_rhs2(P, b, x1, x2)
     s1, s2 = x1 + 0.5 * h * a1, x2 + 0.5 * h * a2
-    b1, b2 = hvac_rhs1(P, s1, s2, u, w), hvac_rhs2(P, s1, s2)
+    b1, b2 = hvac_rhs1(P, b, s1, s2, u, w), hvac_rhs2(P, b, s1, s2)
     s1, s2 = x1 + 0.5 * h * b1, x2 + 0.5 * h * b2
-    c1, c2 = hvac_rhs1(P, s1, s2, u, w), hvac_rhs2(P, s1, s2)
+    c1, c2 = hvac_rhs1(P, b, s1, s2, u, w), hvac_rhs2(P, b, s1, s2)
     s1, s2 = x1 + h * c1, x2 + h * c2
-    d1, d2 = hvac_rhs1(P, s1, s2, u, w), hvac_rhs2(P, s1, s2)
-    x[0] = x1 + h / 6 * (a1 + 2 * b1 + 2 * c1 + d1)
-    x[1] = x2 + h / 6 * (a2 + 2 * b2 + 2 * c2 + d2)
+    d1, d2 = hvac_rhs1(P, b, s1, s2, u, w), hvac_rhs2(P, b, s1, s2)
+    return (x1 + h / 6 * (a1 + 2 * b1 + 2 * c1 + d1),
+            x2 + h / 6 * (a2 + 2 * b2 + 2 * c2 + d2))
 
 
 # ---- observer: ESO (23) on the extended system (22), exact discrete step ---------------
 @numba.njit(**_JIT)
-def eso_g0(M, y, u):
+def eso_g0(M, b, y, u):
     """First row of g(y, u) of (22), a (Ts - y) u + To / (C1 Ro); the other rows are zero."""
-    return M[M_CP_C1] * (M[M_TS] - y) * u + M[M_G_B]
+    return M[b, M_CP_C1] * (M[b, M_TS] - y) * u + M[b, M_G_B]
 
 
 @numba.njit(**_JIT)
-def eso_update_order1(M, Phi, Gamma, L, xh, xn, y_mid, u):
-    """ESO.update for the paper's (22), x_hat = (x1, x2, w): xn = Phi x_hat +
+def eso_update_order1(M, Phi, Gamma, L, b, xh, xn, m, y_mid, u):
+    """ESO.update for the paper's (22), x_hat = (x1, x2, w): xn[m] = Phi x_hat +
     Gamma (g(y_mid, u) + L y_mid), written out for N = 3 (the general loop below is
     several times slower for so small a matrix)."""
-    v0 = eso_g0(M, y_mid, u) + L[0] * y_mid
-    v1 = L[1] * y_mid
-    v2 = L[2] * y_mid
-    a0, a1, a2 = xh[0], xh[1], xh[2]
-    xn[0] = ((Phi[0, 0] * a0 + Phi[0, 1] * a1 + Phi[0, 2] * a2)
-             + (Gamma[0, 0] * v0 + Gamma[0, 1] * v1 + Gamma[0, 2] * v2))
-    xn[1] = ((Phi[1, 0] * a0 + Phi[1, 1] * a1 + Phi[1, 2] * a2)
-             + (Gamma[1, 0] * v0 + Gamma[1, 1] * v1 + Gamma[1, 2] * v2))
-    xn[2] = ((Phi[2, 0] * a0 + Phi[2, 1] * a1 + Phi[2, 2] * a2)
-             + (Gamma[2, 0] * v0 + Gamma[2, 1] * v1 + Gamma[2, 2] * v2))
+    v0 = eso_g0(M, b, y_mid, u) + L[b, 0] * y_mid
+    v1 = L[b, 1] * y_mid
+    v2 = L[b, 2] * y_mid
+    a0, a1, a2 = xh[b, 0], xh[b, 1], xh[b, 2]
+    for i in range(3):
+        xn[m, i] = ((Phi[b, i, 0] * a0 + Phi[b, i, 1] * a1 + Phi[b, i, 2] * a2)
+                    + (Gamma[b, i, 0] * v0 + Gamma[b, i, 1] * v1 + Gamma[b, i, 2] * v2))
 
 
 @numba.njit(**_JIT)
-def eso_update(M, Phi, Gamma, L, xh, vec, xn, y_mid, u):
+def eso_update(M, Phi, Gamma, L, b, xh, vec, xn, m, y_mid, u):
     """ESO.update for any order, x_hat = (x1, x2, w, w', ...): (23) advanced exactly over
     one period with u held and y at the midpoint of the last two samples,
-    xn = Phi x_hat + Gamma (g(y_mid, u) + L y_mid); ``vec`` is scratch."""
-    N = xh.shape[0]
+    xn[m] = Phi x_hat + Gamma (g(y_mid, u) + L y_mid); ``vec[m]`` is scratch."""
+    N = xh.shape[1]
     for i in range(N):
-        vec[i] = L[i] * y_mid
-    vec[0] = eso_g0(M, y_mid, u) + vec[0]
+        vec[m, i] = L[b, i] * y_mid
+    vec[m, 0] = eso_g0(M, b, y_mid, u) + vec[m, 0]
     for i in range(N):
         acc = 0.0
         for j in range(N):
-            acc += Phi[i, j] * xh[j]
+            acc += Phi[b, i, j] * xh[b, j]
         gam = 0.0
         for j in range(N):
-            gam += Gamma[i, j] * vec[j]
-        xn[i] = acc + gam
+            gam += Gamma[b, i, j] * vec[m, j]
+        xn[m, i] = acc + gam
 
 
 # ---- reference: rest-to-rest quintic (references.Quintic) ------------------------------
 @numba.njit(**_JIT)
-def horner(c, lo, hi, s):
-    """sum c[lo + j] s^j, highest power first (references._horner)."""
+def horner(c, b, lo, hi, s):
+    """sum c[b, lo + j] s^j, highest power first (references._horner)."""
     acc = 0.0
     for j in range(hi - 1, lo - 1, -1):
-        acc = acc * s + c[j]
+        acc = acc * s + c[b, j]
     return acc
 
 
 @numba.njit(**_JIT)
-def quintic_r(Rf, t):
+def quintic_r(Rf, b, t):
     """(r, r', r'') at t: the quintic on [0, duration), then held at ``end``."""
-    if t >= Rf[R_DUR]:
-        return Rf[R_END], 0.0, 0.0
+    if t >= Rf[b, R_DUR]:
+        return Rf[b, R_END], 0.0, 0.0
     s = max(t, 0.0)
-    return (horner(Rf, R_C0, R_C1, s), horner(Rf, R_C1, R_C2, s),
-            horner(Rf, R_C2, N_REF, s))
+    return (horner(Rf, b, R_C0, R_C1, s), horner(Rf, b, R_C1, R_C2, s),
+            horner(Rf, b, R_C2, N_REF, s))
 
 
 # ---- controller: feedback linearization (18) on y = x2 ---------------------------------
 @numba.njit(**_JIT)
-def flatness_input(M, r0, r1, r2, y1, x2_hat, w_hat):
+def flatness_input(M, b, r0, r1, r2, y1, x2_hat, w_hat):
     """u_cmd of eq. (18): state (y, x2_hat), flat outputs (x2, x2'), v = r'' - q0 (x2 - r)
     - q1 (x2' - r'), then (21) solved for u (HVACModel.flat_input, with its small-gain
     guard); ``w_hat`` is the load estimate (0 when the estimate is not used)."""
     x1, x2 = y1, x2_hat
-    dy = (x1 - x2) / M[M_C2R]
-    v = r2 - (M[M_Q0] * (x2 - r0) + M[M_Q1] * (dy - r1))
-    dx1 = M[M_C2R] * v + dy
-    rest = (x2 - x1) / M[M_C1R] + (M[M_TO] - x1) / M[M_C1RO] + w_hat
-    gain = M[M_CP_C1] * (M[M_TS] - x1)
+    dy = (x1 - x2) / M[b, M_C2R]
+    v = r2 - (M[b, M_Q0] * (x2 - r0) + M[b, M_Q1] * (dy - r1))
+    dx1 = M[b, M_C2R] * v + dy
+    rest = (x2 - x1) / M[b, M_C1R] + (M[b, M_TO] - x1) / M[b, M_C1RO] + w_hat
+    gain = M[b, M_CP_C1] * (M[b, M_TS] - x1)
     if abs(gain) < 1e-9:
         gain = -1e-9
     return (dx1 - rest) / gain
@@ -167,74 +167,94 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                 P, M, Rf, Phi, Gamma, L, xh0,
                 x, xh, y_prev, u_prev, status, ticks, fail_t, fail_v,
                 r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_xhat, r_z, r_yref):
-    """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim._loop)."""
+    """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim._loop).
+
+    The running members go BLOCK at a time, tick by tick: first each member's
+    measurement, observer, controller, checks and row, then each member's physics. A
+    member's tick is one long chain of dependent operations (RK4's divisions above all);
+    side by side, the processor overlaps the chains of a block's members (about twice
+    the throughput of one member at a time). Each member's operations are those of its
+    own run, whatever the block."""
     N = xh.shape[1]
-    n_w = N - 2
-    vec = np.empty(N)
-    xn = np.empty(N)
-    for b in range(lo, hi):
-        if status[b] != OK:
-            continue
-        Pb, Mb, Rb = P[b], M[b], Rf[b]
-        Phib, Gammab, Lb = Phi[b], Gamma[b], L[b]
-        xb, xhb = x[b], xh[b]
-        lo_u, hi_u = Pb[P_LO], Pb[P_HI]
-        u = u_prev[b]
-        yp = y_prev[b]
+    vec = np.empty((BLOCK, N))
+    xn = np.empty((BLOCK, N))                    # the new estimate, per member of a block
+    run = np.array([b for b in range(lo, hi) if status[b] == OK], dtype=np.int64)
+    for s0 in range(0, len(run), BLOCK):
+        block = run[s0:s0 + BLOCK]
+        alive = np.ones(len(block), dtype=np.bool_)
+        n_alive = len(block)
         for k in range(k0, k1):
             j = k - k0
             t = k * T
-            y = xb[0] + Nz[b, j, 0]                      # measure x1, add sensor noise
-            # observer (23): reset at k = 0, else one step with the last applied input;
-            # the new estimate xn replaces x_hat once the input is known to be finite
-            if k == 0:
+            for m in range(len(block)):              # measure, observe, control, record
+                if not alive[m]:
+                    continue
+                b = block[m]
+                u, yp = u_prev[b], y_prev[b]         # input held since the last tick, y_{k-1}
+                y = x[b, 0] + Nz[b, j, 0]            # measure x1, add sensor noise
+                # observer (23): reset at k = 0, else one step with the last applied input;
+                # the new estimate xn[m] replaces x_hat once the input is known to be finite
+                if k == 0:
+                    for i in range(N):
+                        xn[m, i] = xh0[b, i]
+                elif N == 3:
+                    eso_update_order1(M, Phi, Gamma, L, b, xh, xn, m, 0.5 * (yp + y), u)
+                else:
+                    eso_update(M, Phi, Gamma, L, b, xh, vec, xn, m, 0.5 * (yp + y), u)
+                w_use = xn[m, 2] if M[b, M_USE] != 0.0 else 0.0
+                r0, r1, r2 = quintic_r(Rf, b, t)
+                u_cmd = flatness_input(M, b, r0, r1, r2, y, xn[m, 1], w_use)   # (18)
+                if not math.isfinite(u_cmd):
+                    # x_hat, y_prev, u_prev stay those before this tick: failure_text
+                    # replays the tick from them
+                    status[b], ticks[b], fail_t[b] = NOT_FINITE_INPUT, k, t
+                    fail_v[b, 0], fail_v[b, 1] = u_cmd, y
+                    alive[m] = False
+                    n_alive -= 1
+                    continue
                 for i in range(N):
-                    xn[i] = xh0[b, i]
-            elif N == 3:
-                eso_update_order1(Mb, Phib, Gammab, Lb, xhb, xn, 0.5 * (yp + y), u)
-            else:
-                eso_update(Mb, Phib, Gammab, Lb, xhb, vec, xn, 0.5 * (yp + y), u)
-            w_use = xn[2] if Mb[M_USE] != 0.0 else 0.0
-            r0, r1, r2 = quintic_r(Rb, t)
-            u_cmd = flatness_input(Mb, r0, r1, r2, y, xn[1], w_use)   # (18)
-            if not math.isfinite(u_cmd):
-                # x_hat, y_prev, u_prev stay those before this tick: failure_text replays it
-                status[b], ticks[b], fail_t[b] = NOT_FINITE_INPUT, k, t
-                fail_v[b, 0], fail_v[b, 1] = u_cmd, y
+                    xh[b, i] = xn[m, i]
+                y_prev[b] = y
+                lo_u, hi_u = P[b, P_LO], P[b, P_HI]
+                u = min(max(u_cmd, lo_u), hi_u)
+                u_prev[b] = u
+                x1, x2 = x[b, 0], x[b, 1]
+                code = OK                            # the state check of sim._check_state
+                if not math.isfinite(x1 + x2):
+                    code = NOT_FINITE_STATE
+                elif abs(x1) > P[b, P_B1] or abs(x2) > P[b, P_B2]:
+                    code = STATE_BOUND
+                if code != OK:
+                    status[b], ticks[b], fail_t[b] = code, k, t
+                    fail_v[b, 0], fail_v[b, 1] = x1, x2
+                    alive[m] = False
+                    n_alive -= 1
+                    continue
+                r = row_of[k]
+                if r >= 0:                           # record row of tick k
+                    r_t[b, r] = t
+                    r_x[b, r, 0], r_x[b, r, 1] = x1, x2
+                    r_y[b, r, 0] = y
+                    r_u[b, r, 0] = u
+                    r_sat[b, r, 0] = (u != u_cmd) or (u <= lo_u) or (u >= hi_u)
+                    r_w[b, r, 0] = D[b, j * sub, 0]  # load over the tick's first step
+                    for i in range(N - 2):
+                        r_what[b, r, i] = xn[m, 2 + i]
+                    r_xhat[b, r, 0], r_xhat[b, r, 1] = xn[m, 0], xn[m, 1]
+                    r_z[b, r, 0] = x2
+                    r_yref[b, r, 0] = r0
+                ticks[b] = k + 1
+            if k == n_ticks - 1:                     # nothing after the last tick
                 break
-            for i in range(N):
-                xhb[i] = xn[i]
-            yp = y
-            u = min(max(u_cmd, lo_u), hi_u)
-            d0 = D[b, j * sub, 0]                        # load over the first physics step
-            x1, x2 = xb[0], xb[1]
-            if not math.isfinite(x1 + x2):
-                status[b], ticks[b], fail_t[b] = NOT_FINITE_STATE, k, t
+            for m in range(len(block)):              # physics, u and w held (21)
+                if alive[m]:
+                    b = block[m]
+                    x1, x2, u = x[b, 0], x[b, 1], u_prev[b]
+                    for s in range(sub):
+                        x1, x2 = plant_rk4_step(P, b, x1, x2, u, D[b, j * sub + s, 0])
+                    x[b, 0], x[b, 1] = x1, x2
+            if n_alive == 0:
                 break
-            if abs(x1) > Pb[P_B1] or abs(x2) > Pb[P_B2]:
-                status[b], ticks[b], fail_t[b] = STATE_BOUND, k, t
-                fail_v[b, 0], fail_v[b, 1] = x1, x2
-                break
-            r = row_of[k]
-            if r >= 0:
-                r_t[b, r] = t
-                r_x[b, r, 0], r_x[b, r, 1] = x1, x2
-                r_y[b, r, 0] = y
-                r_u[b, r, 0] = u
-                r_sat[b, r, 0] = (u != u_cmd) or (u <= lo_u) or (u >= hi_u)
-                r_w[b, r, 0] = d0
-                for i in range(n_w):
-                    r_what[b, r, i] = xhb[2 + i]
-                r_xhat[b, r, 0], r_xhat[b, r, 1] = xhb[0], xhb[1]
-                r_z[b, r, 0] = x2
-                r_yref[b, r, 0] = r0
-            ticks[b] = k + 1
-            if k == n_ticks - 1:
-                break
-            for s in range(sub):                          # physics, u and w held (21)
-                plant_rk4_step(Pb, xb, u, D[b, j * sub + s, 0])
-        u_prev[b] = u
-        y_prev[b] = yp
 
 
 # ---- protocol ---------------------------------------------------------------------------
