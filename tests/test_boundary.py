@@ -138,7 +138,9 @@ def test_the_reachability_check_can_fail():
 @pytest.mark.parametrize("name", names())
 def test_replay_from_measurements_alone_reproduces_estimates_and_inputs(name):
     sc = short_scenario(name)
-    res = run(sc)
+    # the generic loop: bit for bit (the compiled kernels sum in their own order, so they
+    # agree to 1e-12 instead; tests/test_kernel_*.py check them against this loop)
+    res = run(sc, engine="numpy")
     assert res.ok, res.failure
     parts = build(sc)           # a fresh plant is built but never touched below
     parts.plant.close()
