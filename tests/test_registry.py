@@ -11,7 +11,8 @@ from mjdob.sim import run
 
 def shortened(name):
     sc = mjdob.get_scenario(name)
-    return mjdob.apply_overrides(sc, [f"horizon={min(sc.horizon, 100 * sc.dt_control)}"])
+    return mjdob.apply_overrides(sc, [f"horizon={min(sc.horizon, 100 * sc.dt_control)}",
+                                      "record_period=0"])
 
 
 @pytest.mark.parametrize("name", names())
