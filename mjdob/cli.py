@@ -76,9 +76,12 @@ def cmd_show(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    """Every scenario tagged 'paper' (runs in parallel, one process per core), then the
-    paper's figures and tables and a 3D view per run, also in parallel."""
-    from .scenarios import names, reports
+    """Every scenario tagged 'paper', its figures and tables and a 3D view per run.
+
+    One task per plant kind (its runs, views and reports), in parallel processes: each
+    kernel is then compiled once (numba's first compile of a plant's loop takes seconds),
+    in the process that runs that plant."""
+    from .scenarios import get, names
     out = Path(args.out)
     wanted = names("paper")
     if args.only:
@@ -86,26 +89,65 @@ def cmd_reproduce(args) -> int:
         if not wanted:
             raise ConfigError(f"--only: no paper scenario starts with {', '.join(args.only)}; "
                               f"paper scenarios: {', '.join(names('paper'))}")
-    jobs = _check_jobs(args.jobs)
+    by_plant: dict[str, list[str]] = {}
+    for name in wanted:
+        by_plant.setdefault(get(name).plant, []).append(name)
+    # the most work first, so the shorter tasks fill in beside it
+    plants = sorted(by_plant, key=lambda p: -len(by_plant[p]))
+    jobs = min(_check_jobs(args.jobs), len(plants))
     t0 = time.perf_counter()
+    outcomes, reported = [], set()
     with _pool(jobs) as pool:
-        outcomes = list(pool.map(_reproduce_run, wanted, [out] * len(wanted)))
-        for i, (name, status, failure, secs) in enumerate(outcomes, 1):
-            print(f"[{i}/{len(wanted)}] {name}: {status}{' (' + failure + ')' if failure else ''}"
-                  f" in {secs:.1f} s", file=sys.stderr)
-        tasks = [("report", rep.name, out) for rep in reports()
-                 if all(n in wanted for n in rep.scenarios)]
-        tasks += [("hooks", name, out) for name in wanted]
-        for paths in pool.map(_reproduce_task, *zip(*tasks)):
+        for runs, paths, reps in pool.map(_reproduce_plant, [by_plant[p] for p in plants],
+                                          [out] * len(plants)):
+            for name, status, failure, secs in runs:
+                print(f"{name}: {status}{' (' + failure + ')' if failure else ''} in "
+                      f"{secs:.1f} s", file=sys.stderr)
+            outcomes += runs
+            reported |= set(reps)
             for path in paths:
                 print(f"wrote {path}")
-    print(f"reproduce: {len(wanted)} runs, {len(tasks)} figures/tables/views in "
-          f"{time.perf_counter() - t0:.1f} s on {jobs} process(es)", file=sys.stderr)
+    for path in _reports(wanted, out, skip=reported):  # reports across plant kinds
+        print(f"wrote {path}")
+    print(f"reproduce: {len(wanted)} runs in {time.perf_counter() - t0:.1f} s on {jobs} "
+          f"process(es)", file=sys.stderr)
     failed = [f"{n}: {f}" for n, st, f, _ in outcomes if st != "ok"]
     if failed:
         print("failed runs:\n  " + "\n  ".join(failed), file=sys.stderr)
         return 1
     return 0
+
+
+def _reproduce_plant(wanted: list[str], out: Path):
+    """Run, save and view the named scenarios of one plant kind, then make every report
+    that needs only them. Returns (run outcomes, written paths, report names)."""
+    from .results import Result
+    from .scenarios import get
+    runs, paths, results = [], [], {}
+    for name in wanted:
+        t0 = time.perf_counter()
+        res = results[name] = run_one(get(name), out / name, quiet=True)
+        runs.append((name, res.status, res.failure, time.perf_counter() - t0))
+        for hook in _REPRODUCE_HOOKS:
+            paths += hook({name: Result.load(out / name)}, out) or []
+    reps = _reports(wanted, out, results=results)
+    return runs, paths + reps, [r.name for r in _reports_for(wanted)]
+
+
+def _reports_for(wanted, skip=()):
+    from .scenarios import reports
+    return [r for r in reports() if r.name not in skip and set(r.scenarios) <= set(wanted)]
+
+
+def _reports(wanted, out: Path, skip=(), results=None) -> list[Path]:
+    """Every report whose scenarios are all in ``wanted`` (loaded from ``out`` unless
+    given), except those named in ``skip``."""
+    from .results import Result
+    written = []
+    for rep in _reports_for(wanted, skip):
+        res = {n: (results or {}).get(n) or Result.load(out / n) for n in rep.scenarios}
+        written += list(rep.make(res, out))
+    return written
 
 
 def _check_jobs(jobs: int | None) -> int:
@@ -136,26 +178,6 @@ def _pool(jobs: int):
     from concurrent.futures import ProcessPoolExecutor
     # spawn: a clean interpreter per worker (no inherited threads from the caller)
     return ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
-
-
-def _reproduce_run(name: str, out: Path) -> tuple[str, str, str, float]:
-    from .scenarios import get
-    t0 = time.perf_counter()
-    res = run_one(get(name), out / name, quiet=True)
-    return name, res.status, res.failure, time.perf_counter() - t0
-
-
-def _reproduce_task(what: str, name: str, out: Path) -> list[Path]:
-    """One report (figure or table) or the extra hooks of one run, from the saved runs."""
-    from .results import Result
-    from .scenarios import reports
-    if what == "report":
-        rep = next(r for r in reports() if r.name == name)
-        return list(rep.make({n: Result.load(out / n) for n in rep.scenarios}, out))
-    written = []
-    for hook in _REPRODUCE_HOOKS:
-        written += hook({name: Result.load(out / name)}, out) or []
-    return written
 
 
 def cmd_identify(args) -> int:
