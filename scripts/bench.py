@@ -57,10 +57,16 @@ def raw_mj_step_us(model, n: int = 20000) -> float:
 
 
 def _members(name: str, horizon: float, B: int) -> list:
-    """B members of scenario ``name``: different seeds and a spread of one mismatch."""
+    """B members of scenario ``name``: different seeds and a +-10 % spread of the
+    mismatch of its first float parameter."""
+    import dataclasses
+
     import mjdob
     sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={horizon}"])
-    return [mjdob.apply_overrides(sc, [f"seed={i}"]) for i in range(B)]
+    par = next(f.name for f in dataclasses.fields(sc.params)
+               if isinstance(getattr(sc.params, f.name), float))
+    return [mjdob.apply_overrides(sc, [f"seed={i}", f"mismatch.{par}={0.2 * i / B - 0.1}"])
+            for i in range(B)]
 
 
 def bench_mujoco(name: str, model_of, single_h: float, batch_h: float, B: int,

@@ -100,3 +100,13 @@ def test_bad_items_are_refused_with_one_line():
         mjdob.run_batch([short("hvac-paper"), "hvac-paper"])
     with pytest.raises(mjdob.ConfigError, match="record_every"):
         mjdob.run_batch([short("hvac-paper")], record_every=0)
+
+
+@pytest.mark.parametrize("name", ["hvac-paper", "amb-unbalance", "ucat-paper-events"])
+def test_the_batch_path_is_bit_for_bit_deterministic(name):
+    scs = _mixed(name)
+    a, b = mjdob.run_batch(scs), mjdob.run_batch(scs)
+    for ra, rb in zip(a, b):
+        assert ra.status == rb.status
+        for key, arr in ra.arrays.items():
+            assert np.array_equal(arr, rb.arrays[key], equal_nan=True), key
