@@ -40,8 +40,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ..integrate import rk4_step
 from ..registry import Component, PlantKind, register_plant
-from ..signals import Channel, Estimate, NominalModel, Signals
+from ..signals import Channel, Estimate, NominalModel, Signals, col, cols, stack_last
 from .base import Plant
 
 ENGINES = ("mujoco", "ode")
@@ -117,42 +118,87 @@ EXTRA = Signals(("spin", "spin_rate", "F_mag", "contact", "touchdowns", "touchdo
 
 
 def rhs(th1, th2, th3, m, N, x, u1, u2, w):
-    """Eq. (24) on floats; returns (x1', x2', x3', x4')."""
+    """Eq. (24); returns (x1', x2', x3', x4'). ``x`` unpacks into four floats or arrays
+    (and the parameters are floats or arrays) that broadcast."""
     x1, x2, x3, x4 = x
     return (x2, th1 * x3 * x4 + w / m, u1 / N + th2 * x3 + th3 * x1 * x4,
             u2 / N + th2 * x4 + th3 * x1 * x3)
 
 
 class AMBModel(NominalModel):
-    """Eq. (24) with nominal parameters and the flatness maps of (25)-(26), y = (x1, x4)."""
+    """Eq. (24) with nominal parameters and the flatness maps of (25)-(26), y = (x1, x4).
+
+    Every method takes one run ``(n,)`` or a batch ``(B, n)``; a model stacked with
+    :meth:`~mjdob.signals.NominalModel.stack` has ``(B,)`` parameters and ``g2`` of shape
+    ``(B, 4, 1)``.
+    """
 
     state, inputs, disturbance = STATE, INPUT, FORCE
+    batchable = True
 
     def __init__(self, p: AMBParams):
         self.p = p
         self.th = (p.theta1, p.theta2, p.theta3)
-        self.g2 = np.array([[0.0], [1.0 / p.m], [0.0], [0.0]])
+        g2 = np.zeros(np.shape(p.m) + (4, 1))
+        g2[..., 1, 0] = 1.0 / p.m
+        self.g2 = g2
 
     def dynamics(self, x, u, w):
+        """Eq. (24).
+
+        Parameters
+        ----------
+        x : (..., 4) array
+            (x1, x2, x3, x4): m, m/s, Wb, Wb.
+        u : (..., 2) array
+            (u1, u2), V.
+        w : (..., 1) array
+            Radial force, N.
+
+        Returns
+        -------
+        (..., 4) array
+            x' in m/s, m/s^2, Wb/s, Wb/s.
+        """
         th1, th2, th3 = self.th
-        return np.array(rhs(th1, th2, th3, self.p.m, self.p.N, x, u[0], u[1], w[0]))
+        u1, u2 = cols(u)
+        return stack_last(*rhs(th1, th2, th3, self.p.m, self.p.N, cols(x), u1, u2, col(w, 0)))
 
     def flat_outputs(self, x, est: Estimate):
-        """(y1, y1', y1'') = (x1, x2, th1 x3 x4 + w_hat / m) and y2 = x4, eq. (26)."""
+        """Eq. (26): ``[(y1, y1', y1''), (y2,)]`` = ``[(x1, x2, th1 x3 x4 + w_hat / m),
+        (x4,)]``: a (..., 3) and a (..., 1) array (m, m/s, m/s^2; Wb)."""
         th1 = self.th[0]
-        return [np.array([x[0], x[1], th1 * x[2] * x[3] + est.w[0] / self.p.m]),
-                np.array([x[3]])]
+        x1, x2, x3, x4 = cols(x)
+        return [stack_last(x1, x2, th1 * x3 * x4 + col(est.w, 0) / self.p.m),
+                stack_last(x4)]
 
     def flat_input(self, x, v, est: Estimate):
-        """Eq. (25): y1''' = v1, y2' = v2. Divides by x4: the caller guards x4 = 0."""
+        """Eq. (25): y1''' = v1, y2' = v2. Divides by x4: the caller guards x4 = 0.
+
+        Parameters
+        ----------
+        x : (..., 4) array
+            State (m, m/s, Wb, Wb).
+        v : (..., 2) array
+            Asked (y1''', y2'): m/s^3, Wb/s.
+        est : Estimate
+            ``est.w`` (..., 1) in N and, when given, ``est.derivatives[0]`` (..., 1), w' in
+            N/s.
+
+        Returns
+        -------
+        (..., 2) array
+            (u1, u2), V.
+        """
         th1, th2, th3 = self.th
         N, m = self.p.N, self.p.m
-        x1, _, x3, x4 = x
-        w_dot = est.derivatives[0][0] if est.derivatives else 0.0
-        u1 = N * (v[0] / (th1 * x4) - th2 * x3 - th3 * x1 * x4 - x3 * v[1] / x4
+        x1, _, x3, x4 = cols(x)
+        v1, v2 = cols(v)
+        w_dot = col(est.derivatives[0], 0) if est.derivatives else 0.0
+        u1 = N * (v1 / (th1 * x4) - th2 * x3 - th3 * x1 * x4 - x3 * v2 / x4
                   - w_dot / (m * th1 * x4))
-        u2 = N * (v[1] - th2 * x4 - th3 * x1 * x3)
-        return np.array([u1, u2])
+        u2 = N * (v2 - th2 * x4 - th3 * x1 * x3)
+        return stack_last(u1, u2)
 
 
 class _AMBPlantBase(Plant):
@@ -294,31 +340,27 @@ class AMBODEPlant(_AMBPlantBase):
         self.reset()
 
     def reset(self):
-        self.x = tuple(float(v) for v in self.p.x0)
+        self.x = np.array(self.p.x0, dtype=float)
         self._reset_counters()
 
-    def step(self, u, d):
+    def _rhs(self, x, u1, u2, w):
         th1, th2, th3 = self.th
-        m, N, h = self.p.m, self.p.N, self.dt
-        u1, u2, w = float(u[0]), float(u[1]), float(d["force"][0])
-        x = self.x
-        k1 = rhs(th1, th2, th3, m, N, x, u1, u2, w)
-        k2 = rhs(th1, th2, th3, m, N, [a + 0.5 * h * b for a, b in zip(x, k1)], u1, u2, w)
-        k3 = rhs(th1, th2, th3, m, N, [a + 0.5 * h * b for a, b in zip(x, k2)], u1, u2, w)
-        k4 = rhs(th1, th2, th3, m, N, [a + h * b for a, b in zip(x, k3)], u1, u2, w)
-        x = [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
-             for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+        return np.array(rhs(th1, th2, th3, self.p.m, self.p.N, x, u1, u2, w))
+
+    def step(self, u, d):
+        x = rk4_step(self._rhs, self.x, self.dt, float(u[0]), float(u[1]),
+                     float(d["force"][0]))
         c = self.p.clearance
         if abs(x[0]) >= c:
             x[0] = math.copysign(c, x[0])
             if x[1] * x[0] > 0:
                 x[1] = 0.0
-        self.x = tuple(x)
+        self.x = x
         self.k += 1
-        self._count_contact(x[0])
+        self._count_contact(float(x[0]))
 
     def state(self):
-        return np.array(self.x)
+        return self.x.copy()
 
     def nominal_disturbance(self, d):
         return np.array([d["force"][0]])

@@ -15,8 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ..integrate import rk4_step
 from ..registry import Component, PlantKind, register_plant
-from ..signals import Channel, Estimate, ExtendedSystem, NominalModel, Signals
+from ..signals import (Channel, Estimate, ExtendedSystem, NominalModel, Signals, col, cols,
+                       stack_last)
 from .base import Plant
 
 HOUR = 3600.0
@@ -47,70 +49,118 @@ INPUT = Signals(("u",), ("kg/s",))
 LOAD = Signals(("w",), ("K/s",))
 
 
-def rhs(p: HVACParams, x1: float, x2: float, u: float, w: float) -> tuple[float, float]:
-    """Eq. (21)."""
+def rhs(p: HVACParams, x1, x2, u, w):
+    """Eq. (21): ``(x1', x2')`` in K/s; floats or arrays that broadcast (x1, x2 in degC,
+    u in kg/s, w in K/s, parameters scalars or ``(B,)`` arrays)."""
     dx1 = (p.cp / p.C1 * (p.Ts - x1) * u + (x2 - x1) / (p.C1 * p.R)
            + (p.To - x1) / (p.C1 * p.Ro) + w)
     return dx1, (x1 - x2) / (p.C2 * p.R)
 
 
 class HVACModel(NominalModel):
-    """Eq. (21) with nominal parameters; extended system (22) for the ESO; flatness maps."""
+    """Eq. (21) with nominal parameters; extended system (22) for the ESO; flatness maps.
+
+    Every method takes one run ``(n,)`` or a batch ``(B, n)``; a model stacked with
+    :meth:`~mjdob.signals.NominalModel.stack` has ``(B,)`` parameters.
+    """
 
     state, inputs, disturbance = STATE, INPUT, LOAD
+    batchable = True
 
     def __init__(self, p: HVACParams):
         self.p = p
         self.g2 = np.array([[1.0], [0.0]])
 
     def dynamics(self, x, u, w):
-        return np.array(rhs(self.p, x[0], x[1], u[0], w[0]))
+        """Eq. (21).
+
+        Parameters
+        ----------
+        x : (..., 2) array
+            (x1, x2), degC.
+        u : (..., 1) array
+            Supply air mass flow, kg/s.
+        w : (..., 1) array
+            Thermal load, K/s.
+
+        Returns
+        -------
+        (..., 2) array
+            (x1', x2'), K/s.
+        """
+        x1, x2 = cols(x)
+        return stack_last(*rhs(self.p, x1, x2, col(u, 0), col(w, 0)))
 
     def extended_system(self, order: int = 1) -> ExtendedSystem:
-        """Eq. (22) (order 1: ``x3 = w``), or with ``w, w', ..`` chained for higher order."""
+        """Eq. (22) (order 1: ``x3 = w``), or with ``w, w', ..`` chained for higher order.
+
+        ``A`` is (N, N) (``(B, N, N)`` for stacked parameters), ``C`` (1, N); ``g(y, u)``
+        takes (..., 1) and (..., 1) and gives (..., N), N = 2 + order.
+        """
         p = self.p
         N = 2 + order
-        A = np.zeros((N, N))
-        A[0, 0] = -1 / (p.C1 * p.R) - 1 / (p.C1 * p.Ro)
-        A[0, 1] = 1 / (p.C1 * p.R)
-        A[0, 2] = 1.0
-        A[1, 0] = 1 / (p.C2 * p.R)
-        A[1, 1] = -1 / (p.C2 * p.R)
+        batch = np.shape(p.C1)
+        A = np.zeros(batch + (N, N))
+        A[..., 0, 0] = -1 / (p.C1 * p.R) - 1 / (p.C1 * p.Ro)
+        A[..., 0, 1] = 1 / (p.C1 * p.R)
+        A[..., 0, 2] = 1.0
+        A[..., 1, 0] = 1 / (p.C2 * p.R)
+        A[..., 1, 1] = -1 / (p.C2 * p.R)
         for i in range(2, N - 1):
-            A[i, i + 1] = 1.0
-        C = np.zeros((1, N))
-        C[0, 0] = 1.0
+            A[..., i, i + 1] = 1.0
+        C = np.zeros(batch + (1, N))
+        C[..., 0, 0] = 1.0
         a, b = p.cp / p.C1, p.To / (p.C1 * p.Ro)
 
         def g(y, u):
-            out = np.zeros(N)
-            out[0] = a * (p.Ts - y[0]) * u[0] + b
+            v = a * (p.Ts - col(y, 0)) * col(u, 0) + b
+            out = np.zeros(np.shape(v) + (N,))
+            out[..., 0] = v
             return out
 
         labels = ("x1", "x2", "w") + tuple("w" + "'" * i for i in range(1, order))
         units = ("degC", "degC", "K/s") + tuple(f"K/s^{i + 1}" for i in range(1, order))
-        return ExtendedSystem(A, C, g, 2, 1, order, Signals(labels, units))
+        return ExtendedSystem(A, C, g, 2, 1, order, Signals(labels, units), model=self)
 
     # flatness maps for eq. (18), y = x2
     def flat_outputs(self, x, est: Estimate):
+        """``[(y, y')]`` with ``y = x2``: one (..., 2) array (degC, K/s)."""
         p = self.p
-        return [np.array([x[1], (x[0] - x[1]) / (p.C2 * p.R)])]
+        x1, x2 = cols(x)
+        return [stack_last(x2, (x1 - x2) / (p.C2 * p.R))]
 
     def flat_input(self, x, v, est: Estimate):
         """u with y'' = v: x1' = C2 R v + y' (from x1 = y + C2 R y'), then solve (21) for u.
 
         Near ``x1 = Ts`` the supply air has no effect; the divisor is kept from crossing
         zero (the actuator limits then decide).
+
+        Parameters
+        ----------
+        x : (..., 2) array
+            State, degC.
+        v : (..., 1) array
+            Asked y'' = x2'', K/s^2.
+        est : Estimate
+            ``est.w`` (..., 1), the load estimate in K/s.
+
+        Returns
+        -------
+        (..., 1) array
+            Supply air mass flow, kg/s (before the actuator limits).
         """
         p = self.p
-        x1, x2 = x[0], x[1]
+        x1, x2 = cols(x)
         dy = (x1 - x2) / (p.C2 * p.R)
-        dx1 = p.C2 * p.R * v[0] + dy
-        rest = (x2 - x1) / (p.C1 * p.R) + (p.To - x1) / (p.C1 * p.Ro) + est.w[0]
+        dx1 = p.C2 * p.R * col(v, 0) + dy
+        rest = (x2 - x1) / (p.C1 * p.R) + (p.To - x1) / (p.C1 * p.Ro) + col(est.w, 0)
         gain = p.cp / p.C1 * (p.Ts - x1)
-        if abs(gain) < 1e-9:
-            gain = -1e-9
-        return np.array([(dx1 - rest) / gain])
+        if isinstance(gain, float):
+            if abs(gain) < 1e-9:
+                gain = -1e-9
+        else:
+            gain = np.where(np.abs(gain) < 1e-9, -1e-9, gain)
+        return stack_last((dx1 - rest) / gain)
 
 
 class HVACPlant(Plant):
@@ -139,18 +189,16 @@ class HVACPlant(Plant):
     def time(self):
         return self.t
 
+    def _rhs(self, x, u, w):
+        x1, x2 = x
+        return np.array(rhs(self.p, x1, x2, u, w))
+
     def step(self, u, d):
-        p, h = self.p, self.dt
-        uu, w = float(u[0]), float(d["w"][0])
-        x1, x2 = self.x1, self.x2
-        a1, a2 = rhs(p, x1, x2, uu, w)
-        b1, b2 = rhs(p, x1 + 0.5 * h * a1, x2 + 0.5 * h * a2, uu, w)
-        c1, c2 = rhs(p, x1 + 0.5 * h * b1, x2 + 0.5 * h * b2, uu, w)
-        d1, d2 = rhs(p, x1 + h * c1, x2 + h * c2, uu, w)
-        self.x1 = x1 + h / 6 * (a1 + 2 * b1 + 2 * c1 + d1)
-        self.x2 = x2 + h / 6 * (a2 + 2 * b2 + 2 * c2 + d2)
+        x = rk4_step(self._rhs, np.array([self.x1, self.x2]), self.dt, float(u[0]),
+                     float(d["w"][0]))
+        self.x1, self.x2 = float(x[0]), float(x[1])
         self.k += 1
-        self.t = self.k * h
+        self.t = self.k * self.dt
 
     def state(self):
         return np.array([self.x1, self.x2])
@@ -195,7 +243,7 @@ class HVACQuinticParams:
 
 def _state_from(y, est: Estimate):
     # Room air x1 is measured; walls x2 come from the ESO, as a building controller would.
-    return np.array([y[0], est.x[1]])
+    return stack_last(col(y, 0), col(est.x, 1))
 
 
 def _build_controller(params, nominal, reference):

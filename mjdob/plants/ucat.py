@@ -26,7 +26,8 @@ import numpy as np
 from ..errors import ConfigError, PlantFailure
 from ..references import Circle, CircleParams
 from ..registry import Component, PlantKind, register_plant
-from ..signals import ESTIMATE_USES, Channel, Estimate, NominalModel, Signals
+from ..signals import (ESTIMATE_USES, Channel, Estimate, NominalModel, Signals, cols, cos_sin,
+                       stack_last)
 from .base import Plant
 
 
@@ -92,7 +93,8 @@ FLAT = Signals(("X", "Y", "psi"), ("m", "m", "rad"))
 
 def body_accel(p: UCATParams, u, v, r, tau1, tau2, tau3):
     """Eq. (28) body-frame accelerations (u', v', r') for total body-frame forces ``tau``
-    (thrust plus disturbance); works on floats and numpy arrays alike."""
+    (thrust plus disturbance); works on floats and numpy arrays alike (parameters floats
+    or ``(B,)`` arrays that broadcast)."""
     m11, m22, m33 = p.m11, p.m22, p.m33
     du = (m22 * v * r - p.Xuu * u * abs(u) + tau1) / m11
     dv = (-m11 * u * r - p.Yvv * v * abs(v) + tau2) / m22
@@ -101,11 +103,24 @@ def body_accel(p: UCATParams, u, v, r, tau1, tau2, tau3):
 
 
 class UCATModel(NominalModel):
-    """Eq. (28) with nominal parameters, and its flatness maps (flat outputs X, Y, psi)."""
+    """Eq. (28) with nominal parameters, and its flatness maps (flat outputs X, Y, psi).
+
+    Every method takes one run ``(6,)`` or a batch ``(B, 6)``; a model stacked with
+    :meth:`~mjdob.signals.NominalModel.stack` has ``(B,)`` parameters.
+
+    ============  ====================  ==========================
+    index         state ``x``           unit
+    ============  ====================  ==========================
+    0, 1          X, u                  m, m/s
+    2, 3          Y, v                  m, m/s
+    4, 5          psi, r                rad, rad/s
+    ============  ====================  ==========================
+    """
 
     state, inputs, disturbance = STATE, INPUT, ACCEL
     #: relative degree of each flat output (X, Y, psi)
     flat_orders = (2, 2, 2)
+    batchable = True
 
     def __init__(self, p: UCATParams):
         self.p = p
@@ -114,52 +129,93 @@ class UCATModel(NominalModel):
         self.g2 = g2
 
     def dynamics(self, x, u, w):
-        X, uu, Y, v, psi, r = x
-        c, s = math.cos(psi), math.sin(psi)
-        du, dv, dr = body_accel(self.p, uu, v, r, u[0], u[1], u[2])
-        return np.array([c * uu - s * v, du + w[0], s * uu + c * v, dv + w[1], r, dr + w[2]])
+        """Eq. (28) in the state order of the class docstring.
+
+        Parameters
+        ----------
+        x : (..., 6) array
+            State.
+        u : (..., 3) array
+            Body-frame thrust: N, N, N m.
+        w : (..., 3) array
+            Body-frame disturbance accelerations: m/s^2, m/s^2, rad/s^2.
+
+        Returns
+        -------
+        (..., 6) array
+            x'.
+        """
+        X, uu, Y, v, psi, r = cols(x)
+        c, s = cos_sin(psi)
+        u1, u2, u3 = cols(u)
+        w1, w2, w3 = cols(w)
+        du, dv, dr = body_accel(self.p, uu, v, r, u1, u2, u3)
+        return stack_last(c * uu - s * v, du + w1, s * uu + c * v, dv + w2, r, dr + w3)
 
     # ---- flatness maps (13)/(14) and (16)/(17); w enters (17) only, no derivatives -------
     def flat_outputs(self, x, est: Estimate):
-        """[(X, X'), (Y, Y'), (psi, psi')] from the state (relations (16) need no w)."""
-        X, uu, Y, v, psi, r = x
-        c, s = math.cos(psi), math.sin(psi)
-        return [np.array([X, c * uu - s * v]), np.array([Y, s * uu + c * v]),
-                np.array([psi, r])]
+        """[(X, X'), (Y, Y'), (psi, psi')] from the state (relations (16) need no w): three
+        (..., 2) arrays (m, m/s; m, m/s; rad, rad/s)."""
+        X, uu, Y, v, psi, r = cols(x)
+        c, s = cos_sin(psi)
+        return [stack_last(X, c * uu - s * v), stack_last(Y, s * uu + c * v),
+                stack_last(psi, r)]
 
     def flat_state(self, ys, est: Estimate) -> np.ndarray:
-        """phi_x, eq. (13)/(16): the state from (y_i, y_i') of the three flat outputs."""
-        (X, dX), (Y, dY), (psi, r) = (ys[0][:2], ys[1][:2], ys[2][:2])
-        c, s = math.cos(psi), math.sin(psi)
-        return np.array([X, c * dX + s * dY, Y, -s * dX + c * dY, psi, r])
+        """phi_x, eq. (13)/(16): the state (..., 6) from (y_i, y_i') of the three flat
+        outputs, ``ys[i]`` of shape (..., >= 2)."""
+        X, dX = cols(ys[0])[:2]
+        Y, dY = cols(ys[1])[:2]
+        psi, r = cols(ys[2])[:2]
+        c, s = cos_sin(psi)
+        return stack_last(X, c * dX + s * dY, Y, -s * dX + c * dY, psi, r)
 
     def flat_input(self, x, v, est: Estimate) -> np.ndarray:
         """phi_u, eq. (14)/(17): the input giving (X'', Y'', psi'') = ``v`` from state ``x``
-        with disturbance estimate ``est.w``."""
+        with disturbance estimate ``est.w``.
+
+        Parameters
+        ----------
+        x : (..., 6) array
+            State.
+        v : (..., 3) array
+            Asked (X'', Y'', psi''): m/s^2, m/s^2, rad/s^2.
+        est : Estimate
+            ``est.w`` (..., 3), body-frame accelerations.
+
+        Returns
+        -------
+        (..., 3) array
+            Thrust (u1, u2, u3): N, N, N m.
+        """
         p = self.p
-        X, uu, Y, vv, psi, r = x
-        c, s = math.cos(psi), math.sin(psi)
+        X, uu, Y, vv, psi, r = cols(x)
+        c, s = cos_sin(psi)
+        v0, v1, v2 = cols(v)
         # body accelerations from world ones: d/dt R^T = r [[0, 1], [-1, 0]] R^T
-        du = c * v[0] + s * v[1] + r * vv
-        dv = -s * v[0] + c * v[1] - r * uu
-        dr = v[2]
-        w = est.w
-        return np.array([
-            p.m11 * (du - w[0]) - p.m22 * vv * r + p.Xuu * uu * abs(uu),
-            p.m22 * (dv - w[1]) + p.m11 * uu * r + p.Yvv * vv * abs(vv),
-            p.m33 * (dr - w[2]) + (p.m22 - p.m11) * uu * vv + p.Nrr * r * abs(r),
-        ])
+        du = c * v0 + s * v1 + r * vv
+        dv = -s * v0 + c * v1 - r * uu
+        dr = v2
+        w0, w1, w2 = cols(est.w)
+        return stack_last(
+            p.m11 * (du - w0) - p.m22 * vv * r + p.Xuu * uu * abs(uu),
+            p.m22 * (dv - w1) + p.m11 * uu * r + p.Yvv * vv * abs(vv),
+            p.m33 * (dr - w2) + (p.m22 - p.m11) * uu * vv + p.Nrr * r * abs(r),
+        )
 
     def flat_rates(self, x, u, est: Estimate) -> np.ndarray:
-        """(X'', Y'', psi'') that input ``u`` produces at state ``x`` with ``est.w`` — the
-        inverse of :meth:`flat_input`, used to keep the input continuous at events."""
-        X, uu, Y, vv, psi, r = x
-        c, s = math.cos(psi), math.sin(psi)
-        du, dv, dr = body_accel(self.p, uu, vv, r, u[0], u[1], u[2])
-        du, dv, dr = du + est.w[0], dv + est.w[1], dr + est.w[2]
+        """(X'', Y'', psi'') (..., 3) that input ``u`` (..., 3) produces at state ``x``
+        (..., 6) with ``est.w`` — the inverse of :meth:`flat_input`, used to keep the input
+        continuous at events."""
+        X, uu, Y, vv, psi, r = cols(x)
+        c, s = cos_sin(psi)
+        u1, u2, u3 = cols(u)
+        w0, w1, w2 = cols(est.w)
+        du, dv, dr = body_accel(self.p, uu, vv, r, u1, u2, u3)
+        du, dv, dr = du + w0, dv + w1, dr + w2
         # d/dt R(psi) (u, v) = R (u', v') + r (-Y', X')
-        return np.array([c * du - s * dv - r * (s * uu + c * vv),
-                         s * du + c * dv + r * (c * uu - s * vv), dr])
+        return stack_last(c * du - s * dv - r * (s * uu + c * vv),
+                          s * du + c * dv + r * (c * uu - s * vv), dr)
 
 
 class UCATPlant(Plant):
