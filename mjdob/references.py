@@ -4,6 +4,11 @@ A reference is a callable ``r.derivatives(t, order)`` returning an array of shap
 ``(order + 1, m)``: row i is the i-th time derivative of the m reference signals.
 References are built from their parameters alone (``build(params) -> Reference``); the
 plant modules register which ones a plant can track.
+
+Batches: ``type(r).stack(refs)`` makes one reference of ``B`` members whose parameters
+differ (arrays with a leading ``B`` axis); its ``derivatives(t, order)`` gives
+``(B, order + 1, m)`` at the shared time ``t``, member b equal to what member b alone
+gives.
 """
 from __future__ import annotations
 
@@ -11,50 +16,100 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from math import factorial
+from typing import Sequence
 
 import numpy as np
 
 from .errors import ConfigError
+from .signals import StackError, _same_type, stack_params, take_params
 
 
 class Reference(ABC):
+    """Base class: ``derivatives(t, order)`` and ``r(t)``; ``stack`` / ``take`` for
+    batches."""
+
     @abstractmethod
     def derivatives(self, t: float, order: int) -> np.ndarray:
-        """Rows r, r', ..., r^(order) at time ``t``; shape (order + 1, m)."""
+        """Rows r, r', ..., r^(order) at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time, s (shared by every member of a batch).
+        order : int
+            Highest derivative.
+
+        Returns
+        -------
+        (..., order + 1, m) array
+            ``(order + 1, m)`` for one reference, ``(B, order + 1, m)`` for a stacked one.
+        """
 
     def __call__(self, t: float) -> np.ndarray:
-        return self.derivatives(t, 0)[0]
+        """r(t), (..., m)."""
+        return self.derivatives(t, 0)[..., 0, :]
+
+    @classmethod
+    def stack(cls, refs: Sequence["Reference"]) -> "Reference":
+        """One reference of ``B`` members (see the module docstring)."""
+        raise StackError(f"{cls.__name__}: no stacking")
+
+    def take(self, idx) -> "Reference":
+        """Members ``idx`` of a stacked reference (an int gives a single one)."""
+        raise StackError(f"{type(self).__name__}: no stacking")
 
 
-def quintic_coefficients(y0: float, y1: float, duration: float) -> np.ndarray:
-    """Coefficients c0..c5 of the rest-to-rest quintic from y0 to y1 in ``duration`` s."""
+def quintic_coefficients(y0, y1, duration) -> np.ndarray:
+    """Coefficients c0..c5 of the rest-to-rest quintic from y0 to y1 in ``duration`` s:
+    (6,), or (..., 6) for array arguments."""
     d = y1 - y0
     T = duration
-    return np.array([y0, 0.0, 0.0, 10 * d / T**3, -15 * d / T**4, 6 * d / T**5])
+    vals = (y0, 0.0, 0.0, 10 * d / T**3, -15 * d / T**4, 6 * d / T**5)
+    if np.ndim(d) == 0:
+        return np.array(vals)
+    return np.stack(np.broadcast_arrays(*vals), axis=-1)
 
 
-def derivative_coefficients(coeffs, order: int) -> list[list[float]]:
-    """Coefficients (lowest power first) of p, p', ..., p^(order) for p = sum c_j s^j."""
-    n = len(coeffs)
-    return [[float(coeffs[j]) * factorial(j) / factorial(j - i) for j in range(i, n)]
+def derivative_coefficients(coeffs, order: int) -> list[list]:
+    """Coefficients (lowest power first) of p, p', ..., p^(order) for p = sum c_j s^j.
+
+    ``coeffs`` is (n,) (the lists hold floats) or (..., n) (they hold (...,) arrays)."""
+    c = np.asarray(coeffs, float)
+    n = c.shape[-1]
+    if c.ndim == 1:
+        return [[float(c[j]) * factorial(j) / factorial(j - i) for j in range(i, n)]
+                for i in range(order + 1)]
+    return [[c[..., j] * factorial(j) / factorial(j - i) for j in range(i, n)]
             for i in range(order + 1)]
 
 
-def _horner(c: list[float], s: float) -> float:
+def _horner(c: list, s):
     acc = 0.0
     for cj in reversed(c):
         acc = acc * s + cj
     return acc
 
 
-def polynomial_derivatives(coeffs, s: float, order: int) -> np.ndarray:
-    """Values of p, p', ..., p^(order) of sum c_j s^j at ``s``."""
-    return np.array([_horner(c, s) for c in derivative_coefficients(coeffs, order)])
+def polynomial_derivatives(coeffs, s, order: int) -> np.ndarray:
+    """Values of p, p', ..., p^(order) of sum c_j s^j at ``s``: (order + 1,), or
+    (..., order + 1) for (..., n) coefficients."""
+    vals = [_horner(c, s) for c in derivative_coefficients(coeffs, order)]
+    if np.ndim(coeffs) <= 1 and np.ndim(s) == 0:
+        return np.array(vals)
+    return np.stack(np.broadcast_arrays(*vals), axis=-1)
 
 
 @dataclass(frozen=True)
 class Quintic(Reference):
-    """Rest-to-rest quintic from ``start`` to ``end`` over [0, duration], then constant."""
+    """Rest-to-rest quintic from ``start`` to ``end`` over [0, duration], then constant.
+
+    Parameters
+    ----------
+    start, end : float or (B,) array
+        Values at t = 0 and t >= duration (the controlled signal's unit).
+    duration : float or (B,) array
+        Length of the move, s.
+    """
 
     start: float
     end: float
@@ -63,8 +118,11 @@ class Quintic(Reference):
     def __post_init__(self):
         c = quintic_coefficients(self.start, self.end, self.duration)
         object.__setattr__(self, "_dc", derivative_coefficients(c, 5))
+        object.__setattr__(self, "_batch", np.ndim(self.start) > 0)
 
     def derivatives(self, t: float, order: int) -> np.ndarray:
+        if self._batch:
+            return self._derivatives_batch(t, order)
         out = np.zeros((order + 1, 1))
         if t >= self.duration:
             out[0, 0] = self.end
@@ -74,15 +132,50 @@ class Quintic(Reference):
             out[i, 0] = _horner(self._dc[i], s)
         return out
 
+    def _derivatives_batch(self, t: float, order: int) -> np.ndarray:
+        dur = np.asarray(self.duration)
+        out = np.zeros(dur.shape + (order + 1, 1))
+        past = t >= dur
+        # members past the end are evaluated at their end (then replaced): no overflow
+        s = np.minimum(max(t, 0.0), dur)
+        for i in range(min(order, 5) + 1):
+            out[..., i, 0] = np.where(past, 0.0, _horner(self._dc[i], s))
+        out[..., 0, 0] = np.where(past, self.end, out[..., 0, 0])
+        return out
+
+    @classmethod
+    def stack(cls, refs):
+        refs = _same_type(cls, refs)
+        return cls(*(np.array([getattr(r, f) for r in refs], float)
+                     for f in ("start", "end", "duration")))
+
+    def take(self, idx):
+        return type(self)(*(np.asarray(getattr(self, f))[idx]
+                            for f in ("start", "end", "duration")))
+
 
 @dataclass(frozen=True)
 class Constant(Reference):
+    """Constant references ``value`` (m,), or (B, m) when stacked."""
+
     value: tuple[float, ...]
 
     def derivatives(self, t: float, order: int) -> np.ndarray:
-        out = np.zeros((order + 1, len(self.value)))
-        out[0] = self.value
+        v = np.asarray(self.value, float)
+        out = np.zeros(v.shape[:-1] + (order + 1, v.shape[-1]))
+        out[..., 0, :] = v
         return out
+
+    @classmethod
+    def stack(cls, refs):
+        refs = _same_type(cls, refs)
+        try:
+            return cls(np.array([np.asarray(r.value, float) for r in refs]))
+        except ValueError:
+            raise StackError("Constant: members differ in the number of signals") from None
+
+    def take(self, idx):
+        return type(self)(np.asarray(self.value, float)[idx])
 
 
 @dataclass(frozen=True)
@@ -92,7 +185,18 @@ class Stack(Reference):
     parts: tuple[Reference, ...]
 
     def derivatives(self, t: float, order: int) -> np.ndarray:
-        return np.hstack([p.derivatives(t, order) for p in self.parts])
+        return np.concatenate([p.derivatives(t, order) for p in self.parts], axis=-1)
+
+    @classmethod
+    def stack(cls, refs):
+        refs = _same_type(cls, refs)
+        if any(len(r.parts) != len(refs[0].parts) for r in refs):
+            raise StackError("Stack: members differ in their number of parts")
+        return cls(tuple(type(ps[0]).stack(list(ps))
+                         for ps in zip(*(r.parts for r in refs))))
+
+    def take(self, idx):
+        return type(self)(tuple(p.take(idx) for p in self.parts))
 
 
 @dataclass(frozen=True)
@@ -120,14 +224,45 @@ class CircleParams:
 
 class Circle(Reference):
     """Reference for a planar pose (X, Y, psi): a circle for (X, Y) and a quintic for psi,
-    with analytic derivatives (rows r, r', ..)."""
+    with analytic derivatives (rows r, r', ..).
+
+    Parameters
+    ----------
+    p : CircleParams
+        Or stacked parameters (:func:`~mjdob.signals.stack_params`): ``(B,)`` fields and
+        ``center`` (B, 2).
+    """
 
     def __init__(self, p: CircleParams):
         self.p = p
         self.psi = Quintic(p.psi_start, p.psi_end, p.psi_duration)
+        self._batch = np.ndim(p.radius) > 0
+        self._scale: dict[int, np.ndarray] = {}
+
+    def _amplitude(self, k: int) -> np.ndarray:
+        """radius * omega**k per member, with each member's own scalar power (as the
+        single reference computes it)."""
+        a = self._scale.get(k)
+        if a is None:
+            a = np.array([r * o**k for r, o in zip(np.asarray(self.p.radius).tolist(),
+                                                    np.asarray(self.p.omega).tolist())])
+            self._scale[k] = a
+        return a
 
     def derivatives(self, t: float, order: int) -> np.ndarray:
         p = self.p
+        if self._batch:
+            out = np.empty(np.shape(p.radius) + (order + 1, 3))
+            th = p.phase + p.omega * t
+            for k in range(order + 1):
+                a = self._amplitude(k)
+                out[..., k, 0] = a * np.cos(th + k * math.pi / 2)
+                out[..., k, 1] = a * np.sin(th + k * math.pi / 2)
+            center = np.asarray(p.center)
+            out[..., 0, 0] += center[..., 0]
+            out[..., 0, 1] += center[..., 1]
+            out[..., :, 2] = self.psi.derivatives(t, order)[..., 0]
+            return out
         out = np.empty((order + 1, 3))
         th = p.phase + p.omega * t
         for k in range(order + 1):
@@ -139,3 +274,11 @@ class Circle(Reference):
         out[0, 1] += p.center[1]
         out[:, 2] = self.psi.derivatives(t, order)[:, 0]
         return out
+
+    @classmethod
+    def stack(cls, refs):
+        refs = _same_type(cls, refs)
+        return cls(stack_params([r.p for r in refs]))
+
+    def take(self, idx):
+        return type(self)(take_params(self.p, idx))
