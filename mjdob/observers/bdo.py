@@ -13,18 +13,62 @@ Discrete form used at each controller tick (u held over the period T)::
 
 so that ``w0_hat`` moves by ``L_0 (x_k - x_{k-1} - T (F + g2 w0_hat))`` — the part of the
 measured state increment the nominal model does not explain.
+
+All k chains are advanced as one block-matrix step: with ``z = (z_0, ..., z_{k-1})`` and
+``w_hat = (w0_hat, ..., w_{k-1}_hat)`` flattened to ``k*rho``, the gains stacked into
+``L_stack = [L_0; ...; L_{k-1}]`` (k*rho, n) and ``S`` the shift matrix (identity blocks
+above the diagonal, ``(S w_hat)_i = w_{i+1}_hat``, zero for the last chain)::
+
+    z     <- z + T (-L_stack (F + g2 w0_hat) + S w_hat)
+    w_hat  = z + L_stack x
+
+A leading batch axis broadcasts through every step: ``BDO.stack(observers)`` gives one
+observer of B members whose gains (B, k*rho, n), ``g2`` (B, n, rho) and initial estimates
+differ; it is then reset and updated with (B, n) measurements.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..errors import ConfigError
-from ..signals import NominalModel, Signals
+from ..signals import Batchable, NominalModel, Signals, matvec
 from .base import Estimate, Observer
 from .gains import bdo_error_matrix, bdo_gains
 
 
-class BDO(Observer):
+def shift_matrix(k: int, rho: int) -> np.ndarray:
+    """S (k*rho, k*rho): ``(S v)_i = v_{i+1}`` for chains i < k-1, zero for the last."""
+    return np.eye(k * rho, k=rho)
+
+
+class BDO(Batchable, Observer):
+    """Generalized BDO (4) of order k with constant gains.
+
+    Parameters
+    ----------
+    nominal : NominalModel
+        Needs a constant ``g2`` (n, rho) of full column rank.
+    poles : sequence of k complex
+        Error poles of eq. (6), 1/s (the same for every channel).
+    order : int
+        k: estimates w, w', ..., w^(k-1).
+    x0 : (k*rho,) array, optional
+        Initial estimates (w, w', ... per channel); zeros when omitted.
+
+    Attributes
+    ----------
+    L_stack : (k*rho, n) array
+        ``[L_0; ...; L_{k-1}]``; ``(B, k*rho, n)`` when stacked.
+    L : (k, rho, n) array
+        The same gains per chain (a view).
+    S : (k*rho, k*rho) array
+        Shift matrix of the chain of derivative estimates (shared by a batch).
+    z, w_hat : (..., k, rho) arrays
+        Observer state and estimates after ``reset``.
+    """
+
+    _batched = ("nominal", "g2", "L_stack", "error_matrix", "x0", "z", "w_hat", "x_prev")
+
     def __init__(self, nominal: NominalModel, poles, order: int, x0=None):
         if nominal.g2 is None:
             raise ConfigError("observer.type: 'bdo' needs a nominal model with constant g2 "
@@ -36,8 +80,10 @@ class BDO(Observer):
         self.g2 = np.asarray(nominal.g2, float)
         self.n, self.rho = self.g2.shape
         self.k = order
-        self.L = bdo_gains(self.g2, poles)
-        self.error_matrix = bdo_error_matrix(self.L, self.g2)
+        gains = bdo_gains(self.g2, poles)
+        self.L_stack = np.concatenate(gains, axis=0)
+        self.S = shift_matrix(order, self.rho)
+        self.error_matrix = bdo_error_matrix(gains, self.g2)
         self.x0 = np.zeros(self.rho * order) if x0 is None else np.asarray(x0, float)
         if self.x0.size != self.rho * order:
             raise ConfigError(f"observer.x0: expected {self.rho * order} initial estimates "
@@ -49,37 +95,50 @@ class BDO(Observer):
             labels += [f"{lab}_hat{suffix}" for lab in d.labels]
             units += [u if i == 0 else f"{u}/s^{i}" if i > 1 else f"{u}/s" for u in d.units]
         self.signals = Signals(tuple(labels), tuple(units))
+        self._zero_w = np.zeros(self.rho)
+
+    @property
+    def L(self) -> np.ndarray:
+        """Gains per chain, (k, rho, n) (``(B, k, rho, n)`` when stacked)."""
+        return self.L_stack.reshape(self.L_stack.shape[:-2] + (self.k, self.rho, self.n))
 
     def _drift(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        return self.nominal.dynamics(x, u, np.zeros(self.rho))
+        return self.nominal.dynamics(x, u, self._zero_w)
+
+    def _chains(self, flat: np.ndarray) -> np.ndarray:
+        return flat.reshape(flat.shape[:-1] + (self.k, self.rho))
 
     def reset(self, y0, u0):
+        """Start from the first measurement ``y0`` (..., n): ``z = w_hat(0) - L_stack y0``."""
         y0 = np.asarray(y0, float)
-        if y0.size != self.n:
+        if y0.shape[-1:] != (self.n,):
             raise ConfigError(f"observer.type: 'bdo' needs the full state measured ({self.n} "
-                              f"values), but the plant measures {y0.size}")
-        w0 = self.x0.reshape(self.k, self.rho)
+                              f"values), but the plant measures {y0.shape[-1] if y0.ndim else 1}")
+        w0 = np.broadcast_to(self.x0, np.broadcast_shapes(self.x0.shape,
+                                                          y0.shape[:-1] + (self.k * self.rho,)))
         # hat(w^(i)) = z_i + L_i x  =>  z_i = hat(w^(i)) - L_i x
-        self.z = np.array([w0[i] - self.L[i] @ y0 for i in range(self.k)])
+        self.z = self._chains(w0 - matvec(self.L_stack, y0))
         self.x_prev = y0.copy()
-        self.w_hat = w0.copy()
+        self.w_hat = self._chains(w0.copy())
 
     def update(self, y, u, dt):
+        """One tick of the block step (module docstring): ``y`` (..., n) measured at the
+        end, ``u`` (..., m) held over the ``dt`` s since the last tick."""
         x = np.asarray(y, float)
         F = 0.5 * (self._drift(self.x_prev, u) + self._drift(x, u))
-        innov = F + self.g2 @ self.w_hat[0]
-        z = self.z.copy()
-        for i in range(self.k):
-            dz = -self.L[i] @ innov
-            if i + 1 < self.k:
-                dz = dz + self.w_hat[i + 1]
-            z[i] = self.z[i] + dt * dz
-        self.z = z
-        self.w_hat = np.array([z[i] + self.L[i] @ x for i in range(self.k)])
-        self.x_prev = x
+        w_hat = self.w_hat.reshape(self.w_hat.shape[:-2] + (self.k * self.rho,))
+        innov = F + matvec(self.g2, w_hat[..., :self.rho])
+        z = self.z.reshape(w_hat.shape)
+        z = z + dt * (-matvec(self.L_stack, innov) + matvec(self.S, w_hat))
+        w_new = z + matvec(self.L_stack, x)
+        # assigned last: a step that raises leaves the observer as it was
+        self.z, self.w_hat, self.x_prev = self._chains(z), self._chains(w_new), x
 
     def estimate(self) -> Estimate:
-        return Estimate(w=self.w_hat[0].copy(), derivatives=tuple(self.w_hat[1:].copy()))
+        """``Estimate(w (..., rho), derivatives (w', ...) each (..., rho))``."""
+        w = self.w_hat
+        return Estimate(w=w[..., 0, :].copy(),
+                        derivatives=tuple(w[..., i, :].copy() for i in range(1, self.k)))
 
 
 def build_bdo(spec, nominal: NominalModel) -> BDO:
