@@ -20,6 +20,13 @@ The nominal model supplies, besides ``flat_outputs`` and ``flat_input`` (see
 :mod:`mjdob.controllers.flatness`): ``flat_orders`` (relative degrees), ``flat_state(ys,
 est)`` (phi_x, relations (13)/(16)) and ``flat_rates(x, u, est)`` (the highest derivatives
 of the flat outputs that input ``u`` gives at state ``x``; the inverse of ``flat_input``).
+
+Every output's plan is computed at once: the coefficients of all outputs are one array
+(..., n_out, r_max + 1) (zero-padded for outputs of lower degree), and a leading batch
+axis broadcasts through it. ``EventFlatness.stack(controllers)`` makes one controller of
+B members whose K, eps, estimate use, nominal parameters and references differ; events are
+per member (a mask): a member replans only where its own deviation exceeds its own eps,
+and the ``events`` estimate use latches per member.
 """
 from __future__ import annotations
 
@@ -29,9 +36,9 @@ from typing import Callable
 import numpy as np
 
 from ..errors import ConfigError
-from ..signals import ESTIMATE_USES, ControlOutput, Estimate
+from ..signals import ESTIMATE_USES, Batchable, ControlOutput, Estimate, stack_last
 from .base import Controller
-from .flatness import zero_estimate
+from .flatness import use_mask, zero_estimate
 
 
 def fit_plan(e: np.ndarray, K: float) -> np.ndarray:
@@ -55,11 +62,115 @@ def plan_derivatives(a: np.ndarray, K: float, s: float, order: int) -> np.ndarra
                      for j in range(order + 1)])
 
 
-class EventFlatness(Controller):
+def neg_powers(K: np.ndarray, top: int) -> np.ndarray:
+    """``(-K)**m`` for m = 0..top, (..., top + 1), each by the scalar power of one element
+    (numpy's array power may differ from it in the last bit)."""
+    K = np.asarray(K, float)
+    flat = [[(-k) ** m for m in range(top + 1)] for k in K.reshape(-1)]
+    return np.array(flat, float).reshape(K.shape + (top + 1,))
+
+
+def fit_plans(E: np.ndarray, powK: np.ndarray) -> np.ndarray:
+    """:func:`fit_plan` for every output (and member) at once.
+
+    Parameters
+    ----------
+    E : (..., n_out, r + 1) array
+        Initial values e_j of each plan's derivatives (flat outputs' units per s^j).
+    powK : (..., n_out, >= r + 1) array
+        ``(-K_i)**m`` (:func:`neg_powers`).
+
+    Returns
+    -------
+    (..., n_out, r + 1) array
+        Coefficients a_0..a_r of each output's polynomial (the same numbers
+        :func:`fit_plan` gives output by output).
+    """
+    n = E.shape[-1]
+    dp = []
+    for j in range(n):
+        acc = 0
+        for l in range(j):
+            acc = acc + comb(j, l) * dp[l] * powK[..., j - l]
+        dp.append(E[..., j] - acc)
+    return np.stack([dp[j] / factorial(j) for j in range(n)], axis=-1)
+
+
+def derivative_table(a: np.ndarray, order: int) -> list[list[np.ndarray]]:
+    """Coefficients (lowest power first) of p, p', ..., p^(order) of every polynomial in
+    ``a`` (..., n): as :func:`mjdob.references.derivative_coefficients`, per element."""
+    n = a.shape[-1]
+    return [[a[..., j] * factorial(j) / factorial(j - i) for j in range(i, n)]
+            for i in range(order + 1)]
+
+
+def plan_values(dc: list, K: np.ndarray, powK: np.ndarray, s, order: int) -> np.ndarray:
+    """:func:`plan_derivatives` for every output (and member) at once.
+
+    Parameters
+    ----------
+    dc : list
+        :func:`derivative_table` of the coefficients, at least ``order + 1`` rows.
+    K : (..., n_out) array
+        Decay rates, 1/s.
+    powK : (..., n_out, >= order + 1) array
+        ``(-K)**m``.
+    s : float or (...,) array
+        Time since each member's event, s.
+    order : int
+
+    Returns
+    -------
+    (..., n_out, order + 1) array
+        ``(p e^{-K s})^(j)``, j = 0..order.
+    """
+    s_ = s if np.ndim(s) == 0 else np.asarray(s)[..., None]
+    dp = []
+    for i in range(order + 1):
+        acc = 0.0
+        for cj in reversed(dc[i]):
+            acc = acc * s_ + cj
+        dp.append(acc)
+    ex = np.exp(-K * s_)
+    out = np.empty(np.broadcast_shapes(np.shape(ex), powK.shape[:-1]) + (order + 1,))
+    for j in range(order + 1):
+        acc = 0
+        for l in range(j + 1):
+            acc = acc + comb(j, l) * dp[l] * powK[..., j - l]
+        out[..., j] = acc * ex
+    return out
+
+
+class EventFlatness(Batchable, Controller):
     """Eqs. (19)-(20) on every flat output of ``nominal``.
 
-    ``state_from(y, est) -> x`` gives the nominal model's state from the measurement.
+    Parameters
+    ----------
+    nominal : NominalModel
+        ``flat_orders``, ``flat_outputs``, ``flat_state``, ``flat_input``, ``flat_rates``.
+    reference : Reference
+        References of the flat outputs.
+    K : float or (n_out,) array
+        Decay rates K_i of eq. (19), 1/s ((B, n_out) when stacked).
+    eps : float
+        Event threshold on ``||y - y_r||`` in the flat outputs' units ((B,) when stacked).
+    use_estimate : {"none", "continuous", "events"}
+        Table 5 ((B,) array of them when stacked).
+    state_from : callable ``(y (..., p), est) -> x (..., n)``, optional
+        The nominal model's state from the measurement (default: ``y`` itself).
+
+    Attributes
+    ----------
+    coeffs : (..., n_out, r_max + 1) array
+        The current plan's polynomial coefficients (after ``reset``).
+    t_e : float or (B,) array
+        Time of each member's last event, s.
+    deviation : float or (B,) array
+        ``||y - y_r||`` at the last step.
     """
+
+    _batched = ("nominal", "reference", "K", "eps", "use", "_powK", "u_prev", "latched",
+                "coeffs", "_dc", "t_e", "deviation")
 
     def __init__(self, nominal, reference, K, eps: float, use_estimate: str,
                  state_from: Callable[[np.ndarray, Estimate], np.ndarray] | None = None):
@@ -74,59 +185,124 @@ class EventFlatness(Controller):
             raise ConfigError(f"controller.eps: must be > 0, got {eps}")
         self.nominal, self.reference = nominal, reference
         self.K, self.eps, self.use = K, float(eps), use_estimate
-        self.state_from = state_from or (lambda y, est: np.asarray(y, float))
+        self.state_from = state_from or _measured_state
         self.rmax = max(self.orders)
+        self._powK = neg_powers(K, self.rmax)
+        orders = np.array(self.orders)
+        #: which padded coefficients exist (None: every output has degree r_max)
+        self._degree_mask = (None if np.all(orders == self.rmax) else
+                             np.arange(self.rmax + 1) <= orders[:, None])
 
     # ---- planning ------------------------------------------------------------------------
-    def _estimate(self, est: Estimate) -> Estimate:
-        if self.use == "none":
-            return zero_estimate(est)
-        if self.use == "events":
-            return self.latched
-        return est
+    def _select(self, est: Estimate, latched: Estimate) -> Estimate:
+        """The estimate in use per member: zero (none), the latched one (events) or the
+        latest (continuous)."""
+        use = self.use
+        if isinstance(use, str):
+            if use == "none":
+                return zero_estimate(est)
+            return latched if use == "events" else est
+        zero = zero_estimate(est)
+        return est.where(use_mask(use, "continuous"),
+                         latched.where(use_mask(use, "events"), zero))
 
-    def _replan(self, t: float, x: np.ndarray, est: Estimate) -> None:
-        """Eq. (20): the plan starts at the measured outputs and the current input."""
+    def _estimate(self, est: Estimate) -> Estimate:
+        return self._select(est, self.latched)
+
+    def _fit(self, t: float, x: np.ndarray, est: Estimate) -> np.ndarray:
+        """Eq. (20): coefficients of plans that start at the measured outputs and the
+        current input, (..., n_out, r_max + 1)."""
         ys = self.nominal.flat_outputs(x, est)
         top = self.nominal.flat_rates(x, self.u_prev, est)
         R = self.reference.derivatives(t, self.rmax)
-        self.t_e = t
-        self.coeffs = []
+        batch = np.broadcast_shapes(np.shape(top)[:-1], R.shape[:-2])
+        E = np.zeros(batch + (len(self.orders), self.rmax + 1))
         for i, r in enumerate(self.orders):
-            e = np.append(ys[i][:r], top[i]) - R[: r + 1, i]
-            self.coeffs.append(fit_plan(e, self.K[i]))
+            E[..., i, :r] = ys[i][..., :r] - R[..., :r, i]
+            E[..., i, r] = top[..., i] - R[..., r, i]
+        a = fit_plans(E, self._powK)
+        if self._degree_mask is not None:
+            a = np.where(self._degree_mask, a, 0.0)
+        return a
+
+    def _planned(self, t: float, order: int, dc=None, t_e=None, coeffs=None) -> np.ndarray:
+        """Planned y_ir and derivatives up to ``order`` for every output,
+        (..., n_out, order + 1), from the current plan or the one given."""
+        if dc is None:
+            dc, t_e, coeffs = self._dc, self.t_e, self.coeffs
+        if order > self.rmax:
+            dc, powK = derivative_table(coeffs, order), neg_powers(self.K, order)
+        else:
+            powK = self._powK
+        P = plan_values(dc, self.K, powK, t - t_e, order)
+        R = self.reference.derivatives(t, order)
+        return P + np.swapaxes(R[..., :order + 1, :len(self.orders)], -1, -2)
 
     def planned(self, t: float, order: int | None = None) -> list[np.ndarray]:
-        """Planned y_ir and its derivatives up to ``order`` (default r_i) at ``t``."""
-        R = self.reference.derivatives(t, self.rmax if order is None else order)
-        out = []
-        for i, r in enumerate(self.orders):
-            k = r if order is None else order
-            out.append(plan_derivatives(self.coeffs[i], self.K[i], t - self.t_e, k)
-                       + R[: k + 1, i])
-        return out
+        """Planned y_ir and its derivatives up to ``order`` (default r_i) at ``t``: one
+        (..., k + 1) array per output."""
+        P = self._planned(t, self.rmax if order is None else order)
+        return [P[..., i, :(r if order is None else order) + 1]
+                for i, r in enumerate(self.orders)]
+
+    def _input(self, t: float, w: Estimate, dc, t_e, coeffs) -> np.ndarray:
+        P = self._planned(t, self.rmax, dc, t_e, coeffs)
+        yr = [P[..., i, :r + 1] for i, r in enumerate(self.orders)]
+        xr = self.nominal.flat_state(yr, w)
+        v = stack_last(*(P[..., i, r] for i, r in enumerate(self.orders)))
+        return self.nominal.flat_input(xr, v, w)
 
     # ---- Controller interface ------------------------------------------------------------
     def reset(self, t, y, est):
-        self.u_prev = np.zeros(len(self.nominal.inputs))  # at rest before the start
-        self.latched = est if self.use == "events" else zero_estimate(est)
-        self._replan(t, self.state_from(np.asarray(y, float), est), self._estimate(est))
-        self.deviation = 0.0
+        """First plan from the initial state, at rest (input zero); not an event."""
+        y = np.asarray(y, float)
+        x = self.state_from(y, est)
+        batch = np.shape(x)[:-1]
+        self.u_prev = np.zeros(batch + (len(self.nominal.inputs),))  # at rest before the start
+        use = self.use
+        if isinstance(use, str):
+            self.latched = est if use == "events" else zero_estimate(est)
+        else:
+            self.latched = est.where(use_mask(use, "events"), zero_estimate(est))
+        self.coeffs = self._fit(t, x, self._estimate(est))
+        self._dc = derivative_table(self.coeffs, self.rmax)
+        self.t_e = t if not batch else np.full(batch, float(t))
+        self.deviation = 0.0 if not batch else np.zeros(batch)
 
     def step(self, t, y, est):
+        """Eqs. (19)-(20) at ``t`` (s) for measurements ``y`` (..., p): ``u`` (..., m) and
+        whether (each member) replanned. Nothing changes if it raises."""
         x = self.state_from(np.asarray(y, float), est)
-        plan = self.planned(t, 0)
-        meas = [ys[0] for ys in self.nominal.flat_outputs(x, est)]
-        self.deviation = float(np.linalg.norm([m - p[0] for m, p in zip(meas, plan)]))
-        event = self.deviation > self.eps
-        if event:
-            if self.use == "events":
-                self.latched = est
-            self._replan(t, x, self._estimate(est))
-        w = self._estimate(est)
-        yr = self.planned(t)
-        xr = self.nominal.flat_state(yr, w)
-        u = self.nominal.flat_input(xr, np.array([yr[i][r] for i, r in enumerate(self.orders)]),
-                                    w)
+        plan = self._planned(t, 0)[..., 0]
+        meas = stack_last(*(ys[..., 0] for ys in self.nominal.flat_outputs(x, est)))
+        d = meas - plan
+        if d.ndim == 1:
+            deviation = float(np.sqrt(d @ d))
+            event = deviation > self.eps
+        else:
+            deviation = np.sqrt((d[..., None, :] @ d[..., :, None])[..., 0, 0])
+            event = deviation > self.eps
+        latched, coeffs, dc, t_e = self.latched, self.coeffs, self._dc, self.t_e
+        if np.ndim(event) == 0:
+            if event:
+                if isinstance(self.use, str) and self.use == "events":
+                    latched = est
+                coeffs = self._fit(t, x, self._select(est, latched))
+                dc, t_e = derivative_table(coeffs, self.rmax), t
+        elif event.any():
+            latched = est.where(event & use_mask(self.use, "events"), latched)
+            new = self._fit(t, x, self._select(est, latched))
+            coeffs = np.where(event[..., None, None], new, coeffs)
+            dc = derivative_table(coeffs, self.rmax)
+            t_e = np.where(event, float(t), t_e)
+        w = self._select(est, latched)
+        u = self._input(t, w, dc, t_e, coeffs)
+        self.deviation, self.latched, self.coeffs, self._dc, self.t_e = \
+            deviation, latched, coeffs, dc, t_e
         self.u_prev = u
-        return ControlOutput(u, bool(event))
+        return ControlOutput(u, bool(event) if np.ndim(event) == 0 else event)
+
+
+def _measured_state(y, est):
+    """The default ``state_from``: the measurement is the nominal state."""
+    return np.asarray(y, float)
