@@ -263,8 +263,9 @@ def _take_array(a, idx):
 
 def stack_params(params: Sequence[Any]) -> Any:
     """One parameter dataclass for ``B`` members: numeric fields become arrays with a
-    leading ``B`` axis (a tuple field of length q becomes ``(B, q)``); other fields (names,
-    options) must agree and are kept.
+    leading ``B`` axis (a tuple field of length q becomes ``(B, q)``); a string option is
+    kept where all members agree, else it becomes a (B,) array of strings; any other field
+    must agree and is kept.
 
     Parameters
     ----------
@@ -287,6 +288,9 @@ def stack_params(params: Sequence[Any]) -> Any:
             except ValueError:
                 raise StackError(f"stack_params: {type(p0).__name__}.{f.name} differs in "
                                  "length between members") from None
+        elif all(isinstance(v, str) for v in vals):
+            if any(v != vals[0] for v in vals):
+                changes[f.name] = np.array(vals)   # an option per member, e.g. the engine
         elif any(not _equal(v, vals[0]) for v in vals):
             raise StackError(f"stack_params: {type(p0).__name__}.{f.name} must agree between "
                              f"members (got {vals[0]!r} and others)")

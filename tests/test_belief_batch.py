@@ -127,8 +127,11 @@ def test_stacked_nominal_model_gives_each_member_its_own_numbers(kind, rng):
 def test_models_of_other_types_or_options_do_not_stack():
     with pytest.raises(StackError, match="other types"):
         HVACModel.stack([HVACModel(HVACParams()), AMBModel(AMBParams())])
-    with pytest.raises(StackError, match="engine"):
-        AMBModel.stack([AMBModel(AMBParams()), AMBModel(AMBParams(engine="ode"))])
+    # a truth-side option the nominal model does not use may differ: kept per member
+    mixed = AMBModel.stack([AMBModel(AMBParams()), AMBModel(AMBParams(engine="ode"))])
+    assert mixed.p.engine.tolist() == ["mujoco", "ode"]
+    with pytest.raises(StackError, match="differs in length"):
+        UCATModel.stack([UCATModel(UCATParams()), UCATModel(UCATParams(x0=(0.0,) * 5))])
 
     class Plain(NominalModel):   # not declared batchable
         state = inputs = disturbance = Signals((), ())
