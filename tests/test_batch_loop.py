@@ -10,7 +10,9 @@ import pytest
 
 import mjdob
 from mjdob.batch_loop import run_loop_batch, supports_batch
+from mjdob.controllers.base import Controller
 from mjdob.observers.base import Estimate, Observer
+from mjdob.signals import Batchable, ControlOutput
 from mjdob.sim import build
 
 #: horizons that keep each batch to a few seconds on a loaded machine
@@ -145,8 +147,7 @@ def test_kept_rows_count_every_event():
 class _Plain(Observer):
     """An observer with no batch support (a user's own, say)."""
 
-    from mjdob.signals import Signals
-    signals = Signals(("w_hat",), ("1",))
+    signals = mjdob.signals.Signals(("w_hat",), ("1",))
 
     def reset(self, y0, u0):
         self.w = np.zeros(3)
@@ -184,3 +185,43 @@ def test_members_must_run_in_lockstep():
     finally:
         for p in parts:
             p.plant.close()
+
+
+class _Push(Batchable, Controller):
+    """A constant push ``gain`` (per member): a finite one, one the toy plant cannot take
+    (it raises in its step), and NaN (a non-finite input)."""
+
+    _batched = ("gain",)
+
+    def __init__(self, gain: float):
+        self.gain = gain
+
+    def reset(self, t, y, est):
+        pass
+
+    def step(self, t, y, est):
+        return ControlOutput(np.asarray(self.gain)[..., None] * np.ones(np.shape(y)[:-1] + (1,)))
+
+
+def test_non_finite_inputs_and_plant_errors_fail_their_member_only():
+    from toy_plant import toy_spec
+
+    from mjdob.scenario import from_spec
+    from mjdob.sim import finish, run_loop
+    gains = [0.5, 1e7, float("nan"), -0.25]
+    scs = [from_spec(toy_spec(observer={"type": "none"}, horizon=0.3, seed=i))
+           for i in range(len(gains))]
+    parts = [build(sc) for sc in scs]
+    for p, g in zip(parts, gains):
+        p.controller = _Push(g)
+    results = run_loop_batch(scs, parts)
+    singles = []
+    for sc, g in zip(scs, gains):
+        p = build(sc)
+        p.controller = _Push(g)
+        singles.append(finish(run_loop(sc, p), p))   # what mjdob.run does around it
+    assert [r.status for r in results] == ["ok", "failed", "failed", "ok"]
+    assert "exceeded" in results[1].failure and "non-finite input" in results[2].failure
+    assert len(results[2].t) == 0 < len(results[1].t) < len(results[0].t)
+    for i, (got, want) in enumerate(zip(results, singles)):
+        assert_same_run(got, want, f"member {i}")
