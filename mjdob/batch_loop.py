@@ -40,6 +40,8 @@ Progress = Callable[[int, int], None]
 
 #: what stops one member (as in the generic loop)
 _FAILURES = (PlantFailure, FloatingPointError, np.linalg.LinAlgError)
+#: bytes of disturbance blocks evaluated at once, all members together
+CHUNK_BYTES = 32 * 2**20
 
 
 def _stack_belief(parts_list: Sequence) -> tuple:
@@ -254,6 +256,12 @@ def run_loop_batch(scenarios: Sequence, parts_list: Sequence,
     with_obs = parts_list[0].observer is not None
     obs, ctrl, ref = _stack_belief(parts_list)
     M = _Members(B, obs, ctrl, ref, len(plants[0].input_signals))
+    n_x = len(signals[0]["x"])
+    BOUND = np.stack([np.full(n_x, np.inf) if p.state_bound is None
+                      else np.asarray(p.state_bound, float) for p in plants])
+    nd = len(signals[0]["d"])
+    chunk = max(1, min(n_ticks, CHUNK_BYTES // max(1, 8 * B * sub * max(nd, 1))))
+    k0 = k1 = 0
     ticks_done = np.zeros(B, dtype=np.int64)
     for p in plants:
         p.reset()
@@ -310,30 +318,53 @@ def run_loop_batch(scenarios: Sequence, parts_list: Sequence,
                 sat = (U != U_cmd) | (U <= lo) | (U >= hi)
                 w_hat = est.flat() if with_obs else None
             # ---- plant side, member by member
+            if k >= k1:   # disturbances of the next chunk of ticks, as the kernels' driver
+                k0, k1 = k, min(n_ticks, k + chunk)
+                blocks = {b: dists[b].block(k0 * sub, (k1 - k0) * sub) for b in M.alive}
+                kept = np.flatnonzero(row_of[k0:k1] >= 0)
+                d_dots = {b: dict(zip(kept + k0, dists[b].derivative_block((kept + k0) * T)))
+                          for b in M.alive}
             ok = np.ones(len(M.alive), dtype=bool)
             Ds, ds = [None] * len(M.alive), [None] * len(M.alive)
+            X = np.empty((len(M.alive), n_x))
             for r, b in enumerate(M.alive):
-                plant, dist = plants[b], dists[b]
                 try:
-                    D = dist.block(n, sub)  # this tick's physics steps; row 0 is recorded
-                    d = dist.split(D[0])
-                    x = plant.state()
-                    _check_state(x, plant, t)
-                    if i >= 0:
-                        A["x"][b, i] = x
-                        A["d"][b, i] = D[0]
-                        A["d_dot"][b, i] = dist.derivative_block(np.array([t]))[0]
-                        A["w"][b, i] = plant.nominal_disturbance(d)
-                        A["z"][b, i] = plant.controlled()
-                        if with_extra:
-                            A["extra"][b, i] = list(plant.extras().values())
+                    D = blocks[b][(k - k0) * sub:(k - k0 + 1) * sub]  # row 0 is recorded
+                    d = dists[b].split(D[0])
+                    X[r] = plants[b].state()
                 except _FAILURES as err:
                     M.fail(b, _text(err))
                     ok[r] = False
                     continue
                 Ds[r], ds[r] = D, d
+            with np.errstate(over="ignore", invalid="ignore"):
+                suspect = ok & (~np.isfinite(X.sum(axis=1))
+                                | (np.abs(X) > BOUND[M.alive]).any(axis=1))
+            for r in np.flatnonzero(suspect):   # the single run's check, and its words
+                b = M.alive[r]
+                try:
+                    _check_state(X[r], plants[b], t)
+                except _FAILURES as err:
+                    M.fail(b, _text(err))
+                    ok[r] = False
+            if i >= 0:
+                for r, b in enumerate(M.alive):
+                    if not ok[r]:
+                        continue
+                    plant = plants[b]
+                    try:
+                        A["d"][b, i] = Ds[r][0]
+                        A["d_dot"][b, i] = d_dots[b][k]
+                        A["w"][b, i] = plant.nominal_disturbance(ds[r])
+                        A["z"][b, i] = plant.controlled()
+                        if with_extra:
+                            A["extra"][b, i] = list(plant.extras().values())
+                    except _FAILURES as err:
+                        M.fail(b, _text(err))
+                        ok[r] = False
             live = M.alive[ok]
             if i >= 0 and len(live):
+                A["x"][live, i] = X[ok]
                 A["t"][live, i] = t
                 A["y"][live, i] = Y[ok]
                 A["u"][live, i] = U[ok]
