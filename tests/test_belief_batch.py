@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from math import comb
 
 import numpy as np
 import pytest
@@ -526,7 +525,6 @@ def test_vectorized_plans_are_fit_plan_and_plan_derivatives(rng):
     P = plan_values(dc, K, powK, 0.37, 6)
     for i in range(3):
         assert np.array_equal(P[i], plan_derivatives(a[i], K[i], 0.37, 6))
-    assert comb(3, 1) == 3
 
 
 def test_controllers_of_different_structure_do_not_stack():
@@ -539,3 +537,65 @@ def test_controllers_of_different_structure_do_not_stack():
                                   [(1.0, 2.0)] * 3, "none", lambda y, est: 2 * y)
     with pytest.raises(StackError, match="state_from"):
         FeedbackLinearization.stack([flat, other])
+
+
+class TwoOrders(NominalModel):
+    """x1'' = u1 + w1, x2' = u2 + w2: flat outputs of relative degrees 2 and 1, so the
+    event controller pads the second output's plan."""
+
+    state = Signals(("x1", "v1", "x2"), ("m", "m/s", "m"))
+    inputs = Signals(("u1", "u2"), ("m/s^2", "m/s"))
+    disturbance = Signals(("w1", "w2"), ("m/s^2", "m/s"))
+    flat_orders = (2, 1)
+    batchable = True
+
+    def __init__(self, p):
+        self.p = p
+
+    def dynamics(self, x, u, w):
+        return stack_last(col(x, 1), col(u, 0) + col(w, 0), col(u, 1) + col(w, 1))
+
+    def flat_outputs(self, x, est):
+        return [stack_last(col(x, 0), col(x, 1)), stack_last(col(x, 2))]
+
+    def flat_state(self, ys, est):
+        return stack_last(col(ys[0], 0), col(ys[0], 1), col(ys[1], 0))
+
+    def flat_input(self, x, v, est):
+        return stack_last(col(v, 0) - col(est.w, 0), col(v, 1) - col(est.w, 1))
+
+    def flat_rates(self, x, u, est):
+        return stack_last(col(u, 0) + col(est.w, 0), col(u, 1) + col(est.w, 1))
+
+
+def test_event_plans_of_outputs_of_different_degree_are_the_per_output_formulas(rng):
+    ref = Constant((0.5, -0.3))
+    members = [EventFlatness(TwoOrders(ToyParams()), ref, (2.0 + i, 1.0 + 0.5 * i), 0.01,
+                             use) for i, use in enumerate(("continuous", "none", "events"))]
+    batch = EventFlatness.stack(members)
+    X0 = rng.normal(size=(3, 3))
+    ests = estimates(rng, 2)[:3]
+    batch.reset(0.0, X0, Estimate.stack(ests))
+    X1 = X0 + rng.normal(scale=0.5, size=(3, 3))
+    out = batch.step(0.1, X1, Estimate.stack(ests))
+    assert out.event.all()
+    assert np.all(batch.coeffs[:, 1, 2] == 0.0)          # degree 1: no s^2 term
+    for b, c in enumerate(members):
+        c.reset(0.0, X0[b], ests[b])
+        single = c.step(0.1, X1[b], ests[b])
+        close(out.u[b], single.u)
+        # independently: the refit at the event (t_e = 0.1) starts from the input held
+        # before it (zero, at rest) and the estimate in use ('events' latches this one)
+        w = Estimate(np.zeros(2)) if c.use == "none" else ests[b]
+        model = TwoOrders(ToyParams())
+        top = model.flat_rates(X1[b], np.zeros(2), w)
+        ys = model.flat_outputs(X1[b], w)
+        R = ref.derivatives(0.1, 2)
+        for i, r in enumerate((2, 1)):
+            e = np.append(ys[i][:r], top[i]) - R[:r + 1, i]
+            a = fit_plan(e, c.K[i])
+            close(c.coeffs[i, :r + 1], a)
+            for k in (0, 1, 3):
+                want = plan_derivatives(a, c.K[i], 0.15 - 0.1, k) + ref.derivatives(0.15, k)[:, i]
+                close(c.planned(0.15, k)[i], want)
+                close(batch.planned(0.15, k)[i][b], want)
