@@ -348,8 +348,8 @@ class AMBODEPlant(_AMBPlantBase):
         return np.array(rhs(th1, th2, th3, self.p.m, self.p.N, x, u1, u2, w))
 
     def step(self, u, d):
-        x = rk4_step(self._rhs, self.x, self.dt, float(u[0]), float(u[1]),
-                     float(d["force"][0]))
+        x = rk4_step(self._rhs, np.asarray(self.x, dtype=float), self.dt, float(u[0]),
+                     float(u[1]), float(d["force"][0]))
         c = self.p.clearance
         if abs(x[0]) >= c:
             x[0] = math.copysign(c, x[0])
@@ -360,7 +360,7 @@ class AMBODEPlant(_AMBPlantBase):
         self._count_contact(float(x[0]))
 
     def state(self):
-        return self.x.copy()
+        return np.array(self.x, dtype=float)
 
     def nominal_disturbance(self, d):
         return np.array([d["force"][0]])
