@@ -416,9 +416,18 @@ class Batchable:
 
 # ---- broadcasting helpers (fast for one run) ------------------------------------------
 def cols(a) -> Any:
-    """The columns ``a[..., 0], a[..., 1], ...`` as one iterable: ``a`` itself for a 1-D
-    array (iterating gives numpy scalars, as fast as scalar code), the last axis moved
-    first otherwise."""
+    """The columns of ``a`` as one iterable, to unpack ``x1, x2, ... = cols(x)``.
+
+    Parameters
+    ----------
+    a : (..., n) array_like
+
+    Returns
+    -------
+    iterable of n items, each (...)
+        ``a`` itself for a 1-D array (its items are numpy scalars: as fast as scalar
+        code), ``a.T`` for a (B, n) array, the last axis moved first otherwise.
+    """
     if a.__class__ is not np.ndarray:
         a = np.asarray(a)
     nd = a.ndim
@@ -428,15 +437,25 @@ def cols(a) -> Any:
 
 
 def col(a, i: int) -> Any:
-    """``a[..., i]``; a numpy scalar (not a 0-d array) for a 1-D ``a``."""
+    """Column ``i`` of ``a`` (..., n): ``a[..., i]``, a numpy scalar (not a 0-d array) for
+    a 1-D ``a``."""
     if a.__class__ is not np.ndarray:
         a = np.asarray(a)
     return a[i] if a.ndim <= 1 else a[..., i]
 
 
 def stack_last(*vals) -> np.ndarray:
-    """Values (scalars or broadcastable arrays) stacked along a new last axis:
-    ``(..., len(vals))``; a plain ``np.array`` when they are all scalars."""
+    """Stack values along a new last axis.
+
+    Parameters
+    ----------
+    *vals : n scalars or arrays that broadcast to (...)
+
+    Returns
+    -------
+    (..., n) float array
+        A plain ``np.array(vals)`` when all are scalars (the one-run fast path).
+    """
     try:
         out = np.array(vals, dtype=float)
         if out.ndim == 1:
@@ -447,19 +466,28 @@ def stack_last(*vals) -> np.ndarray:
 
 
 def matvec(M: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``(..., i, j) @ (..., j) -> (..., i)``; ``M @ v`` for a 1-D ``v``."""
+    """Matrix times vector per member.
+
+    Parameters
+    ----------
+    M : (..., i, j) array
+        One matrix, or one per member.
+    v : (..., j) array
+
+    Returns
+    -------
+    (..., i) array
+        ``M @ v`` for a 1-D ``v``; else ``(M @ v[..., None])[..., 0]``, which gives
+        every member the very bits of its own ``M[b] @ v[b]``.
+    """
     if v.ndim == 1:
         return M @ v
     return (M @ v[..., None])[..., 0]
 
 
 def cos_sin(a):
-    """``(cos a, sin a)``: :mod:`math` for a scalar, numpy for an array."""
+    """``(cos a, sin a)`` of an angle (rad): :mod:`math` for a scalar, numpy for an array
+    of any shape."""
     if a.__class__ is np.float64 or a.__class__ is float:
         return math.cos(a), math.sin(a)
     return np.cos(a), np.sin(a)
-
-
-def is_batched(*arrays) -> bool:
-    """Whether any argument has more than one axis (a batch of (..., n) rows)."""
-    return any(np.ndim(a) > 1 for a in arrays)
