@@ -1,6 +1,11 @@
 """``run_batch``: many scenarios at once, grouped so that members of a group run in
 lockstep through one compiled kernel (or, where none applies, the generic loop).
 
+Where no kernel applies (``engine="numpy"``, numba missing, or a component without
+one), a group of at least ``MIN_NUMPY_BATCH`` members whose components stack runs through
+the numpy lockstep loop (:mod:`mjdob.batch_loop`: the belief side stepped once per tick
+for the whole group), smaller or other groups member by member (:func:`sim.run_loop`).
+
 A group shares the plant kind, the periods, the horizon, the recording period and the
 component types (observer type and order, controller, reference, and what the plant's
 kernel needs to agree on, e.g. the AMB engine). Parameters, mismatch, gains, poles,
@@ -21,6 +26,8 @@ from .scenario import Scenario
 
 #: record arrays of one kernel call, all members together: larger groups are split
 MAX_RECORD_BYTES = 2 * 2**30
+#: below this many members the numpy lockstep loop costs more than member-by-member runs
+MIN_NUMPY_BATCH = 8
 
 Progress = Callable[[int, int], None]
 
@@ -120,6 +127,10 @@ def _run_group(scs: list[Scenario], engine: str, tick) -> list[Result]:
             from .kernels.driver import run_group
             results = run_group(module, parts, scs, scs[0].record_every)
             tick(sum(sc.n_ticks + 1 for sc in scs))
+        elif len(scs) >= MIN_NUMPY_BATCH and _numpy_batchable(parts):
+            from .batch_loop import run_loop_batch
+            results = run_loop_batch(scs, parts)
+            tick(sum(sc.n_ticks + 1 for sc in scs))
         else:
             results = []
             for p, sc in zip(parts, scs):
@@ -129,6 +140,11 @@ def _run_group(scs: list[Scenario], engine: str, tick) -> list[Result]:
     finally:
         for p in parts:
             p.plant.close()
+
+
+def _numpy_batchable(parts) -> bool:
+    from .batch_loop import supports_batch
+    return supports_batch(parts)
 
 
 def _strip(res: Result) -> Result:

@@ -110,3 +110,20 @@ def test_the_batch_path_is_bit_for_bit_deterministic(name):
         assert ra.status == rb.status
         for key, arr in ra.arrays.items():
             assert np.array_equal(arr, rb.arrays[key], equal_nan=True), key
+
+
+def test_engine_numpy_runs_a_large_group_in_numpy_lockstep(monkeypatch):
+    """engine='numpy' with >= MIN_NUMPY_BATCH members takes batch_loop, member for member
+    the same as the generic loop."""
+    import mjdob.batch as batch
+    import mjdob.batch_loop as batch_loop
+    calls = []
+    real = batch_loop.run_loop_batch
+    monkeypatch.setattr(batch_loop, "run_loop_batch",
+                        lambda scs, parts, **kw: calls.append(len(scs)) or real(scs, parts, **kw))
+    sc = short("ucat-paper-events")
+    scs = [mjdob.apply_overrides(sc, [f"seed={i}"]) for i in range(batch.MIN_NUMPY_BATCH)]
+    results = mjdob.run_batch(scs, engine="numpy")
+    assert calls == [len(scs)]
+    for s, got in zip(scs[:2], results[:2]):
+        assert_same_run(got, mjdob.run(s, engine="numpy"))
