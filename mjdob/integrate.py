@@ -32,10 +32,14 @@ def rk4_step(f: Callable[..., np.ndarray], x: np.ndarray, h: float, *args) -> np
     Returns
     -------
     (..., n) array
-        State after ``h`` s (a new array; ``x`` is not changed).
+        State after ``h`` s (a new array; ``x`` is not changed); inf/nan where the step
+        overflowed.
     """
-    k1 = f(x, *args)
-    k2 = f(x + 0.5 * h * k1, *args)
-    k3 = f(x + 0.5 * h * k2, *args)
-    k4 = f(x + h * k3, *args)
-    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    # A diverging plant overflows to inf/nan here instead of raising (the loop runs under
+    # errstate "raise"): the loop's checks then report it as the kernels do.
+    with np.errstate(over="ignore", invalid="ignore"):
+        k1 = f(x, *args)
+        k2 = f(x + 0.5 * h * k1, *args)
+        k3 = f(x + 0.5 * h * k2, *args)
+        k4 = f(x + h * k3, *args)
+        return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
