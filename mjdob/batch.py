@@ -148,6 +148,7 @@ def _numpy_batchable(parts) -> bool:
 
 
 def _strip(res: Result) -> Result:
-    res.arrays = {k: v[:0] for k, v in res.arrays.items()}
+    # new empty arrays, not views: a view would keep the whole group's record alive
+    res.arrays = {k: np.empty((0, *v.shape[1:]), v.dtype) for k, v in res.arrays.items()}
     res.aliases = {}
     return res
