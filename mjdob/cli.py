@@ -180,6 +180,29 @@ def _pool(jobs: int):
     return ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
 
 
+def cmd_sweep(args) -> int:
+    """Many runs of one base scenario over factors (see :mod:`mjdob.sweep`)."""
+    from .sweep import load_spec, run_sweep
+    spec = load_spec(args.spec)
+    path = run_sweep(spec, args.out, jobs=_check_jobs(args.jobs), resume=args.resume,
+                     progress=None if args.quiet else ProgressLine("sweep"))
+    print(f"wrote {path} and {Path(args.out) / 'sweep.json'}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    """report.md of a finished sweep folder."""
+    from .sweep import write_report
+    folder = Path(args.dir)
+    if not ((folder / "runs.csv").is_file() and (folder / "sweep.json").is_file()):
+        raise ConfigError(f"report: {folder} holds no runs.csv and sweep.json (a folder "
+                          "written by 'mjdob sweep')")
+    if not 0 < args.alpha < 1:
+        raise ConfigError(f"--alpha: must be in (0, 1), got {args.alpha}")
+    print(f"wrote {write_report(folder, args.alpha)}")
+    return 0
+
+
 def cmd_identify(args) -> int:
     """Fit eq. (28) to open-loop runs of the scenario's plant (see :mod:`mjdob.identify`)."""
     import json
@@ -288,6 +311,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true")
     s.add_argument("--jobs", type=int, help="processes (default: one per core)")
     s.set_defaults(fn=cmd_reproduce)
+
+    s = sub.add_parser("sweep", help="many runs of one scenario over a grid and random "
+                                     "factors (TOML spec); writes runs.csv and sweep.json")
+    s.add_argument("spec", help="sweep spec (.toml): base, replicates, [set], [grid], [random]")
+    s.add_argument("--out", required=True, help="output folder")
+    s.add_argument("--jobs", type=int, help="processes (default: one per core)")
+    s.add_argument("--resume", action="store_true", help="continue a stopped sweep in --out")
+    s.add_argument("--quiet", action="store_true", help="no progress output")
+    s.set_defaults(fn=cmd_sweep)
+
+    s = sub.add_parser("report", help="report.md of a sweep folder: failure probability "
+                                      "(Wilson 95 %%) and metric statistics per design")
+    s.add_argument("dir", help="a folder written by 'mjdob sweep'")
+    s.add_argument("--alpha", type=float, default=0.9, help="CVaR level (default 0.9)")
+    s.set_defaults(fn=cmd_report)
 
     s = sub.add_parser("identify", help="fit m11, m22, m33, Xuu, Yvv, Nrr of eq. (28) to "
                                         "open-loop runs of a U-CAT scenario's plant")

@@ -1,0 +1,445 @@
+"""Sweeps: many runs of one base scenario over factors, through the batch engine.
+
+A sweep spec (TOML, or the same table from Python)::
+
+    base = "ucat-paper"                  # a registered scenario or a scenario TOML file
+    replicates = 4                       # seeds: base seed + 0 .. replicates - 1
+    [set]                                # fixed overrides for every run, as --set
+    horizon = 20.0
+    [grid]                               # full factorial over any --set path
+    "mismatch.a22" = [-0.2, 0.0, 0.2]
+    "controller.use_estimate" = ["none", "continuous"]
+    [random]                             # Monte Carlo factors, drawn per replicate
+    "mismatch.Yvv" = { dist = "uniform", low = -0.3, high = 0.3 }
+
+Runs are the grid points times the replicates. The random factors and the seed of a run
+depend on its replicate only, so the runs of one replicate share their draws and their
+disturbance and noise streams whatever the grid factors are (common random numbers):
+designs are compared on the same plants and the same disturbances.
+
+:func:`run_sweep` writes ``DIR/sweep.json`` (the spec, the expanded run list, versions)
+and ``DIR/runs.csv``: one row per run, in run order, with the factor values, replicate,
+seed, status, failure text and every metric, its unit in the column name. Finished runs
+are kept in ``DIR/parts/`` as they complete: a sweep stopped by Ctrl-C or a crash keeps
+them, and ``resume=True`` runs only what is missing. The rows are the same bits whatever
+the number of processes.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from .errors import ConfigError
+
+SPEC_FIELDS = ("base", "replicates", "set", "grid", "random")
+#: distributions of random factors and their parameters
+DISTS = {"uniform": ("low", "high"), "normal": ("mean", "std"),
+         "lognormal": ("mean", "sigma"), "truncnormal": ("mean", "std", "low", "high")}
+#: runs per task: one run_batch call (one lockstep group when the runs agree in structure)
+CHUNK = 64
+#: the random factors' stream is spawned from the base seed with this key (not the seed a
+#: run's disturbances use), so adding a random factor does not change the disturbances
+_DRAW_KEY = 0x5EE9
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    base: str
+    replicates: int = 1
+    set: Mapping[str, Any] = field(default_factory=dict)
+    grid: Mapping[str, tuple] = field(default_factory=dict)
+    random: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"base": self.base, "replicates": self.replicates, "set": dict(self.set),
+                "grid": {k: list(v) for k, v in self.grid.items()},
+                "random": {k: dict(v) for k, v in self.random.items()}}
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """One run of a sweep: its place, its factor values and the overrides that make it."""
+
+    index: int
+    replicate: int
+    seed: int
+    factors: Mapping[str, Any]
+    overrides: tuple[str, ...]
+
+
+# ---- the spec ----------------------------------------------------------------------------
+def load_spec(path: str | Path) -> SweepSpec:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as err:
+        raise ConfigError(f"sweep spec {path}: cannot read ({err.strerror})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"sweep spec {path}: malformed TOML: {err}") from None
+    return spec_from_dict(data)
+
+
+def spec_from_dict(data: Mapping[str, Any]) -> SweepSpec:
+    """Validate a sweep table; every problem is a ConfigError naming the field."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"sweep: expected a table, got {type(data).__name__}")
+    unknown = set(data) - set(SPEC_FIELDS)
+    if unknown:
+        raise ConfigError(f"sweep: unknown field(s) {', '.join(sorted(unknown))}; allowed: "
+                          f"{', '.join(SPEC_FIELDS)}")
+    base = data.get("base")
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"sweep.base: expected a scenario name or .toml path, got {base!r}")
+    reps = data.get("replicates", 1)
+    if isinstance(reps, bool) or not isinstance(reps, int) or reps < 1:
+        raise ConfigError(f"sweep.replicates: expected a whole number >= 1, got {reps!r}")
+    fixed = _table("sweep.set", data.get("set", {}))
+    grid = {}
+    for key, values in _table("sweep.grid", data.get("grid", {})).items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"sweep.grid.{key}: expected a non-empty list of values, "
+                              f"got {values!r}")
+        grid[key] = tuple(values)
+    rand = {k: _dist(f"sweep.random.{k}", v)
+            for k, v in _table("sweep.random", data.get("random", {})).items()}
+    both = (set(grid) & set(rand)) | (set(fixed) & (set(grid) | set(rand)))
+    if both:
+        raise ConfigError(f"sweep: {', '.join(sorted(both))} set in more than one of "
+                          "set, grid and random")
+    return SweepSpec(base, reps, fixed, grid, rand)
+
+
+def _table(where: str, value: Any) -> dict:
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{where}: expected a table of key = value, got {value!r}")
+    return dict(value)
+
+
+def _dist(where: str, value: Any) -> dict:
+    if not isinstance(value, Mapping) or "dist" not in value:
+        raise ConfigError(f"{where}: expected {{ dist = ..., ... }} with dist one of "
+                          f"{', '.join(DISTS)}, got {value!r}")
+    name = value["dist"]
+    if name not in DISTS:
+        raise ConfigError(f"{where}.dist: unknown value {name!r}; allowed: {', '.join(DISTS)}")
+    want = set(DISTS[name])
+    if set(value) - {"dist"} != want:
+        raise ConfigError(f"{where}: a {name} distribution takes {', '.join(DISTS[name])}; "
+                          f"got {', '.join(sorted(set(value) - {'dist'})) or 'none'}")
+    out = {"dist": name}
+    for k in DISTS[name]:
+        v = value[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ConfigError(f"{where}.{k}: expected a finite number, got {v!r}")
+        out[k] = float(v)
+    for lo, hi in (("low", "high"),):
+        if lo in out and not out[lo] < out[hi]:
+            raise ConfigError(f"{where}: low must be < high, got {out[lo]} and {out[hi]}")
+    for k in ("std", "sigma"):
+        if k in out and not out[k] > 0:
+            raise ConfigError(f"{where}.{k}: must be > 0, got {out[k]}")
+    return out
+
+
+# ---- expansion ---------------------------------------------------------------------------
+def draw(dist: Mapping[str, Any], rng: np.random.Generator) -> float:
+    """One value of a random factor."""
+    kind = dist["dist"]
+    if kind == "uniform":
+        return float(rng.uniform(dist["low"], dist["high"]))
+    if kind == "normal":
+        return float(rng.normal(dist["mean"], dist["std"]))
+    if kind == "lognormal":
+        return float(rng.lognormal(dist["mean"], dist["sigma"]))
+    for _ in range(10000):  # truncnormal by rejection: exact, and the bounds hold
+        v = float(rng.normal(dist["mean"], dist["std"]))
+        if dist["low"] <= v <= dist["high"]:
+            return v
+    raise ConfigError(f"truncnormal: [{dist['low']}, {dist['high']}] holds almost none of "
+                      f"normal({dist['mean']}, {dist['std']})")
+
+
+def base_scenario(spec: SweepSpec):
+    """The base scenario (a registered name or a .toml path) with the ``set`` overrides."""
+    from .scenario import apply_overrides, load_toml
+    from .scenarios import get
+    sc = load_toml(spec.base) if spec.base.endswith(".toml") else get(spec.base)
+    return apply_overrides(sc, [f"{k}={_toml(v)}" for k, v in spec.set.items()])
+
+
+def expand(spec: SweepSpec) -> list[RunPlan]:
+    """Grid points (in the spec's order, the last key fastest) times replicates."""
+    base = base_scenario(spec)
+    keys = list(spec.grid)
+    draws = []
+    for r in range(spec.replicates):
+        rng = np.random.default_rng([base.seed, r, _DRAW_KEY])
+        draws.append({k: draw(spec.random[k], rng) for k in spec.random})
+    plans = []
+    for point in itertools.product(*(spec.grid[k] for k in keys)):
+        for r in range(spec.replicates):
+            factors = {**dict(zip(keys, point)), **draws[r]}
+            seed = base.seed + r
+            over = tuple(f"{k}={_toml(v)}" for k, v in factors.items()) + (f"seed={seed}",)
+            plans.append(RunPlan(len(plans), r, seed, factors, over))
+    return plans
+
+
+def scenarios(spec: SweepSpec, plans: list[RunPlan]) -> list:
+    """Every run's scenario, validated before anything runs (the error names the run)."""
+    from .scenario import apply_overrides
+    base = base_scenario(spec)
+    out = []
+    for p in plans:
+        try:
+            out.append(apply_overrides(base, list(p.overrides)))
+        except ConfigError as err:
+            raise ConfigError(f"sweep run {p.index} ({', '.join(p.overrides)}): {err}") from None
+    return out
+
+
+def _toml(value: Any) -> str:
+    """A value as --set takes it (TOML)."""
+    import tomli_w
+    return tomli_w.dumps({"v": value}).split("=", 1)[1].strip()
+
+
+# ---- running -----------------------------------------------------------------------------
+def run_sweep(spec: SweepSpec, out: str | Path, jobs: int = 1, resume: bool = False,
+              progress: Callable[[int, int], None] | None = None) -> Path:
+    """Run every run of ``spec`` not yet in ``out``; write ``runs.csv``. See the module."""
+    out = Path(out)
+    plans = expand(spec)
+    scs = scenarios(spec, plans)
+    _prepare(out, spec, plans, resume)
+    parts = out / "parts"
+    chunks = [list(range(i, min(i + CHUNK, len(plans)))) for i in range(0, len(plans), CHUNK)]
+    todo = [c for c in chunks if not (parts / _part_name(c)).is_file()]
+    done = len(plans) - sum(len(c) for c in todo)
+    if progress is not None:
+        progress(done, len(plans))
+    for chunk, rows in _run_chunks(todo, scs, plans, jobs):
+        _write_part(parts / _part_name(chunk), rows)
+        done += len(chunk)
+        if progress is not None:
+            progress(done, len(plans))
+    return _assemble(out, plans, chunks)
+
+
+def _prepare(out: Path, spec: SweepSpec, plans: list[RunPlan], resume: bool) -> None:
+    from .results import atomic_write_bytes, versions
+    meta = {"spec": spec.to_dict(), "runs": [{"index": p.index, "replicate": p.replicate,
+                                              "seed": p.seed, "factors": dict(p.factors)}
+                                             for p in plans]}
+    path = out / "sweep.json"
+    if path.is_file() and resume:
+        old = json.loads(path.read_text())
+        if {k: old.get(k) for k in meta} != json.loads(json.dumps(meta)):
+            raise ConfigError(f"--resume: {path} describes another sweep (spec or runs "
+                              "differ); use a new --out folder")
+    elif (out / "parts").is_dir() and any((out / "parts").iterdir()) and not resume:
+        raise ConfigError(f"--out: {out} holds runs of a sweep; pass --resume to continue "
+                          "it, or choose an empty folder")
+    (out / "parts").mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, json.dumps({**meta, "versions": versions()}, indent=1).encode())
+
+
+def _part_name(chunk: list[int]) -> str:
+    return f"runs_{chunk[0]:07d}_{chunk[-1]:07d}.json"
+
+
+def _run_chunks(todo, scs, plans, jobs: int):
+    """(chunk, rows) as chunks finish, in chunk order (serially or over processes)."""
+    # scenarios travel as their spec tables (frozen Scenarios hold mapping proxies, which
+    # do not pickle); every task rebuilds them the same way, serial or not
+    tasks = [([scs[i].to_dict() for i in c], [plans[i] for i in c]) for c in todo]
+    if jobs <= 1 or len(tasks) <= 1:
+        for chunk, task in zip(todo, tasks):
+            yield chunk, _rows(*task)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for chunk, rows in zip(todo, pool.map(_rows, *zip(*tasks))):
+            yield chunk, rows
+
+
+def _rows(specs: list[dict], plans: list[RunPlan]) -> list[dict]:
+    from .batch import run_batch
+    from .scenario import from_spec
+    results = run_batch([from_spec(s) for s in specs], metrics_only=True)
+    return [row(p, r) for p, r in zip(plans, results)]
+
+
+def row(plan: RunPlan, res) -> dict:
+    """One run's row: index, replicate, seed, factors, status, failure, metrics."""
+    out = {"run": plan.index, "replicate": plan.replicate, "seed": plan.seed}
+    out.update({k: v for k, v in plan.factors.items()})
+    out["status"] = res.status
+    out["failure"] = res.failure
+    out.update(metric_columns(res))
+    return out
+
+
+def metric_columns(res) -> dict[str, float]:
+    """Every metric of ``res`` as flat columns named ``metric.signal [unit]``."""
+    sig = res.signals
+    per = {"rms_tracking_error": ("z", None), "iae_tracking_error": ("z", "{} s"),
+           "rms_estimation_error": ("w", None), "control_energy": ("u", "{}^2 s"),
+           "peak_input": ("u", None), "time_saturated": ("u", "s")}
+    cols = {}
+    for name, value in res.metrics.items():
+        if name in per:
+            array, unit = per[name]
+            labels, units = sig[array].labels, sig[array].units
+            for lab, u, v in zip(labels, units, value):
+                u = f"({u})" if " " in u and unit and "^" in unit else u
+                cols[f"{name}.{lab} [{unit.format(u) if unit else u}]"] = float(v)
+        elif isinstance(value, list):
+            for i, v in enumerate(value):
+                cols[f"{name}.{i}"] = float(v)
+        else:
+            cols[f"{name} [1]" if name == "n_events" else name] = value
+    return cols
+
+
+def _write_part(path: Path, rows: list[dict]) -> None:
+    from .results import atomic_write_bytes
+    atomic_write_bytes(path, json.dumps(rows, default=_plain).encode())
+
+
+def _plain(v):
+    return v.item() if isinstance(v, np.generic) else str(v)
+
+
+def _assemble(out: Path, plans: list[RunPlan], chunks: list[list[int]]) -> Path:
+    """runs.csv from every finished part, in run order (floats written exactly)."""
+    from .results import atomic_write_bytes
+    rows = []
+    for c in chunks:
+        path = out / "parts" / _part_name(c)
+        if path.is_file():
+            rows += json.loads(path.read_text())
+    rows.sort(key=lambda r: r["run"])
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: _cell(r.get(k, "")) for k in keys})
+    path = out / "runs.csv"
+    atomic_write_bytes(path, buf.getvalue().encode())
+    return path
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, float):
+        return repr(v)  # shortest exact form: the csv round-trips to the same bits
+    return str(v)
+
+
+def read_runs(path: str | Path) -> list[dict]:
+    """runs.csv rows with numbers as numbers."""
+    with open(path, newline="") as fh:
+        return [{k: _number(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def _number(text: str):
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+# ---- statistics over a sweep -----------------------------------------------------------
+def wilson_interval(failures: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a failure probability (95 % by default)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = failures / n
+    den = 1.0 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def cvar(values, alpha: float = 0.9) -> float:
+    """Mean of the worst (largest) ``1 - alpha`` share of ``values`` (at least one value):
+    the conditional value at risk of a cost."""
+    v = np.sort(np.asarray(values, dtype=float))
+    if v.size == 0:
+        return math.nan
+    k = max(1, int(math.ceil((1.0 - alpha) * v.size - 1e-12)))
+    return float(v[-k:].mean())
+
+
+def summarize(rows: list[dict], design: list[str], alpha: float = 0.9) -> list[dict]:
+    """Per design (the values of the ``design`` factors): runs, failures with the Wilson
+    interval, and mean / 5-50-95 % quantiles / CVaR of every metric over the ok runs."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault(tuple(r.get(k) for k in design), []).append(r)
+    metrics = [k for k in (rows[0] if rows else {}) if "[" in k]
+    out = []
+    for key, rs in groups.items():
+        ok = [r for r in rs if r["status"] == "ok"]
+        fails = len(rs) - len(ok)
+        lo, hi = wilson_interval(fails, len(rs))
+        entry = {**dict(zip(design, key)), "runs": len(rs), "failed": fails,
+                 "p_fail": fails / len(rs), "p_fail_lo": lo, "p_fail_hi": hi}
+        for m in metrics:
+            v = np.array([r[m] for r in ok if isinstance(r[m], (int, float))], dtype=float)
+            v = v[np.isfinite(v)]
+            if v.size:
+                q = np.quantile(v, [0.05, 0.5, 0.95])
+                entry[m] = {"mean": float(v.mean()), "q05": float(q[0]), "q50": float(q[1]),
+                            "q95": float(q[2]), f"cvar{alpha:g}": cvar(v, alpha)}
+        out.append(entry)
+    return out
+
+
+def write_report(out: str | Path, alpha: float = 0.9) -> Path:
+    """``DIR/report.md``: failure probability and metric statistics per design."""
+    from .results import atomic_write_bytes
+    out = Path(out)
+    meta = json.loads((out / "sweep.json").read_text())
+    rows = read_runs(out / "runs.csv")
+    design = list(meta["spec"]["grid"])
+    summary = summarize(rows, design, alpha)
+    lines = [f"# Sweep report: {meta['spec']['base']}", "",
+             f"{len(rows)} runs: {len(summary)} design(s) x {meta['spec']['replicates']} "
+             f"replicate(s); random factors: {', '.join(meta['spec']['random']) or 'none'} "
+             "(common random numbers across designs).", "",
+             "| design | runs | failed | P(fail) [95 % Wilson] |", "|---|---|---|---|"]
+    for e in summary:
+        name = ", ".join(f"{k} = {e[k]}" for k in design) or "(all runs)"
+        lines.append(f"| {name} | {e['runs']} | {e['failed']} | {e['p_fail']:.3f} "
+                     f"[{e['p_fail_lo']:.3f}, {e['p_fail_hi']:.3f}] |")
+    metrics = [k for k in (rows[0] if rows else {}) if "[" in k]
+    for m in metrics:
+        lines += ["", f"## {m}", "", f"| design | mean | 5 % | median | 95 % | CVaR {alpha:g} |",
+                  "|---|---|---|---|---|---|"]
+        for e in summary:
+            s = e.get(m)
+            name = ", ".join(f"{k} = {e[k]}" for k in design) or "(all runs)"
+            if s:
+                lines.append(f"| {name} | {s['mean']:.4g} | {s['q05']:.4g} | {s['q50']:.4g} | "
+                             f"{s['q95']:.4g} | {s[f'cvar{alpha:g}']:.4g} |")
+    path = out / "report.md"
+    atomic_write_bytes(path, ("\n".join(lines) + "\n").encode())
+    return path
