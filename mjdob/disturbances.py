@@ -5,8 +5,10 @@ A scenario lists disturbance *terms*; each term names the plant channel it enter
 signal to that channel. Values are in the channel's units (see the plant's ``channels``);
 a scalar is broadcast over the channel's components.
 
-Kinds: ``constant``, ``step``, ``ramp``, ``sine``, ``white`` (seeded, held over each
-physics step), ``ou`` (seeded Ornstein-Uhlenbeck, exact discretization).
+Kinds: ``constant``, ``step``, ``ramp``, ``sine``, ``chirp`` (linear frequency sweep),
+``pulse`` (one rectangular pulse or a train of them), ``impulse`` (a short pulse of given
+area), ``white`` (seeded, held over each physics step), ``ou`` (seeded
+Ornstein-Uhlenbeck, exact discretization).
 """
 from __future__ import annotations
 
@@ -105,6 +107,116 @@ class OU:
             raise ConfigError(f"{where}.tau: must be > 0 s, got {self.tau}")
 
 
+@dataclass(frozen=True)
+class Chirp:
+    """A linear chirp: zero before ``start``, then ``amplitude * sin(phi(tau) + phase)``,
+    tau = t - start, with the frequency swept from ``f0`` to ``f1`` Hz over ``duration`` s
+    and held at ``f1`` after (the phase stays continuous)::
+
+        phi(tau) = 2 pi (f0 tau + (f1 - f0) tau^2 / (2 duration))   for tau <= duration
+    """
+    channel: str
+    amplitude: Num = 0.0
+    f0: float = 0.1
+    f1: float = 1.0
+    duration: float = 10.0
+    start: float = 0.0
+    phase: Num = 0.0
+
+    def validate(self, where):
+        check_finite(f"{where}.amplitude", self.amplitude)
+        check_finite(f"{where}.phase", self.phase)
+        for name in ("f0", "f1"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"{where}.{name}: must be >= 0 Hz, got {getattr(self, name)}")
+        if not self.duration > 0:
+            raise ConfigError(f"{where}.duration: must be > 0 s, got {self.duration}")
+
+    def signal(self, n: int, where: str):
+        amp = _vec(f"{where}.amplitude", self.amplitude, n)
+        ph = _vec(f"{where}.phase", self.phase, n)
+        f0, f1, D = self.f0, self.f1, self.duration
+
+        def phi(tau):
+            sweep = 2 * np.pi * (f0 * tau + (f1 - f0) * tau * tau / (2 * D))
+            end = 2 * np.pi * (f0 + f1) * D / 2
+            return np.where(tau <= D, sweep, end + 2 * np.pi * f1 * (tau - D))
+
+        def rate(tau):
+            return 2 * np.pi * np.where(tau <= D, f0 + (f1 - f0) * tau / D, f1)
+
+        def val(t):
+            tau = t - self.start
+            on = (tau >= 0)[:, None]
+            return np.where(on, amp * np.sin(phi(np.maximum(tau, 0))[:, None] + ph), 0.0 * amp)
+
+        def der(t):
+            tau = t - self.start
+            on = (tau >= 0)[:, None]
+            arg = phi(np.maximum(tau, 0))[:, None] + ph
+            return np.where(on, amp * np.cos(arg) * rate(np.maximum(tau, 0))[:, None], 0.0 * amp)
+
+        return val, der
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """Rectangular pulses of height ``value``, ``width`` s long, the first at ``start``;
+    with ``period`` a train of them (``count`` pulses, or endless when omitted). The
+    derivative is zero between the edges (the edges themselves are steps)."""
+    channel: str
+    start: float = 0.0
+    width: float = 1.0
+    value: Num = 0.0
+    period: float | None = None
+    count: int | None = None
+
+    def validate(self, where):
+        check_finite(f"{where}.value", self.value)
+        if not self.width > 0:
+            raise ConfigError(f"{where}.width: must be > 0 s, got {self.width}")
+        if self.period is not None and not self.period > self.width:
+            raise ConfigError(f"{where}.period: must be > width ({self.width} s), got "
+                              f"{self.period}")
+        if self.count is not None and self.count < 1:
+            raise ConfigError(f"{where}.count: must be >= 1, got {self.count}")
+
+    def signal(self, n: int, where: str):
+        v = _vec(f"{where}.value", self.value, n)
+        period, width = self.period, self.width
+        last = np.inf if self.count is None else self.count
+
+        def val(t):
+            tau = t - self.start
+            if period is None:
+                on = (tau >= 0) & (tau < width)
+            else:
+                k = np.floor(tau / period)
+                on = (tau >= 0) & (k < last) & (tau - k * period < width)
+            return np.where(on[:, None], v, 0.0 * v)
+
+        return val, _zeros(n)
+
+
+@dataclass(frozen=True)
+class Impulse:
+    """An impulse of ``area`` (the channel's unit times s, e.g. N s) at ``time``, delivered
+    as a pulse ``width`` s long (at least one physics step, so the plant sees all of it)."""
+    channel: str
+    time: float = 0.0
+    area: Num = 0.0
+    width: float = 0.01
+
+    def validate(self, where):
+        check_finite(f"{where}.area", self.area)
+        if not self.width > 0:
+            raise ConfigError(f"{where}.width: must be > 0 s, got {self.width}")
+
+    def signal(self, n: int, where: str):
+        height = _vec(f"{where}.area", self.area, n) / self.width
+        return Pulse(self.channel, self.time, self.width, tuple(height)).signal(n, where)
+
+
 def _ou_recursion(white: np.ndarray, a: float, b: float) -> np.ndarray:
     """``out[0] = white[0]`` (the stationary start), ``out[k] = a out[k-1] + b white[k]``.
 
@@ -122,8 +234,8 @@ def _zeros(n: int):
     return lambda t: np.zeros((len(t), n))
 
 
-KINDS = {"constant": Constant, "step": Step, "ramp": Ramp, "sine": Sine, "white": White,
-         "ou": OU}
+KINDS = {"constant": Constant, "step": Step, "ramp": Ramp, "sine": Sine, "chirp": Chirp,
+         "pulse": Pulse, "impulse": Impulse, "white": White, "ou": OU}
 KIND_OF = {cls: name for name, cls in KINDS.items()}
 
 
@@ -163,6 +275,10 @@ class DisturbanceSignals:
                 prev = self._noise[ch]
                 self._noise[ch] = samples if prev is None else prev + samples
             else:
+                if isinstance(term, (Pulse, Impulse)) and term.width < dt * (1 - 1e-9):
+                    raise ConfigError(f"{where}.width: a pulse shorter than the physics step "
+                                      f"dt_physics = {dt} s could fall between two steps; "
+                                      f"got {term.width} s")
                 self._det.append((ch, self._compile(term, n, where)))
         self._values = {ch: [val for c, (val, _) in self._det if c == ch]
                         for ch in self.channels}
@@ -182,6 +298,8 @@ class DisturbanceSignals:
         """(value(t), derivative(t)) of one deterministic term, for a time array ``t`` of
         shape (T,): each returns (T, n). The same expressions serve one time and a block
         of physics steps, so both give the same bits."""
+        if hasattr(term, "signal"):
+            return term.signal(n, where)
         if isinstance(term, Constant):
             v = _vec(f"{where}.value", term.value, n)
             return (lambda t: np.broadcast_to(v, (len(t), n))), _zeros(n)

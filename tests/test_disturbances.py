@@ -66,7 +66,7 @@ def test_white_noise_std_and_determinism():
     ({"kind": "constant", "channel": "wrench", "value": float("nan")}, "must be finite"),
     ({"kind": "ramp", "channel": "wrench", "start": 2, "stop": 1}, "stop: must be >= start"),
     ({"kind": "step", "channel": "wrench", "when": 1}, "unknown field\\(s\\) when"),
-    ({"channel": "wrench"}, "kind: missing; allowed: constant"),
+    ({"channel": "wrench"}, "kind: missing; allowed: chirp, constant"),
     ({"kind": "constant", "channel": "force"}, "channel: unknown value 'force'; allowed: wrench"),
 ])
 def test_bad_terms_are_refused_with_the_field_named(term, message):
