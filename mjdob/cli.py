@@ -203,6 +203,26 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_margin(args) -> int:
+    """How far one true parameter may be off before a requirement is lost."""
+    from .margin import Requirement, margin
+    sc = load_scenario(args.scenario, args.set)
+    if args.array not in ("x", "y", "z", "u", "w", "w_hat", "x_hat"):
+        raise ConfigError(f"--array: allowed: x, y, z, u, w, w_hat, x_hat; got {args.array!r}")
+    if not args.bound > 0:
+        raise ConfigError(f"--bound: must be > 0, got {args.bound}")
+    if not (0 < args.tol < args.limit):
+        raise ConfigError(f"--tol: must be in (0, --limit = {args.limit}), got {args.tol}")
+    req = Requirement(args.array, args.label, args.bound, args.target, args.t_from)
+    neg, pos = margin(sc, args.param, req, limit=args.limit, tol=args.tol)
+    edge = lambda v: "beyond the searched limit" if abs(v) >= args.limit - 1e-12 else ""
+    print(f"{sc.name}: {args.param} may be off by {100 * neg:+.1f} % ... {100 * pos:+.1f} % "
+          f"before {req.words()} (searched +-{100 * args.limit:g} % in steps of "
+          f"{100 * args.tol:g} %){'; ' + edge(neg) if edge(neg) else ''}"
+          f"{'; the + side holds ' + edge(pos) if edge(pos) else ''}")
+    return 0
+
+
 def cmd_identify(args) -> int:
     """Fit eq. (28) to open-loop runs of the scenario's plant (see :mod:`mjdob.identify`)."""
     import json
@@ -326,6 +346,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("dir", help="a folder written by 'mjdob sweep'")
     s.add_argument("--alpha", type=float, default=0.9, help="CVaR level (default 0.9)")
     s.set_defaults(fn=cmd_report)
+
+    s = sub.add_parser("margin", help="how far one true parameter may be off (relative) "
+                                      "before a requirement is lost, by bisection")
+    scenario_args(s)
+    s.add_argument("--param", required=True, help="true parameter, e.g. C2")
+    s.add_argument("--array", default="z", help="recorded array (default z)")
+    s.add_argument("--label", required=True, help="its column, e.g. x1")
+    s.add_argument("--bound", type=float, required=True, help="allowed max |value - target|")
+    s.add_argument("--target", type=float, help="target value (default: the reference)")
+    s.add_argument("--t-from", type=float, default=0.0, help="window start, s (default 0)")
+    s.add_argument("--limit", type=float, default=0.9, help="search up to +-limit (0.9)")
+    s.add_argument("--tol", type=float, default=0.005, help="bracket width (0.005)")
+    s.set_defaults(fn=cmd_margin)
 
     s = sub.add_parser("identify", help="fit m11, m22, m33, Xuu, Yvv, Nrr of eq. (28) to "
                                         "open-loop runs of a U-CAT scenario's plant")
