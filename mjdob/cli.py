@@ -199,7 +199,7 @@ def cmd_report(args) -> int:
                           "written by 'mjdob sweep')")
     if not 0 < args.alpha < 1:
         raise ConfigError(f"--alpha: must be in (0, 1), got {args.alpha}")
-    print(f"wrote {write_report(folder, args.alpha)}")
+    print(f"wrote {write_report(folder, args.alpha, args.metric)}")
     return 0
 
 
@@ -345,6 +345,8 @@ def build_parser() -> argparse.ArgumentParser:
                                       "(Wilson 95 %%) and metric statistics per design")
     s.add_argument("dir", help="a folder written by 'mjdob sweep'")
     s.add_argument("--alpha", type=float, default=0.9, help="CVaR level (default 0.9)")
+    s.add_argument("--metric", help="runs.csv column for the factor figure (default: the "
+                                    "first tracking-error column)")
     s.set_defaults(fn=cmd_report)
 
     s = sub.add_parser("margin", help="how far one true parameter may be off (relative) "

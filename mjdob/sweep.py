@@ -413,8 +413,10 @@ def summarize(rows: list[dict], design: list[str], alpha: float = 0.9) -> list[d
     return out
 
 
-def write_report(out: str | Path, alpha: float = 0.9) -> Path:
-    """``DIR/report.md``: failure probability and metric statistics per design."""
+def write_report(out: str | Path, alpha: float = 0.9, metric: str | None = None) -> Path:
+    """``DIR/report.md``: failure probability and metric statistics per design, with
+    ``factors.png`` (P(fail) and ``metric`` — default the first tracking-error column —
+    against each grid factor) and ``map.png`` (P(fail) over the first two factors)."""
     from .results import atomic_write_bytes
     out = Path(out)
     meta = json.loads((out / "sweep.json").read_text())
@@ -440,6 +442,22 @@ def write_report(out: str | Path, alpha: float = 0.9) -> Path:
             if s:
                 lines.append(f"| {name} | {s['mean']:.4g} | {s['q05']:.4g} | {s['q50']:.4g} | "
                              f"{s['q95']:.4g} | {s[f'cvar{alpha:g}']:.4g} |")
+    lines += _figures(out, rows, design, metric or next(iter(metrics), None))
     path = out / "report.md"
     atomic_write_bytes(path, ("\n".join(lines) + "\n").encode())
     return path
+
+
+def _figures(out: Path, rows: list[dict], design: list[str], metric: str | None) -> list[str]:
+    if not design or not rows or metric is None:
+        return []
+    if metric not in rows[0]:
+        raise ConfigError(f"--metric: unknown column {metric!r}; columns: "
+                          f"{', '.join(k for k in rows[0] if '[' in k)}")
+    from .viz.plots_sweep import factor_figure, map_figure
+    factor_figure(rows, design, metric, out / "factors.png")
+    lines = ["", "## Figures", "", f"![P(fail) and {metric} per factor](factors.png)"]
+    if len(design) >= 2:
+        map_figure(rows, design[0], design[1], out / "map.png")
+        lines += ["", f"![failure map over {design[0]} and {design[1]}](map.png)"]
+    return lines

@@ -129,3 +129,19 @@ def test_cli_sweep_writes_the_folder_and_exits_2_on_a_bad_spec(tmp_path, capsys)
     assert main(["sweep", str(spec), "--out", str(tmp_path / "p")]) == 2
     assert "sweep.replicates" in capsys.readouterr().err
     shutil.rmtree(tmp_path / "o")
+
+
+def test_report_draws_factor_bands_and_a_failure_map(tmp_path):
+    from PIL import Image
+    spec = sweep.spec_from_dict({"base": "hvac-paper", "set": {"horizon": 3600.0},
+                                 "grid": {"disturbances.0.value": [0.01, 50.0],
+                                          "controller.use_estimate": ["none", "continuous"]}})
+    sweep.run_sweep(spec, tmp_path)
+    sweep.write_report(tmp_path)
+    text = (tmp_path / "report.md").read_text()
+    assert "(factors.png)" in text and "(map.png)" in text
+    for name in ("factors.png", "map.png"):
+        img = np.asarray(Image.open(tmp_path / name))
+        assert img.shape[0] > 200 and np.std(img[..., :3]) > 10  # drawn, not blank
+    with pytest.raises(mjdob.ConfigError, match="--metric: unknown column"):
+        sweep.write_report(tmp_path, metric="nope")
