@@ -419,6 +419,9 @@ def supports(parts, scenario) -> bool:
     if obs is not None:
         if type(obs) is not BDO or type(obs.nominal) is not AMBModel:
             return False
+        if getattr(obs, "form", "predictive") != "predictive" or \
+                getattr(obs, "hold", "foh") != "foh":
+            return False  # the kernel implements only the default (predictive) form
         if obs.g2.shape != (4, 1) or np.asarray(obs.L).shape != (obs.k, 1, 4):
             return False
     inner, index, _ = _guard_of(parts.controller)

@@ -273,6 +273,9 @@ def supports(parts, scenario) -> bool:
     if not (type(parts.plant) is hvac.HVACPlant and type(parts.nominal) is hvac.HVACModel
             and type(obs) is ESO and type(ctrl) is FL and type(parts.reference) is Quintic):
         return False
+    if getattr(obs, "form", "predictive") != "predictive" or \
+            getattr(obs, "hold", "midpoint") != "midpoint":
+        return False  # the kernel implements only the default (predictive) form
     if len(parts.plant.extra_signals()) or np.asarray(scenario.noise).size not in (0, 1):
         return False
     s = obs.sys

@@ -501,6 +501,9 @@ def supports(parts, scenario) -> bool:
     elif scenario.observer.type == "bdo":
         if _name(obs) != "BDO" or obs.nominal is not nominal or (obs.n, obs.rho) != (6, 3):
             return False
+        if getattr(obs, "form", "predictive") != "predictive" or \
+                getattr(obs, "hold", "foh") != "foh":
+            return False  # the kernel implements only the default (predictive) form
     else:
         return False
     if _name(ref) not in ("CircleReference", "Circle") or not hasattr(ref, "p") or \

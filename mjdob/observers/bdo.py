@@ -22,6 +22,21 @@ above the diagonal, ``(S w_hat)_i = w_{i+1}_hat``, zero for the last chain)::
     z     <- z + T (-L_stack (F + g2 w0_hat) + S w_hat)
     w_hat  = z + L_stack x
 
+Forms (``observer.form``): the above is ``predictive`` (the default; ``hold = "foh"`` is the
+trapezoid drift, ``"zoh"`` takes ``f(x_{k-1})`` alone). ``current`` is designed in discrete
+time: the disturbance of each channel is the chain ``w, w', ..., w^(k-1)`` sampled exactly,
+``omega_k = Phi omega_{k-1}`` with ``Phi = e^{S T}``, and the measured increment gives the
+mean of w over the last period, ``m_k = g2^+ (x_k - x_{k-1} - T F) / T = H omega_{k-1}``
+with ``H = [I, T/2 I, T^2/6 I, ...]`` (exact for a polynomial w of degree < k and an exact
+drift). The current estimator::
+
+    omega_hat <- Phi omega_hat + Lc (m_k - H omega_hat)
+
+(the prediction ``Phi omega_hat_{k-1}`` corrected with the increment just measured) has
+error matrix ``Phi - Lc H``, whose eigenvalues are placed at ``poles_z`` (or
+``exp(poles T)``); the discrete observability of (Phi, H) is checked. For a constant w
+(k = 1) this is ``w_hat <- w_hat + l (m_k - w_hat)``, deadbeat at ``z = 0``.
+
 A leading batch axis broadcasts through every step: ``BDO.stack(observers)`` gives one
 observer of B members whose gains (B, k*rho, n), ``g2`` (B, n, rho) and initial estimates
 differ; it is then reset and updated with (B, n) measurements.
@@ -33,7 +48,8 @@ import numpy as np
 from ..errors import ConfigError
 from ..signals import Batchable, NominalModel, Signals, matvec
 from .base import Estimate, Observer
-from .gains import bdo_error_matrix, bdo_gains
+from .gains import (bdo_error_matrix, bdo_gains, check_poles, check_poles_z, discrete_poles,
+                    place_observer_z)
 
 
 def shift_matrix(k: int, rho: int) -> np.ndarray:
@@ -67,19 +83,38 @@ class BDO(Batchable, Observer):
         Observer state and estimates after ``reset``.
     """
 
-    _batched = ("nominal", "g2", "L_stack", "error_matrix", "x0", "z", "w_hat", "x_prev")
+    _batched = ("nominal", "g2", "L_stack", "error_matrix", "x0", "z", "w_hat", "x_prev",
+                "g2_pinv", "design_poles", "Lc")
+    _discrete = ("Phi", "H", "Lc")
+    FORMS = {"predictive": ("foh", "zoh"), "current": ("foh", "zoh")}
 
-    def __init__(self, nominal: NominalModel, poles, order: int, x0=None):
+    def __init__(self, nominal: NominalModel, poles, order: int, x0=None,
+                 form: str = "predictive", hold: str | None = None, poles_z=None):
         if nominal.g2 is None:
             raise ConfigError("observer.type: 'bdo' needs a nominal model with constant g2 "
                               f"(disturbance entering linearly); {type(nominal).__name__} has none")
-        if len(poles) != order:
+        if len(poles) != order and not (form == "current" and poles_z is not None
+                                        and len(poles_z)):
             raise ConfigError(f"observer.poles: order {order} needs {order} poles, "
                               f"got {len(poles)} ({list(poles)})")
+        from .eso import _check_form
+        self.form, self.hold = _check_form(self.FORMS, form, hold)
         self.nominal = nominal
         self.g2 = np.asarray(nominal.g2, float)
-        self.n, self.rho = self.g2.shape
+        self.n, self.rho = self.g2.shape[-2:]
         self.k = order
+        self._T = None
+        if form == "current":
+            self.design_in_z = poles_z is not None and len(poles_z) > 0
+            if self.design_in_z:
+                self.design_poles = check_poles_z("observer.poles_z", poles_z, order)
+                poles = [-1.0] * order  # only for the (unused) continuous gains below
+            else:
+                self.design_poles = check_poles("observer.poles", poles, order)
+            self.g2_pinv = np.linalg.pinv(self.g2)
+        elif poles_z is not None and len(poles_z):
+            raise ConfigError("observer.poles_z: only the 'current' form is designed in "
+                              "discrete time; the 'predictive' form takes observer.poles")
         gains = bdo_gains(self.g2, poles)
         self.L_stack = np.concatenate(gains, axis=0)
         self.S = shift_matrix(order, self.rho)
@@ -121,11 +156,42 @@ class BDO(Batchable, Observer):
         self.x_prev = y0.copy()
         self.w_hat = self._chains(w0.copy())
 
+    def discretize(self, T: float) -> None:
+        """The current form's ``Phi``, ``H`` and ``Lc`` for period T (module docstring)."""
+        import math
+        k, rho = self.k, self.rho
+        S1 = np.eye(k, k=1)
+        Phi1 = sum(np.linalg.matrix_power(S1, j) * T ** j / math.factorial(j) for j in range(k))
+        h1 = np.array([[T ** j / math.factorial(j + 1) for j in range(k)]])
+        dp = self.design_poles
+        members = [dp] if dp.ndim == 1 else list(dp)
+        Lc = []
+        for p in members:
+            z = p if self.design_in_z else discrete_poles(p, None, T, k)
+            l1 = place_observer_z(Phi1, h1 @ np.linalg.inv(Phi1), z, T,
+                                  what="disturbance chain (w, w', ...) of the BDO")
+            Lc.append(np.kron(l1, np.eye(rho)))
+        self.Phi, self.H = np.kron(Phi1, np.eye(rho)), np.kron(h1, np.eye(rho))
+        self.Lc = Lc[0] if dp.ndim == 1 else np.stack(Lc)
+        self._T = T
+
     def update(self, y, u, dt):
         """One tick of the block step (module docstring): ``y`` (..., n) measured at the
         end, ``u`` (..., m) held over the ``dt`` s since the last tick."""
         x = np.asarray(y, float)
-        F = 0.5 * (self._drift(self.x_prev, u) + self._drift(x, u))
+        if self.hold == "foh":
+            F = 0.5 * (self._drift(self.x_prev, u) + self._drift(x, u))
+        else:
+            F = self._drift(self.x_prev, u)
+        if self.form == "current":
+            if dt != self._T:
+                self.discretize(dt)
+            m = matvec(self.g2_pinv, x - self.x_prev - dt * F) / dt
+            om = self.w_hat.reshape(self.w_hat.shape[:-2] + (self.k * self.rho,))
+            om = matvec(self.Phi, om) + matvec(self.Lc, m - matvec(self.H, om))
+            self.z = self._chains(om - matvec(self.L_stack, x))
+            self.w_hat, self.x_prev = self._chains(om), x
+            return
         w_hat = self.w_hat.reshape(self.w_hat.shape[:-2] + (self.k * self.rho,))
         innov = F + matvec(self.g2, w_hat[..., :self.rho])
         z = self.z.reshape(w_hat.shape)
@@ -143,4 +209,5 @@ class BDO(Batchable, Observer):
 
 def build_bdo(spec, nominal: NominalModel) -> BDO:
     """The BDO an :class:`~mjdob.observers.spec.ObserverSpec` asks for."""
-    return BDO(nominal, spec.poles, spec.order, spec.x0)
+    return BDO(nominal, spec.poles, spec.order, spec.x0, form=spec.form, hold=spec.hold,
+               poles_z=spec.poles_z)

@@ -110,3 +110,94 @@ def bdo_error_matrix(gains: list[np.ndarray], g2: np.ndarray) -> np.ndarray:
         if i + 1 < k:
             M[i * rho:(i + 1) * rho, (i + 1) * rho:(i + 2) * rho] = np.eye(rho)
     return M
+
+
+# ---- discrete-time design (observer.form = "current") ---------------------------------
+def check_poles_z(field: str, poles, n: int | None = None) -> np.ndarray:
+    """Discrete poles (z-plane) as a complex array: finite, inside the unit circle,
+    conjugates paired."""
+    try:
+        p = np.asarray(poles, dtype=complex).reshape(-1)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{field}: expected a list of z-plane poles, got {poles!r}") from None
+    if n is not None and p.size != n:
+        raise ConfigError(f"{field}: expected {n} poles, got {p.size} ({list(poles)})")
+    if not np.all(np.isfinite(p)):
+        raise ConfigError(f"{field}: poles must be finite, got {list(poles)}")
+    if np.any(np.abs(p) >= 1.0):
+        raise ConfigError(f"{field}: every z-plane pole must lie inside the unit circle "
+                          f"(|z| < 1, a stable discrete error system), got {list(poles)}")
+    coeffs = np.poly(p)
+    if np.max(np.abs(coeffs.imag)) > 1e-9 * np.max(np.abs(coeffs)):
+        raise ConfigError(f"{field}: complex poles must come in conjugate pairs, got {list(poles)}")
+    return p
+
+
+def discrete_poles(poles, poles_z, T: float, n: int) -> np.ndarray:
+    """The z-plane poles of a discrete design: ``poles_z`` as given, else ``exp(s T)`` of
+    the continuous ``poles`` (the pole map of the exact discretization)."""
+    if poles_z is not None and len(poles_z):
+        return check_poles_z("observer.poles_z", poles_z, n)
+    s = check_poles("observer.poles", poles, n)
+    return check_poles_z("observer.poles (mapped z = exp(s T))", np.exp(s * T), n)
+
+
+def check_observable_discrete(Ad: np.ndarray, C: np.ndarray, T: float,
+                              what: str = "extended system") -> None:
+    """Refuse an unobservable sampled pair (Ad, C) (e.g. a pathological sample period:
+    two eigenvalues of A that differ by a multiple of 2 pi j / T)."""
+    n = Ad.shape[0]
+    rank = int(np.linalg.matrix_rank(observability_matrix(Ad, C)))
+    if rank < n:
+        raise ConfigError(f"observer: the {what} sampled at T = {T:g} s is not observable: "
+                          f"the discrete observability matrix [C; C Ad; ...] has rank {rank}, "
+                          f"but there are {n} (extended) states; choose another dt_control "
+                          "or another observer")
+
+
+def place_observer_z(Ad: np.ndarray, C: np.ndarray, poles_z, T: float,
+                     what: str = "extended system") -> np.ndarray:
+    """Current-estimator gain ``Lc`` with ``eig((I - Lc C) Ad) = poles_z``.
+
+    ``(I - Lc C) Ad = Ad - Lc (C Ad)``: the predictive placement on the pair (Ad, C Ad),
+    observable iff (Ad, C) is (Ad = e^{AT} is invertible).
+    """
+    Ad = np.asarray(Ad, float)
+    C = np.atleast_2d(np.asarray(C, float))
+    n = Ad.shape[0]
+    p = check_poles_z("observer.poles_z", poles_z, n)
+    check_observable_discrete(Ad, C, T, what)
+    CA = C @ Ad
+    if C.shape[0] == 1:
+        coeffs = char_poly(p)
+        phi = sum(c * np.linalg.matrix_power(Ad, n - i) for i, c in enumerate(coeffs))
+        e_n = np.zeros((n, 1))
+        e_n[-1, 0] = 1.0
+        L = phi @ np.linalg.solve(observability_matrix(Ad, CA), e_n)
+    else:
+        import scipy.signal
+        L = scipy.signal.place_poles(Ad.T, CA.T, p).gain_matrix.T
+    got = np.real(np.poly(Ad - L @ CA))
+    want = char_poly(p)
+    if np.max(np.abs(got - want)) > 1e-6 * (1 + np.max(np.abs(want))):
+        raise ConfigError(f"observer.poles_z: placement is ill-conditioned at T = {T:g} s "
+                          f"(asked {list(p)}, got {list(np.linalg.eigvals(Ad - L @ CA))})")
+    return L
+
+
+def hold_matrices(A: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact discretization of ``x' = A x + v(t)`` over one period T:
+
+    ``x(T) = Ad x(0) + B0 v(0) + B1 (v(T) - v(0))`` for v linear in t (first-order hold),
+    ``B0 = int_0^T e^{A(T-s)} ds``, ``B1 = int_0^T e^{A(T-s)} s/T ds``; a zero-order hold
+    uses ``Ad, B0`` only. One matrix exponential of the 3n block matrix (Van Loan).
+    """
+    import scipy.linalg
+    A = np.asarray(A, float)
+    n = A.shape[0]
+    M = np.zeros((3 * n, 3 * n))
+    M[:n, :n] = A * T
+    M[:n, n:2 * n] = np.eye(n) * T
+    M[n:2 * n, 2 * n:] = np.eye(n)
+    E = scipy.linalg.expm(M)
+    return E[:n, :n], E[:n, n:2 * n], E[:n, 2 * n:]

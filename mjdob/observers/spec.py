@@ -12,6 +12,11 @@ from ..registry import OBSERVERS
 from ..validation import check_choice
 
 
+#: discrete-time forms and holds (which hold goes with which form: ESO.FORMS, BDO.FORMS)
+FORMS = ("predictive", "current")
+HOLDS = ("midpoint", "zoh", "foh")
+
+
 @dataclass(frozen=True)
 class ObserverSpec:
     """Which disturbance observer runs and its design.
@@ -22,14 +27,29 @@ class ObserverSpec:
     disturbance channel; ESO: one per extended state). order: BDO order k (k = 1 is eq. (2)).
     x0: initial observer state (ESO: the extended state; BDO: the estimates w, w', ...);
     zeros when omitted.
+    form: the discrete-time form (``docs/SAMPLING.md``): ``predictive`` (the default, the
+    continuous design stepped exactly over each period) or ``current`` (the current
+    estimator designed in discrete time: it uses the sample just taken). Observers added
+    with :func:`mjdob.register_observer` may ignore it.
+    poles_z: z-plane poles of the ``current`` form (inside the unit circle); when empty,
+    the continuous ``poles`` are mapped by ``z = exp(s dt_control)``.
+    hold: how y (ESO) or the state in the nominal drift (BDO) is held between samples:
+    ESO ``midpoint`` (predictive default), ``zoh`` (current default), ``foh``; BDO ``foh``
+    (trapezoid, the default) or ``zoh``. Empty: the form's default.
     """
 
     type: str = "none"
     poles: tuple[float, ...] = ()
     order: int = 1
     x0: tuple[float, ...] | None = None
+    form: str = "predictive"
+    poles_z: tuple[float, ...] = ()
+    hold: str = ""
 
     def validate(self, where):
         check_choice(f"{where}.type", self.type, OBSERVERS)
+        check_choice(f"{where}.form", self.form, FORMS)
+        if self.hold:
+            check_choice(f"{where}.hold", self.hold, HOLDS)
         if self.order < 1:
             raise ConfigError(f"{where}.order: must be >= 1, got {self.order}")
