@@ -180,6 +180,20 @@ def _pool(jobs: int):
     return ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
 
 
+def cmd_period(args) -> int:
+    """Critical sample period h*, measured and predicted, per observer form
+    (see :mod:`mjdob.sampling`)."""
+    from .sampling import markdown, period_table
+    sc = load_scenario(args.scenario, args.set)
+    log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    rows = period_table(sc, forms=tuple(args.forms.split(",")), k_max=args.k_max, log=log)
+    text = markdown(sc, rows)
+    print(text, end="")
+    if args.out:
+        Path(args.out).write_text(text)
+    return 0
+
+
 def cmd_identify(args) -> int:
     """Fit eq. (28) to open-loop runs of the scenario's plant (see :mod:`mjdob.identify`)."""
     import json
@@ -302,6 +316,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="state log period, s (default 0.01; 0: every physics step, exact)")
     s.add_argument("--json", metavar="PATH", help="also write the fit as JSON")
     s.set_defaults(fn=cmd_identify)
+
+    s = sub.add_parser("period", help="critical controller period h*: bisection on "
+                                      "dt_control against the plant's specification, "
+                                      "and the h* of the discrete-time linearization")
+    s.add_argument("scenario", help="scenario name or .toml file")
+    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a field, e.g. --set dt_physics=10")
+    s.add_argument("--forms", default="predictive,current:zoh,current:foh",
+                   help="observer forms, FORM[:HOLD], comma-separated")
+    s.add_argument("--k-max", type=int, default=60,
+                   help="longest period tried, in physics steps (default 60)")
+    s.add_argument("--out", metavar="PATH", help="also write the markdown table")
+    s.add_argument("--quiet", action="store_true", help="no progress lines")
+    s.set_defaults(fn=cmd_period)
 
     s = sub.add_parser("view", help="3D view of a run in meshcat: live (prints the URL, "
                                     "Ctrl-C stops) or --html FILE (offline recording)")

@@ -44,6 +44,33 @@ def hvac_paper_nodob() -> dict:
     return spec
 
 
+def _sixty(spec: dict) -> dict:
+    # a building-control period; the plant's RK4 step stays at 10 s, below its own
+    # stability limit 2.785 / |lambda_max| = 14 s (lambda_max ~ -0.2 /s at full flow):
+    # with dt_physics = dt_control >= 20 s it is the truth-side integration that diverges
+    spec.update({"dt_control": 60.0, "dt_physics": 10.0, "record_period": 60.0})
+    spec["tags"] = ["hvac", "sampling"]
+    return spec
+
+
+@scenario("hvac-paper-60s")
+def hvac_paper_60s() -> dict:
+    spec = _sixty(_paper("continuous"))
+    spec["description"] = ("hvac-paper sampled at 60 s: the continuous-time ESO design "
+                           "(predictive form, y at the midpoint) at a building-control period")
+    return spec
+
+
+@scenario("hvac-discrete-60s")
+def hvac_discrete_60s() -> dict:
+    spec = _sixty(_paper("continuous"))
+    spec["description"] = ("hvac-paper at a 60-s period with the ESO designed in discrete "
+                           "time: current estimator, poles z = exp(s T), y held by a "
+                           "first-order hold (docs/SAMPLING.md)")
+    spec["observer"].update({"form": "current", "hold": "foh"})
+    return spec
+
+
 @report("fig1-hvac", "hvac-paper", "hvac-paper-nodob")
 def fig1(results, out_dir):
     from ..viz.plots import hvac_figure

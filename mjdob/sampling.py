@@ -1,0 +1,324 @@
+"""The critical sample period h* of a loop: measured on the nonlinear plant by bisection on
+``dt_control``, and predicted from the eigenvalues of the discrete-time linearization of the
+nominal closed loop around its operating point (``mjdob period NAME``, docs/SAMPLING.md).
+
+Measured: ``dt_control = k * dt_physics`` for whole k (the plant's step stays fixed, so only
+the controller's period changes). The loop is run on a coarse geometric grid of k until the
+first period that misses the plant's specification (:data:`SPECS`), then bisected between
+the last grid period that met it and that one. h* is the largest period found to meet the
+specification with every grid period below it meeting it too: the specification is not
+monotone in h (a limit cycle may happen to stay small at a longer period), so a pass far
+beyond a failure is not counted.
+
+Predicted: the closed-loop map ``S_k -> S_{k+1}`` over one period (measure, observer update,
+controller, actuator limits, ``dt_control / dt_physics`` RK4 steps of the *nominal* model
+with the disturbance held at its operating value), with ``S`` the plant state, the
+observer's run state and the held input. Its fixed point is found by running the map from
+the scenario's start, then refined by Newton (scipy ``fsolve``) at each period; the
+Jacobian there is taken by central differences. Predicted h* is where its spectral radius
+first reaches 1 (grid, then bisection). It predicts loss of *stability*; the measured h*
+is loss of the *specification*, so measured <= predicted is the expected order.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+@dataclass(frozen=True)
+class SamplingSpec:
+    """A plant's specification for h*: ``value(result) < bound``; text says what it is."""
+
+    value: Callable
+    bound: float
+    text: str
+    unit: str
+
+
+def _hvac_value(res) -> float:
+    H = 3600.0
+    t = res.t
+    last = t >= t[-1] - 8 * H
+    return float(np.max(np.abs(res.column("x", "x1")[last] - 20.0)))
+
+
+def _amb_value(res) -> float:
+    t = res.t
+    last = t >= t[-1] - 1.0
+    return float(np.max(np.abs(res.column("x", "x1")[last])))
+
+
+def _ucat_value(res) -> float:
+    t = res.t
+    last = t >= 0.5 * t[-1]
+    z, r = np.asarray(res.z, float)[last, :2], np.asarray(res.y_ref, float)[last, :2]
+    return float(np.max(np.linalg.norm(z - r, axis=1)))
+
+
+#: the specification each plant's h* is measured against
+SPECS = {
+    "hvac": SamplingSpec(_hvac_value, 0.5, "last 8 h: max |x1 - 20| < 0.5 K", "K"),
+    "amb": SamplingSpec(_amb_value, 20e-6, "last 1 s: peak |x1| < 20 um", "m"),
+    "ucat": SamplingSpec(_ucat_value, 0.05,
+                         "second half: max position tracking error < 0.05 m", "m"),
+}
+
+
+def spec_of(plant: str) -> SamplingSpec:
+    if plant not in SPECS:
+        raise ConfigError(f"period: no sampling specification for plant {plant!r}; "
+                          f"known: {', '.join(sorted(SPECS))}")
+    return SPECS[plant]
+
+
+def with_period(scenario, k: int):
+    """The scenario at ``dt_control = k * dt_physics`` (records one row per tick, or the
+    scenario's record period if longer)."""
+    from .scenario import apply_overrides
+    h = k * scenario.dt_physics
+    rec = max(h, scenario.record_period or 0.0)
+    return apply_overrides(scenario, [f"dt_control={h!r}", f"record_period={rec!r}"])
+
+
+def measure(scenario, k: int) -> tuple[bool, float, str]:
+    """(meets the spec, spec value (inf if failed), status) at ``dt_control = k dt_physics``."""
+    from .sim import run
+    spec = spec_of(scenario.plant)
+    try:
+        res = run(with_period(scenario, k))
+    except ConfigError as err:  # e.g. the discrete design cannot be placed at this period
+        return False, math.inf, f"not designable: {str(err)[:60]}"
+    if not res.ok:
+        return False, math.inf, res.status
+    v = spec.value(res)
+    return bool(v < spec.bound), v, res.status
+
+
+def _grid(k_max: int) -> list[int]:
+    ks, k = [], 1
+    while k < k_max:
+        ks.append(k)
+        k = max(k + 1, int(round(k * 1.5)))
+    return ks + [k_max]
+
+
+def _first_failure(ok: Callable[[int], bool], k_max: int) -> tuple[int | None, int | None]:
+    """(largest k meeting ``ok`` with all smaller grid points meeting it, first failing k),
+    bisected on whole k; (None, 1) when k = 1 fails, (k_max, None) when nothing fails."""
+    last = None
+    for k in _grid(k_max):
+        if not ok(k):
+            if last is None:
+                return None, k
+            lo, hi = last, k
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+            return lo, hi
+        last = k
+    return last, None
+
+
+def measured_h_star(scenario, k_max: int, log=None) -> dict:
+    """Measured h* (s) of ``scenario``: see the module docstring."""
+    seen = {}
+
+    def ok(k):
+        if k not in seen:
+            seen[k] = measure(scenario, k)
+            if log:
+                log(f"  h = {k * scenario.dt_physics:g} s: {seen[k][1]:.4g} ({seen[k][2]})")
+        return seen[k][0]
+    lo, hi = _first_failure(ok, k_max)
+    dtp = scenario.dt_physics
+    return {"h_star": None if lo is None else lo * dtp,
+            "first_fail": None if hi is None else hi * dtp,
+            "values": {k * dtp: v for k, (_, v, _) in sorted(seen.items())}}
+
+
+# ---- the discrete-time linearization of the nominal closed loop ----------------------
+_RUN_STATE = {"ESO": ("x_hat", "y_prev"), "BDO": ("z", "w_hat", "x_prev")}
+
+
+class ClosedLoopMap:
+    """One controller period of the nominal closed loop at ``dt_control = k dt_physics``
+    (module docstring); ``S`` packs the plant state, the observer's run state and u."""
+
+    def __init__(self, scenario, k: int):
+        from .integrate import rk4_step
+        from .sim import build
+        sc = with_period(scenario, k)
+        parts = build(sc)
+        self.sc, self.nominal, self.obs, self.ctrl = sc, parts.nominal, parts.observer, \
+            parts.controller
+        self.rk4 = rk4_step
+        self.T, self.sub, self.dtp = sc.dt_control, sc.substeps, sc.dt_physics
+        self.lo, self.hi = parts.plant.input_low, parts.plant.input_high
+        labels = list(parts.nominal.state.labels)
+        self.meas = [labels.index(lab) for lab in parts.plant.output_signals.labels]
+        self.n, self.m = len(labels), len(self.lo)
+        name = type(self.obs).__name__ if self.obs is not None else None
+        if self.obs is not None and name not in _RUN_STATE:
+            raise ConfigError(f"period: no linearization for observer {name}")
+        self.names = _RUN_STATE.get(name, ())
+        self.x0 = np.asarray(parts.plant.state(), float)
+
+    def _obs_state(self):
+        return [np.asarray(getattr(self.obs, a), float) for a in self.names]
+
+    def pack(self, x, u):
+        parts = [np.asarray(x, float).ravel()] + [v.ravel() for v in self._obs_state()]
+        return np.concatenate(parts + [np.asarray(u, float).ravel()])
+
+    def unpack(self, S):
+        x = S[:self.n]
+        i = self.n
+        for a, v in zip(self.names, self._obs_state()):
+            setattr(self.obs, a, S[i:i + v.size].reshape(v.shape).copy())
+            i += v.size
+        return x, S[i:i + self.m]
+
+    def _tick(self, x, u, t, w):
+        y = x[self.meas]
+        self.obs.update(y, u, self.T)
+        est = self.obs.estimate()
+        u = np.clip(np.asarray(self.ctrl.step(t, y, est).u, float), self.lo, self.hi)
+        f = lambda x_, u_, w_: self.nominal.dynamics(x_, u_, w_)  # noqa: E731
+        for _ in range(self.sub):
+            x = self.rk4(f, x, self.dtp, u, w)
+        return x, u
+
+    def start(self, w, t_end):
+        """Run the map from the scenario's start to ``t_end`` with w held: S there."""
+        x = self.x0.copy()
+        y = x[self.meas]
+        u = np.zeros(self.m)
+        self.obs.reset(y, u)
+        est = self.obs.estimate()
+        self.ctrl.reset(0.0, y, est)
+        u = np.clip(np.asarray(self.ctrl.step(0.0, y, est).u, float), self.lo, self.hi)
+        x = self._advance(x, u, w)
+        for j in range(1, int(t_end / self.T)):
+            x, u = self._tick(x, u, j * self.T, w)
+        self.t_op = t_end
+        return self.pack(x, u)
+
+    def _advance(self, x, u, w):
+        f = lambda x_, u_, w_: self.nominal.dynamics(x_, u_, w_)  # noqa: E731
+        for _ in range(self.sub):
+            x = self.rk4(f, x, self.dtp, u, w)
+        return x
+
+    def __call__(self, S, w):
+        saved = [copy.copy(v) for v in self._obs_state()]
+        x, u = self.unpack(np.asarray(S, float))
+        x, u = self._tick(np.asarray(x, float).copy(), u, self.t_op, w)
+        out = self.pack(x, u)
+        for a, v in zip(self.names, saved):
+            setattr(self.obs, a, v)
+        return out
+
+
+def spectral_radius(scenario, k: int, S0, w, t_op) -> float:
+    """Spectral radius of the Jacobian of the closed-loop map at its fixed point near S0."""
+    import scipy.optimize
+    F = ClosedLoopMap(scenario, k)
+    try:
+        F.start(w, 2 * F.T)  # reset the observer and controller, discretize at this period
+    except ConfigError:
+        return math.inf  # not designable at this period (e.g. ill-conditioned placement)
+    F.t_op = t_op
+    with np.errstate(all="ignore"):
+        S, info, ier, _ = scipy.optimize.fsolve(lambda s: F(s, w) - s, S0, full_output=True,
+                                                xtol=1e-12)
+    if ier != 1:
+        S = np.asarray(S0, float)
+    N = S.size
+    J = np.empty((N, N))
+    for i in range(N):
+        h = 1e-6 * max(1.0, abs(S[i]))
+        e = np.zeros(N)
+        e[i] = h
+        with np.errstate(all="ignore"):
+            J[:, i] = (F(S + e, w) - F(S - e, w)) / (2 * h)
+    if not np.all(np.isfinite(J)):
+        return math.inf
+    return float(np.max(np.abs(np.linalg.eigvals(J))))
+
+
+def predicted_h_star(scenario, k_max: int, w, log=None) -> dict:
+    """Predicted h* (s): the first period at which the linearized loop's spectral radius
+    reaches 1 (``w``: the nominal disturbance at the operating point)."""
+    w = np.asarray(w, float)
+    F = ClosedLoopMap(scenario, 1)
+    t_op = scenario.horizon
+    S0 = F.start(w, t_op)
+    seen = {}
+
+    def ok(k):
+        if k not in seen:
+            seen[k] = spectral_radius(scenario, k, S0, w, t_op)
+            if log:
+                log(f"  h = {k * scenario.dt_physics:g} s: spectral radius {seen[k]:.6f}")
+        return seen[k] < 1.0
+    lo, hi = _first_failure(ok, k_max)
+    dtp = scenario.dt_physics
+    return {"h_star": None if lo is None else lo * dtp,
+            "first_fail": None if hi is None else hi * dtp,
+            "radius": {k * dtp: v for k, v in sorted(seen.items())}}
+
+
+def operating_disturbance(scenario) -> np.ndarray:
+    """The nominal disturbance w at the end of the horizon (the operating point), from a
+    run at the smallest period."""
+    from .sim import run
+    res = run(with_period(scenario, 1))
+    return np.asarray(res.w[-1], float)
+
+
+def period_table(scenario, forms=("predictive", "current:zoh", "current:foh"), k_max: int = 60,
+                 log=None) -> list[dict]:
+    """One row per observer form: measured and predicted h* (s) with their brackets."""
+    from .scenario import apply_overrides
+    spec = spec_of(scenario.plant)
+    w = operating_disturbance(scenario)
+    rows = []
+    for entry in forms:
+        form, _, hold = entry.partition(":")
+        sc = apply_overrides(scenario, [f"observer.form='{form}'", f"observer.hold='{hold}'"])
+        if log:
+            log(f"{form}: measured ({spec.text})")
+        meas = measured_h_star(sc, k_max, log)
+        if log:
+            log(f"{form}: predicted (linearization)")
+        pred = predicted_h_star(sc, k_max, w, log)
+        from .observers.eso import ESO
+        default = ESO.FORMS.get(form, ("",))[0] if scenario.observer.type == "eso" else "foh"
+        rows.append({"form": form, "hold": sc.observer.hold or default,
+                     "measured": meas, "predicted": pred})
+    return rows
+
+
+def markdown(scenario, rows) -> str:
+    spec = spec_of(scenario.plant)
+
+    def fmt(d):
+        if d["h_star"] is None:
+            return f"< {d['first_fail']:g} s"
+        if d["first_fail"] is None:
+            return f">= {d['h_star']:g} s"
+        return f"{d['h_star']:g} s (fails at {d['first_fail']:g})"
+    lines = [f"{scenario.name or scenario.plant}: spec {spec.text}; dt_physics = "
+             f"{scenario.dt_physics:g} s", "",
+             "| form | hold | measured h* | predicted h* (spectral radius < 1) |",
+             "|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['form']} | {r['hold']} | {fmt(r['measured'])} | "
+                     f"{fmt(r['predicted'])} |")
+    return "\n".join(lines) + "\n"
