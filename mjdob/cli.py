@@ -186,7 +186,8 @@ def cmd_period(args) -> int:
     from .sampling import markdown, period_table
     sc = load_scenario(args.scenario, args.set)
     log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    rows = period_table(sc, forms=tuple(args.forms.split(",")), k_max=args.k_max, log=log)
+    rows = period_table(sc, forms=tuple(args.forms.split(",")), k_max=args.k_max, log=log,
+                        k_min=args.k_min)
     text = markdown(sc, rows)
     print(text, end="")
     if args.out:
@@ -327,6 +328,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="observer forms, FORM[:HOLD], comma-separated")
     s.add_argument("--k-max", type=int, default=60,
                    help="longest period tried, in physics steps (default 60)")
+    s.add_argument("--k-min", type=int, default=1,
+                   help="shortest period tried, in physics steps (default 1)")
     s.add_argument("--out", metavar="PATH", help="also write the markdown table")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.set_defaults(fn=cmd_period)

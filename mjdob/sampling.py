@@ -65,8 +65,10 @@ def _ucat_value(res) -> float:
 SPECS = {
     "hvac": SamplingSpec(_hvac_value, 0.5, "last 8 h: max |x1 - 20| < 0.5 K", "K"),
     "amb": SamplingSpec(_amb_value, 20e-6, "last 1 s: peak |x1| < 20 um", "m"),
-    "ucat": SamplingSpec(_ucat_value, 0.05,
-                         "second half: max position tracking error < 0.05 m", "m"),
+    # the paper's rate (100 Hz) gives 0.032 m; up to 12 Hz the error wanders between 0.035
+    # and 0.05 m with the event times, so the bound sits above that scatter
+    "ucat": SamplingSpec(_ucat_value, 0.1,
+                         "second half: max position tracking error < 0.1 m", "m"),
 }
 
 
@@ -100,19 +102,20 @@ def measure(scenario, k: int) -> tuple[bool, float, str]:
     return bool(v < spec.bound), v, res.status
 
 
-def _grid(k_max: int) -> list[int]:
-    ks, k = [], 1
+def _grid(k_min: int, k_max: int) -> list[int]:
+    ks, k = [], k_min
     while k < k_max:
         ks.append(k)
         k = max(k + 1, int(round(k * 1.5)))
     return ks + [k_max]
 
 
-def _first_failure(ok: Callable[[int], bool], k_max: int) -> tuple[int | None, int | None]:
+def _first_failure(ok: Callable[[int], bool], k_min: int,
+                   k_max: int) -> tuple[int | None, int | None]:
     """(largest k meeting ``ok`` with all smaller grid points meeting it, first failing k),
-    bisected on whole k; (None, 1) when k = 1 fails, (k_max, None) when nothing fails."""
+    bisected on whole k; (None, k_min) when k_min fails, (k_max, None) when nothing fails."""
     last = None
-    for k in _grid(k_max):
+    for k in _grid(k_min, k_max):
         if not ok(k):
             if last is None:
                 return None, k
@@ -125,20 +128,23 @@ def _first_failure(ok: Callable[[int], bool], k_max: int) -> tuple[int | None, i
     return last, None
 
 
-def measured_h_star(scenario, k_max: int, log=None) -> dict:
+def measured_h_star(scenario, k_max: int, log=None, k_min: int = 1) -> dict:
     """Measured h* (s) of ``scenario``: see the module docstring."""
-    seen = {}
+    seen, designable = {}, {}
 
     def ok(k):
         if k not in seen:
             seen[k] = measure(scenario, k)
+            if seen[k][2].startswith("not designable"):
+                designable[k] = False
             if log:
                 log(f"  h = {k * scenario.dt_physics:g} s: {seen[k][1]:.4g} ({seen[k][2]})")
         return seen[k][0]
-    lo, hi = _first_failure(ok, k_max)
+    lo, hi = _first_failure(ok, k_min, k_max)
     dtp = scenario.dt_physics
     return {"h_star": None if lo is None else lo * dtp,
             "first_fail": None if hi is None else hi * dtp,
+            "not_designable": hi is not None and hi in designable,
             "values": {k * dtp: v for k, (_, v, _) in sorted(seen.items())}}
 
 
@@ -232,13 +238,14 @@ def spectral_radius(scenario, k: int, S0, w, t_op) -> float:
     try:
         F.start(w, 2 * F.T)  # reset the observer and controller, discretize at this period
     except ConfigError:
-        return math.inf  # not designable at this period (e.g. ill-conditioned placement)
+        return math.nan  # not designable at this period (e.g. ill-conditioned placement)
     F.t_op = t_op
     with np.errstate(all="ignore"):
         S, info, ier, _ = scipy.optimize.fsolve(lambda s: F(s, w) - s, S0, full_output=True,
                                                 xtol=1e-12)
-    if ier != 1:
-        S = np.asarray(S0, float)
+    scale = 1e-6 * (1.0 + np.abs(S))
+    if ier != 1 and not np.all(np.abs(F(S, w) - S) < scale):
+        raise NoFixedPoint(f"no fixed point of the closed-loop map at T = {F.T:g} s")
     N = S.size
     J = np.empty((N, N))
     for i in range(N):
@@ -252,11 +259,19 @@ def spectral_radius(scenario, k: int, S0, w, t_op) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(J))))
 
 
-def predicted_h_star(scenario, k_max: int, w, log=None) -> dict:
+class NoFixedPoint(Exception):
+    """The nominal closed loop has no operating point to linearize around (a moving
+    reference, an event-based controller with its own plan)."""
+
+
+def predicted_h_star(scenario, k_max: int, w, log=None, k_min: int = 1) -> dict:
     """Predicted h* (s): the first period at which the linearized loop's spectral radius
     reaches 1 (``w``: the nominal disturbance at the operating point)."""
     w = np.asarray(w, float)
-    F = ClosedLoopMap(scenario, 1)
+    F = ClosedLoopMap(scenario, k_min)
+    if type(F.ctrl).__name__ == "EventFlatness":
+        raise NoFixedPoint("event-based control (19)-(20): the loop carries a plan between "
+                           "events, so it has no static operating point")
     t_op = scenario.horizon
     S0 = F.start(w, t_op)
     seen = {}
@@ -265,39 +280,44 @@ def predicted_h_star(scenario, k_max: int, w, log=None) -> dict:
         if k not in seen:
             seen[k] = spectral_radius(scenario, k, S0, w, t_op)
             if log:
-                log(f"  h = {k * scenario.dt_physics:g} s: spectral radius {seen[k]:.6f}")
-        return seen[k] < 1.0
-    lo, hi = _first_failure(ok, k_max)
+                log(f"  h = {k * scenario.dt_physics:g} s: spectral radius {seen[k]:.6f}"
+                    + (" (not designable)" if math.isnan(seen[k]) else ""))
+        return seen[k] < 1.0   # nan (not designable) counts as a failure
+    lo, hi = _first_failure(ok, k_min, k_max)
     dtp = scenario.dt_physics
     return {"h_star": None if lo is None else lo * dtp,
             "first_fail": None if hi is None else hi * dtp,
+            "not_designable": hi is not None and math.isnan(seen[hi]),
             "radius": {k * dtp: v for k, v in sorted(seen.items())}}
 
 
-def operating_disturbance(scenario) -> np.ndarray:
+def operating_disturbance(scenario, k: int = 1) -> np.ndarray:
     """The nominal disturbance w at the end of the horizon (the operating point), from a
-    run at the smallest period."""
+    run at ``dt_control = k dt_physics``."""
     from .sim import run
-    res = run(with_period(scenario, 1))
+    res = run(with_period(scenario, k))
     return np.asarray(res.w[-1], float)
 
 
 def period_table(scenario, forms=("predictive", "current:zoh", "current:foh"), k_max: int = 60,
-                 log=None) -> list[dict]:
+                 log=None, k_min: int = 1) -> list[dict]:
     """One row per observer form: measured and predicted h* (s) with their brackets."""
     from .scenario import apply_overrides
     spec = spec_of(scenario.plant)
-    w = operating_disturbance(scenario)
+    w = operating_disturbance(scenario, k_min)
     rows = []
     for entry in forms:
         form, _, hold = entry.partition(":")
         sc = apply_overrides(scenario, [f"observer.form='{form}'", f"observer.hold='{hold}'"])
         if log:
             log(f"{form}: measured ({spec.text})")
-        meas = measured_h_star(sc, k_max, log)
+        meas = measured_h_star(sc, k_max, log, k_min)
         if log:
             log(f"{form}: predicted (linearization)")
-        pred = predicted_h_star(sc, k_max, w, log)
+        try:
+            pred = predicted_h_star(sc, k_max, w, log, k_min)
+        except NoFixedPoint as err:
+            pred = {"h_star": None, "first_fail": None, "na": str(err)}
         from .observers.eso import ESO
         default = ESO.FORMS.get(form, ("",))[0] if scenario.observer.type == "eso" else "foh"
         rows.append({"form": form, "hold": sc.observer.hold or default,
@@ -309,11 +329,14 @@ def markdown(scenario, rows) -> str:
     spec = spec_of(scenario.plant)
 
     def fmt(d):
+        if "na" in d:
+            return "n/a"
         if d["h_star"] is None:
             return f"< {d['first_fail']:g} s"
         if d["first_fail"] is None:
             return f">= {d['h_star']:g} s"
-        return f"{d['h_star']:g} s (fails at {d['first_fail']:g})"
+        why = ": not designable" if d.get("not_designable") else ""
+        return f"{d['h_star']:g} s (fails at {d['first_fail']:g}{why})"
     lines = [f"{scenario.name or scenario.plant}: spec {spec.text}; dt_physics = "
              f"{scenario.dt_physics:g} s", "",
              "| form | hold | measured h* | predicted h* (spectral radius < 1) |",

@@ -94,3 +94,7 @@ def test_hvac_measured_and_predicted_h_star():
     assert (p["predicted"]["h_star"], p["predicted"]["first_fail"]) == (60.0, 70.0)
     assert (z["measured"]["h_star"], z["predicted"]["h_star"]) == (50.0, 50.0)
     assert f["measured"]["h_star"] == 230.0 and f["predicted"]["first_fail"] is None
+    # beyond 510 s the mapped poles (|z| ~ 1e-4) cannot be placed accurately: reported
+    cur = mjdob.apply_overrides(sc, ["observer.form='current'", "observer.hold='foh'"])
+    pred = sampling.predicted_h_star(cur, 60, np.array([80.0 / HOUR]))
+    assert (pred["h_star"], pred["first_fail"], pred["not_designable"]) == (510.0, 520.0, True)
