@@ -156,6 +156,11 @@ class EventFlatness(Batchable, Controller):
         Event threshold on ``||y - y_r||`` in the flat outputs' units ((B,) when stacked).
     use_estimate : {"none", "continuous", "events"}
         Table 5 ((B,) array of them when stacked).
+    min_dwell : float, optional
+        Minimum dwell time between events, s (0: none, the paper's rule). An event
+        needs ``t - t_e >= min_dwell`` besides the deviation: a guard against Zeno
+        behaviour (events at every tick when the plan cannot be followed), at the price
+        of deviations beyond ``eps`` for up to ``min_dwell``.
     state_from : callable ``(y (..., p), est) -> x (..., n)``, optional
         The nominal model's state from the measurement (default: ``y`` itself).
 
@@ -170,10 +175,11 @@ class EventFlatness(Batchable, Controller):
     """
 
     _batched = ("nominal", "reference", "K", "eps", "use", "_powK", "u_prev", "latched",
-                "coeffs", "_dc", "t_e", "deviation")
+                "coeffs", "_dc", "t_e", "deviation", "min_dwell")
 
     def __init__(self, nominal, reference, K, eps: float, use_estimate: str,
-                 state_from: Callable[[np.ndarray, Estimate], np.ndarray] | None = None):
+                 state_from: Callable[[np.ndarray, Estimate], np.ndarray] | None = None,
+                 min_dwell: float = 0.0):
         if use_estimate not in ESTIMATE_USES:
             raise ConfigError(f"controller.use_estimate: allowed: {', '.join(ESTIMATE_USES)}; "
                               f"got {use_estimate!r}")
@@ -183,6 +189,9 @@ class EventFlatness(Batchable, Controller):
             raise ConfigError(f"controller.K: every K_i must be > 0 1/s, got {K.tolist()}")
         if not eps > 0:
             raise ConfigError(f"controller.eps: must be > 0, got {eps}")
+        if not min_dwell >= 0:
+            raise ConfigError(f"controller.min_dwell: must be >= 0 s, got {min_dwell}")
+        self.min_dwell = float(min_dwell)
         self.nominal, self.reference = nominal, reference
         self.K, self.eps, self.use = K, float(eps), use_estimate
         self.state_from = state_from or _measured_state
@@ -282,6 +291,8 @@ class EventFlatness(Batchable, Controller):
         else:
             deviation = np.sqrt((d[..., None, :] @ d[..., :, None])[..., 0, 0])
             event = deviation > self.eps
+        if np.any(self.min_dwell > 0):  # (skipped without a dwell: the paper's numbers)
+            event = event & (t - self.t_e >= self.min_dwell - 1e-9)
         latched, coeffs, dc, t_e = self.latched, self.coeffs, self._dc, self.t_e
         if np.ndim(event) == 0:
             if event:

@@ -512,6 +512,8 @@ def supports(parts, scenario) -> bool:
     if getattr(ctrl, "nominal", None) is not nominal or ctrl.reference is not ref or \
             not _identity_state(ctrl):
         return False
+    if np.any(np.asarray(getattr(ctrl, "min_dwell", 0.0)) > 0):
+        return False  # the kernel has no minimum dwell time
     if _name(ctrl) == "EventFlatness":
         return tuple(ctrl.orders) == (2, 2, 2) and ctrl.use in USES
     if _name(ctrl) == "FeedbackLinearization":

@@ -370,11 +370,13 @@ def qpos_from_result(model, x_row, extra_row=None) -> np.ndarray:
 class UCATEventParams:
     """Event-based flatness control (19)-(20) on (X, Y, psi). K: decay rates K_i in 1/s;
     eps: event threshold on ||(X, Y, psi) - planned|| (m and rad mixed, as in the paper);
-    use_estimate: none, continuous or events."""
+    use_estimate: none, continuous or events; min_dwell: minimum time between events, s
+    (0, the default: none; a guard against Zeno behaviour)."""
 
     K: tuple[float, float, float] = (2.0, 2.0, 2.0)
     eps: float = 0.05
     use_estimate: str = "continuous"
+    min_dwell: float = 0.0
 
     def validate(self, where):
         if self.use_estimate not in ESTIMATE_USES:
@@ -384,6 +386,8 @@ class UCATEventParams:
             raise ConfigError(f"{where}.K: expected 3 rates > 0 (X, Y, psi), got {list(self.K)}")
         if not self.eps > 0:
             raise ConfigError(f"{where}.eps: must be > 0, got {self.eps}")
+        if not self.min_dwell >= 0:
+            raise ConfigError(f"{where}.min_dwell: must be >= 0 s, got {self.min_dwell}")
 
 
 @dataclass(frozen=True)
@@ -402,7 +406,8 @@ class UCATFlatnessParams:
 
 def _build_event(params, nominal, reference):
     from ..controllers.event import EventFlatness
-    return EventFlatness(nominal, reference, params.K, params.eps, params.use_estimate)
+    return EventFlatness(nominal, reference, params.K, params.eps, params.use_estimate,
+                         min_dwell=params.min_dwell)
 
 
 def _build_flatness(params, nominal, reference):

@@ -1,0 +1,72 @@
+"""Event-trigger analytics (mjdob.events): the deviation norm and the plan recovered from a
+result alone, inter-event times, and the optional minimum dwell time.
+
+Measured on ucat-paper (seed 0): 8 events, inter-event times 1.94 s minimum, 6.48 s
+median; with eps = 0.01: 18 events, minimum 0.90 s; adding min_dwell = 1 s keeps 18 events
+with minimum 1.00 s and lets the deviation reach 0.0132 (> eps) while it waits."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mjdob
+from mjdob import events, sim
+from mjdob.errors import ConfigError
+from mjdob.kernels import ucat as ucat_kernel
+
+
+def run(*sets):
+    return mjdob.run(mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"), list(sets)))
+
+
+def test_replay_recovers_deviation_plan_and_events_from_the_result():
+    res = run()
+    a = events.analyze(res)
+    ev = a["event"]
+    assert ev.sum() == res.metrics["n_events"] == 8
+    # an event exactly where the deviation exceeds eps, and nowhere else
+    np.testing.assert_array_equal(ev, a["deviation"] > a["eps"])
+    # the deviation is the distance of the measured flat outputs from the recorded plan
+    z = np.asarray(res.z, float)
+    np.testing.assert_allclose(np.linalg.norm(z - a["planned"], axis=1)[1:],
+                               a["deviation"][1:], rtol=1e-9, atol=1e-12)
+    s = a["stats"]
+    assert s["n_intervals"] == 7 and 1.5 < s["min"] < 2.5 and s["min"] <= s["median"]
+    assert sum(s["hist_counts"]) == 7
+
+
+def test_min_dwell_bounds_the_inter_event_time_and_takes_the_generic_loop():
+    sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"),
+                               ["controller.eps=0.01", "controller.min_dwell=1.0"])
+    assert not ucat_kernel.supports(sim.build(sc), sc)
+    base = events.analyze(run("controller.eps=0.01"))["stats"]
+    a = events.analyze(mjdob.run(sc))
+    s = a["stats"]
+    assert base["min"] < 1.0 <= s["min"] + 1e-9        # measured 0.90 s -> 1.00 s
+    assert a["deviation"].max() > a["eps"]             # the price: it waits beyond eps
+    assert abs(s["n_events"] - base["n_events"]) <= 3
+
+
+def test_bad_dwell_and_thinned_records_are_refused():
+    with pytest.raises(ConfigError, match="controller.min_dwell"):
+        run("controller.min_dwell=-1.0")
+    with pytest.raises(ConfigError, match="every tick recorded"):
+        events.replay(run("record_period=0.1"))
+    with pytest.raises(ConfigError, match="not event-based"):
+        events.replay(mjdob.run(mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"),
+                                                      ["horizon=60.0", "record_period=0.0"])))
+
+
+def test_inter_event_stats_by_hand():
+    s = events.inter_event_stats([0.0, 1.0, 3.0, 3.5])
+    assert (s["n_events"], s["n_intervals"], s["min"], s["median"]) == (4, 3, 0.5, 1.0)
+    assert events.inter_event_stats([2.0]) == {"n_events": 1, "n_intervals": 0}
+
+
+def test_pareto_front_over_eps_and_K():
+    """A smaller eps buys tracking with events (ucat-paper, K = 2: eps 0.01 -> 18 events,
+    3.2 mm RMS in the second half; eps 0.2 -> 4 events, 49 mm)."""
+    rows = events.pareto(mjdob.get_scenario("ucat-paper"), [0.01, 0.2], [2.0])
+    lo, hi = sorted(rows, key=lambda r: r["eps"])
+    assert lo["n_events"] > 3 * hi["n_events"] and lo["tracking"] * 5 < hi["tracking"]
+    assert lo["pareto"] and hi["pareto"]
