@@ -80,12 +80,10 @@ def spec_of(plant: str) -> SamplingSpec:
 
 
 def with_period(scenario, k: int):
-    """The scenario at ``dt_control = k * dt_physics`` (records one row per tick, or the
-    scenario's record period if longer)."""
+    """The scenario at ``dt_control = k * dt_physics``, one row per tick."""
     from .scenario import apply_overrides
     h = k * scenario.dt_physics
-    rec = max(h, scenario.record_period or 0.0)
-    return apply_overrides(scenario, [f"dt_control={h!r}", f"record_period={rec!r}"])
+    return apply_overrides(scenario, [f"dt_control={h!r}", f"record_period={h!r}"])
 
 
 def measure(scenario, k: int) -> tuple[bool, float, str]:

@@ -1,7 +1,7 @@
 """HVAC at a building-control period, and the critical sample period h* (mjdob period).
 
 Measured values (seed 0, dt_physics = 10 s; docs/SAMPLING.md): last 8 h max |x1 - 20|
-  hvac-paper-60s (continuous design, predictive form)   0.208 K at 60 s, 1.82 K at 90 s
+  hvac-paper at 60 s (continuous design, predictive)    0.208 K at 60 s, 1.82 K at 90 s
   hvac-discrete-60s (current form, foh, z = e^{sT})      0.184 K at 60 s, 0.222 K at 90 s
 The margins below sit between those values and the 0.5-K specification."""
 from __future__ import annotations
@@ -19,8 +19,17 @@ def last8h(res):
     return sampling.SPECS["hvac"].value(res)
 
 
+#: hvac-paper at a 60-s period with the plant at 10-s RK4 steps: the continuous design
+PAPER60 = ["dt_control=60.0", "dt_physics=10.0", "record_period=60.0"]
+
+
+def scenario(name):
+    sc = mjdob.get_scenario("hvac-paper" if name == "hvac-paper-60s" else name)
+    return mjdob.apply_overrides(sc, PAPER60) if name == "hvac-paper-60s" else sc
+
+
 def at(name, *sets):
-    return mjdob.run(mjdob.apply_overrides(mjdob.get_scenario(name), list(sets)))
+    return mjdob.run(mjdob.apply_overrides(scenario(name), list(sets)))
 
 
 def test_hvac_discrete_design_holds_the_spec_at_60s():
@@ -57,7 +66,7 @@ def test_linearization_predicts_where_each_form_goes_unstable():
     crosses 1 between 60 and 70 s (0.992 -> 1.46), current + zoh between 50 and 60 s
     (0.991 -> 1.23) -- the periods where the nonlinear runs lose the spec -- and current +
     foh stays below 1 at 240 s."""
-    sc = mjdob.get_scenario("hvac-paper-60s")
+    sc = scenario("hvac-paper-60s")
     w = np.array([80.0 / HOUR])   # the operating load at the end of the day
     cases = [("predictive", "", 6, 7), ("current", "zoh", 5, 6), ("current", "foh", 24, None)]
     for form, hold, k_ok, k_bad in cases:
@@ -86,7 +95,7 @@ def test_period_refuses_a_plant_without_a_spec():
 @pytest.mark.slow
 def test_hvac_measured_and_predicted_h_star():
     """The HVAC rows of docs/SAMPLING.md (10-s resolution)."""
-    sc = mjdob.get_scenario("hvac-paper-60s")
+    sc = scenario("hvac-paper-60s")
     rows = {(r["form"], r["hold"]): r for r in sampling.period_table(
         sc, forms=("predictive", "current:zoh", "current:foh"), k_max=48)}
     p, z, f = rows["predictive", "midpoint"], rows["current", "zoh"], rows["current", "foh"]

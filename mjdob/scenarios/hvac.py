@@ -45,19 +45,12 @@ def hvac_paper_nodob() -> dict:
 
 
 def _sixty(spec: dict) -> dict:
-    # a building-control period; the plant's RK4 step stays at 10 s, below its own
+    # a building-control period (hvac-paper with these three values is the continuous
+    # design at 60 s, 0.208 K); the plant's RK4 step stays at 10 s, below its own
     # stability limit 2.785 / |lambda_max| = 14 s (lambda_max ~ -0.2 /s at full flow):
     # with dt_physics = dt_control >= 20 s it is the truth-side integration that diverges
     spec.update({"dt_control": 60.0, "dt_physics": 10.0, "record_period": 60.0})
     spec["tags"] = ["hvac", "sampling"]
-    return spec
-
-
-@scenario("hvac-paper-60s")
-def hvac_paper_60s() -> dict:
-    spec = _sixty(_paper("continuous"))
-    spec["description"] = ("hvac-paper sampled at 60 s: the continuous-time ESO design "
-                           "(predictive form, y at the midpoint) at a building-control period")
     return spec
 
 
