@@ -107,3 +107,23 @@ def test_hvac_measured_and_predicted_h_star():
     cur = mjdob.apply_overrides(sc, ["observer.form='current'", "observer.hold='foh'"])
     pred = sampling.predicted_h_star(cur, 60, np.array([80.0 / HOUR]))
     assert (pred["h_star"], pred["first_fail"], pred["not_designable"]) == (510.0, 520.0, True)
+
+
+@pytest.mark.parametrize("name, k_ok, k_bad", [
+    ("amb-paper", 68, 69),     # 0.68 ms: 18.9 um; 0.69 ms: 21.7 um (bound 20 um)
+    ("ucat-paper", 135, 136),  # 0.270 s: < 0.1 m; 0.272 s: > 0.1 m
+])
+def test_amb_and_ucat_measured_h_star_boundaries(name, k_ok, k_bad):
+    """The two periods either side of the measured h* of docs/SAMPLING.md (predictive)."""
+    sc = mjdob.get_scenario(name)
+    ok, v_ok, _ = sampling.measure(sc, k_ok)
+    bad, v_bad, _ = sampling.measure(sc, k_bad)
+    assert ok and not bad, (v_ok, v_bad)
+
+
+@pytest.mark.slow
+def test_amb_linearization_crosses_one_between_075_and_076_ms():
+    sc = mjdob.get_scenario("amb-paper")
+    w = sampling.operating_disturbance(sc, 5)
+    pred = sampling.predicted_h_star(sc, 100, w, k_min=5)
+    assert (pred["h_star"], pred["first_fail"]) == (0.00075, 0.00076)
