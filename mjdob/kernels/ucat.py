@@ -501,6 +501,9 @@ def supports(parts, scenario) -> bool:
     elif scenario.observer.type == "bdo":
         if _name(obs) != "BDO" or obs.nominal is not nominal or (obs.n, obs.rho) != (6, 3):
             return False
+        if getattr(obs, "form", "predictive") != "predictive" or \
+                getattr(obs, "hold", "foh") != "foh":
+            return False  # the kernel implements only the default (predictive) form
     else:
         return False
     if _name(ref) not in ("CircleReference", "Circle") or not hasattr(ref, "p") or \
@@ -509,6 +512,8 @@ def supports(parts, scenario) -> bool:
     if getattr(ctrl, "nominal", None) is not nominal or ctrl.reference is not ref or \
             not _identity_state(ctrl):
         return False
+    if np.any(np.asarray(getattr(ctrl, "min_dwell", 0.0)) > 0):
+        return False  # the kernel has no minimum dwell time
     if _name(ctrl) == "EventFlatness":
         return tuple(ctrl.orders) == (2, 2, 2) and ctrl.use in USES
     if _name(ctrl) == "FeedbackLinearization":
