@@ -5,7 +5,7 @@ nonlinear systems: application to flatness-based control".
 """
 __version__ = "0.1.0"
 
-from .errors import ConfigError, PlantFailure  # noqa: E402
+from .errors import ConfigError, PlantFailure, ResultError  # noqa: E402
 from .registry import (Component, register_controller, register_observer,  # noqa: E402
                        register_reference)
 from .results import Result  # noqa: E402
@@ -16,10 +16,10 @@ from .scenario import Scenario, apply_overrides, from_spec, load_toml, save_toml
 from . import observers, scenarios  # noqa: E402,F401
 
 
-def run(scenario, progress=None, engine="auto"):
+def run(scenario, progress=None, engine="auto", max_memory=None):
     """Run a :class:`Scenario` (see :func:`mjdob.sim.run`)."""
     from .sim import run as _run
-    return _run(scenario, progress, engine)
+    return _run(scenario, progress, engine, max_memory)
 
 
 def run_batch(scenarios, **options):
@@ -34,6 +34,6 @@ def get_scenario(name: str) -> Scenario:
     return get(name)
 
 
-__all__ = ["Component", "ConfigError", "PlantFailure", "Result", "Scenario", "apply_overrides",
+__all__ = ["Component", "ConfigError", "PlantFailure", "Result", "ResultError", "Scenario", "apply_overrides",
            "from_spec", "get_scenario", "load_toml", "register_controller",
            "register_observer", "register_reference", "run", "run_batch", "save_toml"]

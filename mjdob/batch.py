@@ -37,7 +37,7 @@ def group_key(sc: Scenario) -> tuple:
 
 def run_batch(scenarios: Iterable[Scenario], *, engine: str = "auto",
               record_every: int | None = None, metrics_only: bool = False,
-              progress: Progress | None = None) -> list[Result]:
+              progress: Progress | None = None, max_memory=None) -> list[Result]:
     """Run every scenario; one :class:`Result` per scenario, in order.
 
     Parameters
@@ -54,6 +54,8 @@ def run_batch(scenarios: Iterable[Scenario], *, engine: str = "auto",
         arrays are dropped (zero rows) to keep sweeps small.
     progress : callable(done, total), optional
         Called as members finish, with counts of member-ticks.
+    max_memory : int or str, optional
+        Refuse a member estimated above this size (see :mod:`mjdob.preflight`).
 
     Returns
     -------
@@ -77,7 +79,8 @@ def run_batch(scenarios: Iterable[Scenario], *, engine: str = "auto",
 
     for members in groups.values():
         for chunk in _split(members, scs):
-            for i, res in zip(chunk, _run_group([scs[i] for i in chunk], engine, tick)):
+            for i, res in zip(chunk, _run_group([scs[i] for i in chunk], engine, tick,
+                                                max_memory)):
                 out[i] = _strip(res) if metrics_only else res
     return out  # type: ignore[return-value]
 
@@ -107,12 +110,12 @@ def _split(members: list[int], scs: list[Scenario]) -> list[list[int]]:
     return [members[i:i + n] for i in range(0, len(members), n)]
 
 
-def _run_group(scs: list[Scenario], engine: str, tick) -> list[Result]:
+def _run_group(scs: list[Scenario], engine: str, tick, max_memory=None) -> list[Result]:
     from .sim import build, finish, kernel_for, run_loop
     parts = []
     try:
         for sc in scs:
-            parts.append(build(sc))
+            parts.append(build(sc, max_memory))
         modules = {kernel_for(p, sc) if engine == "auto" else None
                    for p, sc in zip(parts, scs)}
         module = modules.pop() if len(modules) == 1 else None

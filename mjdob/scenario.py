@@ -26,8 +26,8 @@ from .disturbances import term_from_dict, term_to_dict
 from .errors import ConfigError
 from .observers.spec import ObserverSpec  # lives beside the observers; re-exported here
 from .registry import plant_kind
-from .validation import (check_choice, check_finite, check_positive, from_dict,
-                         tagged_from_dict, to_plain)
+from .validation import (check_choice, check_int, check_name, check_positive, check_real,
+                         check_string, from_dict, is_real, show, tagged_from_dict, to_plain)
 
 __all__ = ["ObserverSpec", "Scenario", "apply_overrides", "dumps_toml", "from_spec",
            "load_toml", "parse_value", "save_toml"]
@@ -39,6 +39,11 @@ TOP_FIELDS = ("name", "plant", "description", "tags", "params", "mismatch", "dis
 
 @dataclass(frozen=True)
 class Scenario:
+    """One closed-loop run. Built from a table with :func:`from_spec`, or directly; either
+    way (and after ``dataclasses.replace``) every field is checked in ``__post_init__``,
+    the sections given as tables or dataclass instances alike, so an invalid scenario
+    cannot be made."""
+
     name: str
     plant: str
     params: Any
@@ -58,6 +63,10 @@ class Scenario:
     #: tick with k = floor(record_period / dt_control) (at least 1), and always the last;
     #: the observer and controller still run every tick
     record_period: float = 0.0
+
+    def __post_init__(self):
+        for name, value in _validated(self).items():
+            object.__setattr__(self, name, value)
 
     # ---- derived -------------------------------------------------------------------------
     @property
@@ -80,8 +89,7 @@ class Scenario:
 
     def true_params(self):
         """The plant's parameters: nominal ones with the mismatch applied."""
-        changes = {k: getattr(self.params, k) * (1.0 + v) for k, v in self.mismatch.items()}
-        return dataclasses.replace(self.params, **changes)
+        return _apply(self.params, self.mismatch)
 
     # ---- conversion ----------------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -127,30 +135,56 @@ def from_spec(data: Mapping[str, Any]) -> Scenario:
     """Validate a plain mapping (from TOML, JSON or Python) into a :class:`Scenario`."""
     if not isinstance(data, Mapping):
         raise ConfigError(f"scenario: expected a table, got {type(data).__name__}")
-    unknown = set(data) - set(TOP_FIELDS)
+    unknown = [k for k in data if k not in TOP_FIELDS]
     if unknown:
-        raise ConfigError(f"scenario: unknown field(s) {', '.join(sorted(unknown))}; "
+        raise ConfigError(f"scenario: unknown field(s) {', '.join(sorted(map(str, unknown)))}; "
                           f"allowed: {', '.join(TOP_FIELDS)}")
     for req in ("name", "plant", "params", "controller", "reference"):
         if req not in data:
             raise ConfigError(f"scenario: missing required field {req!r}")
-    if not isinstance(data["plant"], str):
-        raise ConfigError(f"plant: expected a plant name, got {data['plant']!r}")
-    kind = plant_kind(data["plant"])
-    params = from_dict(kind.params, data["params"], "params")
-    mismatch = _mismatch(data.get("mismatch", {}), params)
-    terms = data.get("disturbances", ())
-    if not isinstance(terms, (list, tuple)):
-        raise ConfigError("disturbances: expected a list of tables")
-    dist = tuple(t if dataclasses.is_dataclass(t) else term_from_dict(t, f"disturbances[{i}]")
-                 for i, t in enumerate(terms))
-    noise = data.get("noise", ())
-    noise = tuple(float(v) for v in check_finite("noise", noise).reshape(-1))
+    return Scenario(**dict(data))
+
+
+#: largest seed (numpy's SeedSequence takes any size; a TOML integer is 64-bit signed)
+MAX_SEED = 2**63 - 1
+
+
+def _validated(sc: Scenario) -> dict[str, Any]:
+    """Every field of ``sc`` checked and normalized (the one validation path)."""
+    out: dict[str, Any] = {}
+    if not isinstance(sc.plant, str):
+        raise ConfigError(f"plant: expected a plant name, got {show(sc.plant)}")
+    kind = plant_kind(sc.plant)
+    out["name"] = check_name("name", sc.name)
+    out["description"] = check_string("description", sc.description)
+    tags = sc.tags
+    if isinstance(tags, str) or not isinstance(tags, (list, tuple)):
+        raise ConfigError(f"tags: expected a list of strings, got {show(tags)}")
+    out["tags"] = tuple(check_name(f"tags[{i}]", t) for i, t in enumerate(tags))
+    params = out["params"] = from_dict(kind.params, sc.params, "params")
+    mismatch = out["mismatch"] = _mismatch(sc.mismatch, params)
+    if mismatch:   # the true plant's parameters must be valid parameters too
+        from_dict(kind.params, _apply(params, mismatch), "mismatch")
+    terms = sc.disturbances
+    if isinstance(terms, Mapping) or not isinstance(terms, (list, tuple)):
+        raise ConfigError(f"disturbances: expected a list of tables, got {show(terms)}")
+    out["disturbances"] = tuple(term_from_dict(t, f"disturbances[{i}]")
+                                for i, t in enumerate(terms))
+    noise = sc.noise
+    if is_real(noise):
+        noise = (noise,)
+    if not isinstance(noise, (list, tuple)):
+        raise ConfigError(f"noise: expected a list of standard deviations (one per output, "
+                          f"or one for all), got {show(noise)}")
+    noise = out["noise"] = tuple(check_real(f"noise[{i}]", v) for i, v in enumerate(noise))
     if any(v < 0 for v in noise):
         raise ConfigError(f"noise: standard deviations must be >= 0, got {list(noise)}")
-    horizon = check_positive("horizon", data.get("horizon", 1.0))
-    dt_c = check_positive("dt_control", data.get("dt_control", 0.01))
-    dt_p = check_positive("dt_physics", data.get("dt_physics", 0.001))
+    out["observer"] = from_dict(ObserverSpec, sc.observer, "observer")
+    out["controller"] = _typed_section("controller", sc.controller, kind.controllers)
+    out["reference"] = _typed_section("reference", sc.reference, kind.references)
+    horizon = out["horizon"] = check_positive("horizon", sc.horizon)
+    dt_c = out["dt_control"] = check_positive("dt_control", sc.dt_control)
+    dt_p = out["dt_physics"] = check_positive("dt_physics", sc.dt_physics)
     ratio = dt_c / dt_p
     if abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1.0) or round(ratio) < 1:
         raise ConfigError(
@@ -158,47 +192,39 @@ def from_spec(data: Mapping[str, Any]) -> Scenario:
             f"got {dt_c} s = {ratio:.6g} physics steps")
     if dt_c > horizon:
         raise ConfigError(f"dt_control: must not exceed horizon ({horizon} s), got {dt_c} s")
-    seed = data.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"seed: expected a whole number >= 0, got {seed!r}")
-    rec = check_finite("record_period", data.get("record_period", 0.0))
-    if rec.size != 1 or rec.item() < 0:
+    for i, term in enumerate(out["disturbances"]):
+        f = getattr(term, "frequency", None)
+        if f is not None and f * dt_p >= 0.5:  # sampled per physics step: it would alias
+            raise ConfigError(f"disturbances[{i}].frequency: {f} Hz is at or above the "
+                              f"physics step's Nyquist frequency 1 / (2 dt_physics) = "
+                              f"{0.5 / dt_p:.6g} Hz; the signal would alias")
+    out["seed"] = check_int("seed", sc.seed, 0, MAX_SEED)
+    rec = out["record_period"] = check_real("record_period", sc.record_period)
+    if rec < 0:
         raise ConfigError(f"record_period: expected seconds >= 0 between kept rows "
-                          f"(0: every tick), got {data.get('record_period')!r}")
-    tags = data.get("tags", ())
-    if isinstance(tags, str) or not all(isinstance(t, str) for t in tags):
-        raise ConfigError(f"tags: expected a list of strings, got {tags!r}")
-    return Scenario(
-        name=_str("name", data["name"]), plant=data["plant"],
-        description=_str("description", data.get("description", "")),
-        tags=tuple(tags), params=params, mismatch=mismatch, disturbances=dist, noise=noise,
-        observer=from_dict(ObserverSpec, data.get("observer", {}), "observer"),
-        controller=_typed_section("controller", data["controller"], kind.controllers),
-        reference=_typed_section("reference", data["reference"], kind.references),
-        horizon=horizon, dt_control=dt_c, dt_physics=dt_p, seed=seed,
-        record_period=float(rec.item()),
-    )
-
-
-def _str(field_name: str, value: Any) -> str:
-    if not isinstance(value, str):
-        raise ConfigError(f"{field_name}: expected a string, got {value!r}")
-    return value
+                          f"(0: every tick), got {show(sc.record_period)}")
+    return out
 
 
 def _mismatch(data: Any, params: Any) -> Mapping[str, float]:
     if not isinstance(data, Mapping):
-        raise ConfigError(f"mismatch: expected a table of parameter = relative error, got {data!r}")
+        raise ConfigError(f"mismatch: expected a table of parameter = relative error, "
+                          f"got {show(data)}")
     allowed = [f.name for f in dataclasses.fields(params)
                if isinstance(getattr(params, f.name), float)]
     out = {}
     for k, v in data.items():
         check_choice("mismatch", k, allowed)
-        rel = float(check_finite(f"mismatch.{k}", v))
+        rel = check_real(f"mismatch.{k}", v)
         if rel <= -1.0:
-            raise ConfigError(f"mismatch.{k}: relative error must be > -1, got {v!r}")
+            raise ConfigError(f"mismatch.{k}: relative error must be > -1, got {show(v)}")
         out[k] = rel
     return MappingProxyType(out)
+
+
+def _apply(params: Any, mismatch: Mapping[str, float]) -> Any:
+    changes = {k: getattr(params, k) * (1.0 + v) for k, v in mismatch.items()}
+    return dataclasses.replace(params, **changes)
 
 
 # ---- TOML ------------------------------------------------------------------------------
@@ -226,25 +252,33 @@ def save_toml(scenario: Scenario, path: str | Path) -> None:
 
 # ---- --set key=value -------------------------------------------------------------------
 _BARE = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-.]*$")
+_DIGITS = re.compile(r"^[0-9]+$")
 
 
 def parse_value(text: str) -> Any:
-    """A ``--set`` value: any TOML value (numbers, lists, strings, booleans), or a bare word."""
+    """A ``--set`` value: one TOML value (numbers, lists, tables, strings, booleans), or a
+    bare word (taken as a string)."""
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        parsed = tomllib.loads(f"v = {text}")
     except tomllib.TOMLDecodeError:
         if _BARE.match(text) and text.lower() not in ("nan", "inf"):
             return text
-        raise ConfigError(f"--set: malformed value {text!r}: expected a TOML value such as "
-                          "1.5, [-30, -35], true or \"name\"") from None
+        raise ConfigError(f"--set: malformed value {show(text)}: expected a TOML value such "
+                          "as 1.5, [-30, -35], true or \"name\"") from None
+    if set(parsed) != {"v"}:   # "1\nhorizon = 5" is two assignments, not one value
+        raise ConfigError(f"--set: malformed value {show(text)}: expected one TOML value")
+    return parsed["v"]
 
 
 def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
-    """Apply ``key.sub=value`` strings; list items are addressed by index (``disturbances.0``)."""
+    """Apply ``key.sub=value`` strings; list items are addressed by index (``disturbances.0``;
+    the index one past the end adds an item)."""
+    if isinstance(overrides, str):
+        raise ConfigError(f"--set: expected a list of key=value strings, got {show(overrides)}")
     d = scenario.to_dict()
     for item in overrides:
-        if "=" not in item:
-            raise ConfigError(f"--set: expected key=value, got {item!r}")
+        if not isinstance(item, str) or "=" not in item:
+            raise ConfigError(f"--set: expected key=value, got {show(item)}")
         key, text = item.split("=", 1)
         _assign(d, key.strip(), parse_value(text.strip()))
     return from_spec(d)
@@ -253,34 +287,49 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
 def _assign(d: dict, key: str, value: Any) -> None:
     parts = key.split(".")
     if not key or any(not p for p in parts):
-        raise ConfigError(f"--set: malformed key {key!r}")
+        raise ConfigError(f"--set: malformed key {show(key)}")
     node: Any = d
     for i, p in enumerate(parts[:-1]):
         node = _child(node, p, ".".join(parts[: i + 1]), create=(i > 0 or p == "mismatch"))
     last = parts[-1]
     if isinstance(node, list):
-        node[_index(node, last, key)] = value
+        i = _index(node, last, key)
+        if i == len(node):
+            node.append(value)
+        else:
+            node[i] = value
     elif isinstance(node, dict):
         if node is d and last not in TOP_FIELDS:
-            raise ConfigError(f"--set: unknown field {last!r}; allowed: {', '.join(TOP_FIELDS)}")
+            raise ConfigError(f"--set: unknown field {show(last)}; "
+                              f"allowed: {', '.join(TOP_FIELDS)}")
         node[last] = value
     else:
-        raise ConfigError(f"--set: {key!r} does not name a field")
+        raise ConfigError(f"--set: {show(key)} does not name a field")
 
 
 def _child(node: Any, p: str, path: str, create: bool) -> Any:
     if isinstance(node, list):
-        return node[_index(node, p, path)]
+        i = _index(node, p, path)
+        if i == len(node):
+            node.append({})
+        return node[i]
     if not isinstance(node, dict):
-        raise ConfigError(f"--set: {path!r} does not name a table")
+        raise ConfigError(f"--set: {show(path)} does not name a table")
     if p not in node:
         if not create:
-            raise ConfigError(f"--set: unknown field {p!r}; allowed: {', '.join(TOP_FIELDS)}")
+            raise ConfigError(f"--set: unknown field {show(p)}; allowed: {', '.join(TOP_FIELDS)}")
         node[p] = {}
     return node[p]
 
 
 def _index(node: list, p: str, path: str) -> int:
-    if not p.isdigit() or int(p) >= len(node):
-        raise ConfigError(f"--set: {path!r}: index must be 0..{len(node) - 1}, got {p!r}")
-    return int(p)
+    """List index ``p`` of ``node``: an existing item, or ``len(node)`` to add one."""
+    n = len(node)
+    if _DIGITS.match(p) and int(p) <= n:
+        return int(p)
+    if n == 0:
+        raise ConfigError(f"--set: {show(path)}: the list is empty; index must be 0 to add "
+                          f"an item, got {show(p)}")
+    items = f"0..{n - 1}" if n > 1 else "0"
+    raise ConfigError(f"--set: {show(path)}: index must be {items} (or {n} to add an item), "
+                      f"got {show(p)}")

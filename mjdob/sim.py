@@ -41,14 +41,21 @@ class Parts:
     noise_rng: np.random.Generator
 
 
-def build(scenario: Scenario) -> Parts:
+def build(scenario: Scenario, max_memory=None) -> Parts:
     """Build plant, nominal model, observer, controller, reference and disturbances.
 
     The one place that sees both sides of the boundary: the plant is built from the true
     parameters, everything the observer and controller get from the nominal ones, and no
     :class:`Scenario` is handed past this function. The belief side is built first so
-    that a configuration error is reported before a MuJoCo model is compiled.
+    that a configuration error is reported before a MuJoCo model is compiled; the
+    pre-flight checks (noise size, memory estimate, see :mod:`mjdob.preflight`) run once
+    the plant's signals are known and before any large array is made.
     """
+    if not isinstance(scenario, Scenario):
+        from .errors import ConfigError
+        raise ConfigError(f"scenario: expected a mjdob.Scenario, got a "
+                          f"{type(scenario).__name__} (use mjdob.get_scenario or "
+                          "mjdob.from_spec)")
     kind = scenario.kind
     kind.check(scenario)
     nominal = kind.nominal(scenario.params)   # no Scenario, no mismatch past this line
@@ -59,6 +66,7 @@ def build(scenario: Scenario) -> Parts:
     plant = kind.plant(scenario.true_params(), scenario.dt_physics)
     dist_seed, noise_seed = np.random.SeedSequence(scenario.seed).spawn(2)
     try:
+        _preflight(scenario, plant, nominal, observer, max_memory)
         dist = DisturbanceSignals(scenario.disturbances, plant.channels, scenario.horizon,
                                   plant.dt, np.random.default_rng(dist_seed))
     except BaseException:
@@ -66,6 +74,19 @@ def build(scenario: Scenario) -> Parts:
         raise
     return Parts(plant, nominal, observer, controller, reference, dist,
                  np.random.default_rng(noise_seed))
+
+
+def _preflight(scenario: Scenario, plant: Plant, nominal, observer, max_memory) -> None:
+    """What needs the plant's signals and must hold before anything large is made."""
+    from .disturbances import OU, White
+    from .preflight import check_memory
+    _check_noise(np.asarray(scenario.noise, dtype=float), plant)
+    sig = signals_of(Parts(plant, nominal, observer, None, None, None, None), scenario)
+    widths = {ch.name: len(ch.signals) for ch in plant.channels}
+    noisy = sum(widths.get(t.channel, 0) for t in scenario.disturbances
+                if isinstance(t, (White, OU)))
+    cols = sum(len(s) for k, s in sig.items() if k not in ("saturated", "event"))
+    check_memory(scenario, cols, len(sig["saturated"]), len(sig["d"]), noisy, max_memory)
 
 
 class _Recorder:
@@ -106,16 +127,19 @@ def signals_of(parts: Parts, scenario: Scenario) -> dict[str, Signals]:
 ENGINES = ("auto", "numpy")
 
 
-def run(scenario: Scenario, progress: Progress | None = None, engine: str = "auto") -> Result:
+def run(scenario: Scenario, progress: Progress | None = None, engine: str = "auto",
+        max_memory=None) -> Result:
     """Run one scenario to its horizon; a diverging run comes back with ``status='failed'``
     and everything recorded up to the failure.
 
     ``engine``: ``auto`` runs a compiled kernel (:mod:`mjdob.kernels`) when one implements
     every component of the scenario, else the generic loop; ``numpy`` always runs the
-    generic loop (the reference the kernels are tested against)."""
+    generic loop (the reference the kernels are tested against). ``max_memory``: refuse a
+    run estimated above this size (bytes or "16G"; default ``$MJDOB_MAX_MEMORY`` or 4 GiB,
+    see :mod:`mjdob.preflight`)."""
     from .validation import check_choice
     check_choice("engine", engine, ENGINES)
-    parts = build(scenario)
+    parts = build(scenario, max_memory)
     try:
         module = kernel_for(parts, scenario) if engine == "auto" else None
         if module is not None:
@@ -145,9 +169,11 @@ def _check_noise(noise: np.ndarray, plant: Plant) -> None:
     p = len(plant.output_signals)
     if noise.size not in (0, 1, p):
         from .errors import ConfigError
-        raise ConfigError(f"noise: expected 0, 1 or {p} standard deviations "
-                          f"(one per output {', '.join(plant.output_signals.labels)}), "
-                          f"got {noise.size}")
+        labels = ", ".join(plant.output_signals.labels)
+        allowed = (f"0 or 1 standard deviation (for the one output {labels})" if p == 1
+                   else f"0, 1 or {p} standard deviations (one for all outputs, or one per "
+                        f"output {labels})")
+        raise ConfigError(f"noise: expected {allowed}, got {noise.size}")
 
 
 def _check_state(x: np.ndarray, plant: Plant, t: float) -> None:

@@ -9,7 +9,15 @@ from dataclasses import dataclass
 
 from ..errors import ConfigError
 from ..registry import OBSERVERS
-from ..validation import check_choice
+from ..validation import check_choice, check_finite
+
+#: highest observer order k (estimates w, w', ..., w^(k-1)). The paper uses k <= 2. Each
+#: order multiplies the gains by about the pole magnitude, so beyond a few derivatives the
+#: estimates are peaking and rounding, not information: an order-20 BDO on the AMB gave
+#: 2e19 for the 19th derivative and finished "ok". The HVAC ESO loses observability in
+#: double precision from order 4 on; the AMB BDO's fourth-derivative estimate already
+#: peaks 20x above the true one. A bound here refuses such designs before they run.
+MAX_ORDER = 4
 
 
 @dataclass(frozen=True)
@@ -31,5 +39,10 @@ class ObserverSpec:
 
     def validate(self, where):
         check_choice(f"{where}.type", self.type, OBSERVERS)
-        if self.order < 1:
-            raise ConfigError(f"{where}.order: must be >= 1, got {self.order}")
+        if not 1 <= self.order <= MAX_ORDER:
+            raise ConfigError(f"{where}.order: must be 1..{MAX_ORDER} (the number of estimated "
+                              f"disturbance derivatives, w .. w^(k-1); beyond {MAX_ORDER} they "
+                              f"are peaking and rounding), got {self.order}")
+        check_finite(f"{where}.poles", self.poles)
+        if self.x0 is not None:
+            check_finite(f"{where}.x0", self.x0)
