@@ -1,12 +1,14 @@
 """Metrics: plain functions of a :class:`~mjdob.results.Result`.
 
 ``t_from`` / ``t_to`` restrict a metric to a time window (s); by default the whole run.
+:func:`compute_all` gives every metric over the whole run, each value labelled with its
+signal and unit (:data:`UNITS`), as ``summary.json`` stores them.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .results import Result
+from .results import Count, Labelled, Result
 
 
 def _window(res: Result, t_from: float | None, t_to: float | None) -> np.ndarray:
@@ -88,11 +90,48 @@ ALL = {
 }
 
 
+#: metric -> (the array whose signals it has one value for, the value's unit given the
+#: signal's unit ``{}``)
+UNITS = {
+    "rms_tracking_error": ("z", "{}"),
+    "iae_tracking_error": ("z", "{} s"),
+    "rms_estimation_error": ("w", "{}"),
+    "control_energy": ("u", "{}^2 s"),
+    "peak_input": ("u", "{}"),
+    "time_saturated": ("u", "s"),
+    "n_events": ("event", "1"),
+}
+
+
+def unit_of(metric: str, signal_unit: str) -> str:
+    """The unit of ``metric`` for a signal in ``signal_unit`` (e.g. control energy of an
+    input in N: ``N^2 s``; of one in kg/s: ``(kg/s)^2 s``)."""
+    pattern = UNITS[metric][1]
+    if "^" in pattern and any(c in signal_unit for c in "/ *^"):
+        signal_unit = f"({signal_unit})"
+    return pattern.format(signal_unit)
+
+
+def labelled(res: Result, metric: str, value):
+    """``value`` of ``metric`` with the labels and units of its signals."""
+    array = UNITS[metric][0]
+    if not isinstance(value, np.ndarray):
+        return Count(int(value), "events", unit_of(metric, ""))
+    sig = res.signals.get(array)
+    n = len(value)
+    if sig is not None and len(sig) == n:
+        labels, units = sig.labels, sig.units
+    else:   # a result without labels for that array (a synthetic one): numbered columns
+        labels, units = tuple(f"{array}[{i}]" for i in range(n)), ("",) * n
+    return Labelled(value.tolist(), labels, tuple(unit_of(metric, u) for u in units))
+
+
 def compute_all(res: Result) -> dict:
-    """Every metric over the whole run, as plain lists/numbers for summary.json."""
+    """Every metric over the whole run, labelled by signal with its unit (a
+    :class:`~mjdob.results.Labelled` list, or a :class:`~mjdob.results.Count`)."""
     out = {}
     for name, fn in ALL.items():
         with np.errstate(over="ignore", invalid="ignore"):  # a diverged run may overflow
             value = fn(res)
-        out[name] = value.tolist() if isinstance(value, np.ndarray) else value
+        out[name] = labelled(res, name, value)
     return out
