@@ -1,13 +1,26 @@
-"""Command line: ``mjdob list | run | reproduce | ...`` — a thin layer over the library."""
+"""Command line: mjdob list | show | run | reproduce | identify | view, a thin layer over the
+library.
+
+Every error is one line on stderr, "mjdob: error: ...", and an exit code: 2 for bad input
+(a scenario, a value, a path, a damaged result folder), 1 for a failed run or a file that
+could not be written, 130 for Ctrl-C, 143 for SIGTERM; a closed pipe ends quietly. No
+traceback reaches the user (MJDOB_DEBUG=1 shows the traceback of an internal error).
+"""
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import signal
 import sys
 import time
 from pathlib import Path
 
-from .errors import ConfigError
+from .errors import ConfigError, ResultError
+
+DESCRIPTION = ("Disturbance observers and flatness-based control against MuJoCo/ODE plants "
+               "(Kaldmae & Kotta 2020). Bad input gets one line and exit code 2, a failed "
+               "run exit code 1, Ctrl-C 130.")
 
 
 def load_scenario(ref: str, overrides: list[str] | None = None):
@@ -39,16 +52,28 @@ class ProgressLine:
         self.stream.flush()
 
 
-def run_one(sc, out: Path, quiet: bool = False):
+def run_one(sc, out: Path, quiet: bool = False, max_memory=None):
     from .sim import run
-    res = run(sc, progress=None if quiet else ProgressLine(sc.name))
+    res = run(sc, progress=None if quiet else ProgressLine(sc.name), max_memory=max_memory)
     res.save(out)
     return res
 
 
 def _print_metrics(res) -> None:
     for k, v in res.metrics.items():
+        if hasattr(v, "by_label"):
+            v = ", ".join(f"{lab} = {e['value']:.6g}"
+                          f"{' ' + e['unit'] if e['unit'] not in ('', '1') else ''}"
+                          for lab, e in v.by_label().items())
         print(f"  {k:22s} {v}")
+
+
+def check_scenario(sc, max_memory=None) -> None:
+    """Every check a run makes before its first tick (the components are built, the
+    memory estimated), without running: 'show' validates exactly as much as 'run'."""
+    from .sim import build
+    parts = build(sc, max_memory)
+    parts.plant.close()
 
 
 def cmd_list(args) -> int:
@@ -60,9 +85,10 @@ def cmd_list(args) -> int:
 
 
 def cmd_run(args) -> int:
+    from .preflight import check_output_dir
     sc = load_scenario(args.scenario, args.set)
-    out = Path(args.out or Path("out") / sc.name)
-    res = run_one(sc, out, args.quiet)
+    out = check_output_dir("--out", Path(args.out) if args.out else Path("out") / sc.name)
+    res = run_one(sc, out, args.quiet, args.max_memory)
     print(f"{sc.name}: {res.status}{' (' + res.failure + ')' if res.failure else ''}; "
           f"wrote {out / 'result.npz'} and {out / 'summary.json'}")
     _print_metrics(res)
@@ -71,7 +97,9 @@ def cmd_run(args) -> int:
 
 def cmd_show(args) -> int:
     from .scenario import dumps_toml
-    print(dumps_toml(load_scenario(args.scenario, args.set)), end="")
+    sc = load_scenario(args.scenario, args.set)
+    check_scenario(sc, args.max_memory)
+    print(dumps_toml(sc, notes=True), end="")
     return 0
 
 
@@ -80,12 +108,18 @@ def cmd_reproduce(args) -> int:
 
     One task per plant kind (its runs, views and reports), in parallel processes: each
     kernel is then compiled once (numba's first compile of a plant's loop takes seconds),
-    in the process that runs that plant."""
+    in the process that runs that plant. A scenario that fails (or cannot run) does not
+    stop the others, their views or the reports that do not need it. Every finished
+    scenario's files stay on Ctrl-C; --resume keeps every result whose spec is unchanged
+    and runs only the rest."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from .preflight import check_output_dir
     from .scenarios import get, names
-    out = Path(args.out)
+    out = check_output_dir("--out", Path(args.out))
     wanted = names("paper")
     if args.only:
-        wanted = [n for n in wanted if any(n.startswith(p) for p in args.only)]
+        wanted = [n for n in wanted if any(p and n.startswith(p) for p in args.only)]
         if not wanted:
             raise ConfigError(f"--only: no paper scenario starts with {', '.join(args.only)}; "
                               f"paper scenarios: {', '.join(names('paper'))}")
@@ -96,42 +130,95 @@ def cmd_reproduce(args) -> int:
     plants = sorted(by_plant, key=lambda p: -len(by_plant[p]))
     jobs = min(_check_jobs(args.jobs), len(plants))
     t0 = time.perf_counter()
-    outcomes, reported = [], set()
-    with _pool(jobs) as pool:
-        for runs, paths, reps in pool.map(_reproduce_plant, [by_plant[p] for p in plants],
-                                          [out] * len(plants)):
-            for name, status, failure, secs in runs:
-                print(f"{name}: {status}{' (' + failure + ')' if failure else ''} in "
-                      f"{secs:.1f} s", file=sys.stderr)
-            outcomes += runs
-            reported |= set(reps)
-            for path in paths:
-                print(f"wrote {path}")
-    for path in _reports(wanted, out, skip=reported):  # reports across plant kinds
-        print(f"wrote {path}")
+    outcomes, problems, reported = [], [], set()
+    tasks = [(by_plant[p], out, args.resume, args.max_memory) for p in plants]
+    try:
+        with _pool(jobs) as pool:
+            for runs, paths, reps, probs in pool.imap(_reproduce_task, tasks):
+                for name, status, failure, secs in runs:
+                    how = "kept (--resume)" if secs is None else f"in {secs:.1f} s"
+                    print(f"{name}: {status}{' (' + failure + ')' if failure else ''} {how}",
+                          file=sys.stderr)
+                outcomes += runs
+                problems += probs
+                reported |= set(reps)
+                for path in paths:
+                    print(f"wrote {path}")
+        paths, probs = _reports(wanted, out, skip=reported)  # reports across plant kinds
+        problems += probs
+        for path in paths:
+            print(f"wrote {path}")
+    except KeyboardInterrupt:
+        print(f"mjdob: interrupted; the finished scenarios' files stay in {out} "
+              "('mjdob reproduce --resume' runs only the rest)", file=sys.stderr)
+        return 130
+    except BrokenProcessPool:
+        _error(f"reproduce: a worker process died (out of memory?); the finished scenarios' "
+               f"files stay in {out}; try --jobs 1, or --resume")
+        return 1
     print(f"reproduce: {len(wanted)} runs in {time.perf_counter() - t0:.1f} s on {jobs} "
           f"process(es)", file=sys.stderr)
-    failed = [f"{n}: {f}" for n, st, f, _ in outcomes if st != "ok"]
+    failed = [f"{n}: {f}" for n, st, f, _ in outcomes if st != "ok"] + problems
     if failed:
-        print("failed runs:\n  " + "\n  ".join(failed), file=sys.stderr)
+        print("failed:\n  " + "\n  ".join(failed), file=sys.stderr)
         return 1
     return 0
 
 
-def _reproduce_plant(wanted: list[str], out: Path):
+def _reproduce_task(task):
+    return _reproduce_plant(*task)
+
+
+def _reproduce_plant(wanted: list[str], out: Path, resume: bool = False, max_memory=None):
     """Run, save and view the named scenarios of one plant kind, then make every report
-    that needs only them. Returns (run outcomes, written paths, report names)."""
+    that needs only them. A scenario that cannot run, a view or a report that fails is
+    reported, and the rest go on. Returns (run outcomes, written paths, report names
+    handled, problems); an outcome's seconds are None for a result kept by ``resume``."""
     from .results import Result
     from .scenarios import get
-    runs, paths, results = [], [], {}
+    runs, paths, results, problems = [], [], {}, []
     for name in wanted:
         t0 = time.perf_counter()
-        res = results[name] = run_one(get(name), out / name, quiet=True)
-        runs.append((name, res.status, res.failure, time.perf_counter() - t0))
+        try:
+            sc = get(name)
+            kept = _finished(out / name, sc) if resume else None
+            res = kept or run_one(sc, out / name, quiet=True, max_memory=max_memory)
+        except (ConfigError, ResultError) as err:
+            problems.append(f"{name}: {err}")
+            continue
+        except Exception as err:  # noqa: BLE001  (one scenario must not stop the others)
+            problems.append(f"{name}: {type(err).__name__}: {err}")
+            continue
+        results[name] = res
+        runs.append((name, res.status, res.failure,
+                     None if kept else time.perf_counter() - t0))
         for hook in _REPRODUCE_HOOKS:
-            paths += hook({name: Result.load(out / name)}, out) or []
-    reps = _reports(wanted, out, results=results)
-    return runs, paths + reps, [r.name for r in _reports_for(wanted)]
+            done = getattr(hook, "done", None)
+            if kept is not None and done is not None and done(name, out, res):
+                continue
+            try:
+                paths += hook({name: Result.load(out / name)}, out) or []
+            except Exception as err:  # noqa: BLE001
+                problems.append(f"{name}: {getattr(hook, '__name__', 'hook')}: "
+                                f"{type(err).__name__}: {err}")
+    reps, probs = _reports(wanted, out, results=results)
+    return runs, paths + reps, [r.name for r in _reports_for(wanted)], problems + probs
+
+
+def _finished(folder: Path, sc):
+    """The saved result of ``sc`` in ``folder`` if it is complete and of the same spec and
+    mjdob version, else None."""
+    from . import __version__
+    from .results import Result
+    if not (folder / "summary.json").is_file():
+        return None
+    try:
+        res = Result.load(folder)
+    except ResultError:
+        return None
+    if res.spec != sc.to_dict() or res.versions.get("mjdob") != __version__:
+        return None
+    return res
 
 
 def _reports_for(wanted, skip=()):
@@ -139,15 +226,23 @@ def _reports_for(wanted, skip=()):
     return [r for r in reports() if r.name not in skip and set(r.scenarios) <= set(wanted)]
 
 
-def _reports(wanted, out: Path, skip=(), results=None) -> list[Path]:
+def _reports(wanted, out: Path, skip=(), results=None) -> tuple[list[Path], list[str]]:
     """Every report whose scenarios are all in ``wanted`` (loaded from ``out`` unless
-    given), except those named in ``skip``."""
+    given), except those named in ``skip``: (written paths, problems). A report whose
+    scenario has no result is skipped, one that fails is reported; the others are made."""
     from .results import Result
-    written = []
+    written, problems = [], []
     for rep in _reports_for(wanted, skip):
-        res = {n: (results or {}).get(n) or Result.load(out / n) for n in rep.scenarios}
-        written += list(rep.make(res, out))
-    return written
+        try:
+            res = {n: (results or {}).get(n) or Result.load(out / n) for n in rep.scenarios}
+        except ResultError as err:
+            problems.append(f"{rep.name}: not made, a scenario has no result ({err})")
+            continue
+        try:
+            written += list(rep.make(res, out))
+        except Exception as err:  # noqa: BLE001  (one report must not stop the others)
+            problems.append(f"{rep.name}: {type(err).__name__}: {err}")
+    return written, problems
 
 
 def _check_jobs(jobs: int | None) -> int:
@@ -161,8 +256,8 @@ def _check_jobs(jobs: int | None) -> int:
 class _InProcess:
     """The pool interface without processes (``--jobs 1``)."""
 
-    def map(self, fn, *iterables):
-        return map(fn, *iterables)
+    def imap(self, fn, iterable):
+        return map(fn, iterable)
 
     def __enter__(self):
         return self
@@ -171,13 +266,49 @@ class _InProcess:
         return False
 
 
+def _worker_init() -> None:
+    """A pool worker leaves Ctrl-C to the parent (which stops the pool), and turns the
+    parent's SIGTERM into SystemExit, so a save in progress removes its temporary files."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _raise_exit)
+
+
+def _raise_exit(signum, frame):
+    raise SystemExit(128 + signum)
+
+
+class _Processes:
+    """Worker processes (spawn: a clean interpreter each, no inherited threads). Leaving
+    the block normally waits for them; leaving it by an exception (Ctrl-C, SIGTERM)
+    terminates them at once (SIGTERM, which each worker turns into SystemExit so that a
+    save in progress removes its temporary files)."""
+
+    def __init__(self, jobs: int):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        self.ex = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
+                                      initializer=_worker_init)
+
+    def imap(self, fn, iterable):
+        return self.ex.map(fn, iterable)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None:
+            # the executor has no public way to stop running tasks (Python < 3.14): its
+            # worker processes, which this object started, are terminated by handle
+            for proc in list((getattr(self.ex, "_processes", None) or {}).values()):
+                proc.terminate()
+            self.ex.shutdown(wait=True, cancel_futures=True)
+        else:
+            self.ex.shutdown(wait=True)
+        return False
+
+
 def _pool(jobs: int):
-    if jobs == 1:
-        return _InProcess()
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    # spawn: a clean interpreter per worker (no inherited threads from the caller)
-    return ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
+    return _InProcess() if jobs == 1 else _Processes(jobs)
 
 
 def cmd_identify(args) -> int:
@@ -185,7 +316,12 @@ def cmd_identify(args) -> int:
     import json
 
     from .identify import identify
+    from .preflight import check_output_file
+    from .results import atomic_write_bytes
+    from .validation import strict_json
     sc = load_scenario(args.scenario, args.set)
+    if args.json:
+        check_output_file("--json", args.json)
     idr = identify(sc, duration=args.duration, tolerance=args.tolerance,
                    log_period=args.log_period or None)
     print(f"{sc.name}: eq. (28) fitted to {idr.samples} log samples x 3 equations "
@@ -194,9 +330,11 @@ def cmd_identify(args) -> int:
     changed = idr.changed()
     print(f"changed by more than {100 * args.tolerance:g} %: {', '.join(changed) or 'none'}")
     if args.json:
-        Path(args.json).write_text(json.dumps(
+        text = json.dumps(strict_json(
             {"values": idr.values, "nominal": idr.nominal, "rel_error": idr.rel_error(),
-             "changed": changed, "residual_rms": idr.residual_rms}, indent=2))
+             "changed": changed, "residual_rms": idr.residual_rms}), indent=2,
+            allow_nan=False)
+        atomic_write_bytes(Path(args.json), text.encode())
         print(f"wrote {args.json}")
     return 0
 
@@ -207,21 +345,21 @@ def cmd_view(args) -> int:
     if (args.scenario is None) == (args.result is None):
         raise ConfigError("view: give a scenario name / .toml file, or --result DIR "
                           "(one of the two)")
-    if args.speed is not None and not args.speed > 0:
-        raise ConfigError(f"--speed: must be > 0 (simulated s per wall-clock s), got {args.speed}")
+    if args.html:
+        from .preflight import check_output_file
+        check_output_file("--html", args.html)
 
     def make_view():
         if args.result:
             from .results import Result
-            folder = Path(args.result)
-            if not ((folder / "result.npz").is_file() and (folder / "summary.json").is_file()):
-                raise ConfigError(f"--result: {folder} holds no result.npz and summary.json "
-                                  "(a folder written by 'mjdob run')")
-            res = Result.load(folder)
+            res = Result.load(Path(args.result))
         else:
             from .sim import run
             sc = load_scenario(args.scenario, args.set)
-            res = run(sc, progress=ProgressLine(sc.name))
+            res = run(sc, progress=ProgressLine(sc.name), max_memory=args.max_memory)
+        if res.t.size == 0:
+            raise _NothingToShow(f"{res.name or 'the run'}: the run failed before recording "
+                                 f"a row ({res.failure or 'no failure text'}); nothing to show")
         if not res.ok:
             print(f"note: the run failed ({res.failure}); showing what was recorded",
                   file=sys.stderr)
@@ -248,18 +386,62 @@ def cmd_view(args) -> int:
     return 0
 
 
+class _NothingToShow(Exception):
+    """A failed run recorded no row: exit 1 with one line."""
+
+
 def _reproduce_views(results, out) -> list[Path]:
     from .viz.view import reproduce_views
     return reproduce_views(results, out, quiet=True)
+
+
+def _view_done(name: str, out: Path, res) -> bool:
+    """The view of a kept result is there (or none is made: fewer than two rows)."""
+    return res.t.size < 2 or (out / name / "view.html").is_file()
+
+
+_reproduce_views.done = _view_done
 
 
 #: extra steps of ``mjdob reproduce`` after the reports, ``hook(results, out_dir)``
 _REPRODUCE_HOOKS: list = [_reproduce_views]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with errors on one line: "mjdob: error: ... (see 'mjdob run --help')"."""
+
+    def error(self, message):
+        sys.stderr.write(f"mjdob: error: {message} (see '{self.prog} --help')\n")
+        sys.exit(2)
+
+
+def _number(low: float | None = None, strict: bool = True, name: str = "a number"):
+    """An argparse type: a finite number (no nan/inf), > ``low`` (or >= with strict=False)."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {name}, got {text!r}") from None
+        if not math.isfinite(v) or (low is not None and (v <= low if strict else v < low)):
+            raise argparse.ArgumentTypeError(f"expected {name}, got {text!r}")
+        return v
+    parse.__name__ = name
+    return parse
+
+
+def _size(text: str):
+    from .preflight import parse_bytes
+    try:
+        return parse_bytes("--max-memory", text)
+    except ConfigError as err:
+        raise argparse.ArgumentTypeError(str(err).removeprefix("--max-memory: ")) from None
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mjdob", description=__doc__)
-    sub = p.add_subparsers(dest="command", required=True)
+    from . import __version__
+    p = _Parser(prog="mjdob", description=DESCRIPTION)
+    p.add_argument("--version", action="version", version=f"mjdob {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     s = sub.add_parser("list", help="list the named scenarios and their tags")
     s.add_argument("--tag", help="only scenarios with this tag")
@@ -270,14 +452,22 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a field, e.g. --set observer.poles=[-30,-35,-40]")
 
+    def memory_arg(s):
+        s.add_argument("--max-memory", type=_size, metavar="SIZE",
+                       help="refuse a run estimated to need more memory than this, e.g. 16G "
+                            "(default: $MJDOB_MAX_MEMORY, else 4G)")
+
     s = sub.add_parser("run", help="run one scenario; writes result.npz and summary.json")
     scenario_args(s)
     s.add_argument("--out", help="output folder (default out/NAME)")
     s.add_argument("--quiet", action="store_true", help="no progress output")
+    memory_arg(s)
     s.set_defaults(fn=cmd_run)
 
-    s = sub.add_parser("show", help="print a scenario as TOML (after --set overrides)")
+    s = sub.add_parser("show", help="check a scenario as 'run' would and print it as TOML "
+                                    "(after --set overrides), with units as comments")
     scenario_args(s)
+    memory_arg(s)
     s.set_defaults(fn=cmd_show)
 
     s = sub.add_parser("reproduce", help="run every scenario tagged 'paper'; write figures "
@@ -285,8 +475,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
     s.add_argument("--only", action="append", metavar="PREFIX",
                    help="only scenarios whose name starts with PREFIX (repeatable)")
+    s.add_argument("--resume", action="store_true",
+                   help="keep every result already in the output folder whose spec is "
+                        "unchanged; run only the rest")
     s.add_argument("--quiet", action="store_true")
     s.add_argument("--jobs", type=int, help="processes (default: one per core)")
+    memory_arg(s)
     s.set_defaults(fn=cmd_reproduce)
 
     s = sub.add_parser("identify", help="fit m11, m22, m33, Xuu, Yvv, Nrr of eq. (28) to "
@@ -295,10 +489,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenario name or .toml file (default ucat-paper)")
     s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a field, e.g. --set mismatch.a22=0.2")
-    s.add_argument("--duration", type=float, default=20.0, help="s per excitation profile")
-    s.add_argument("--tolerance", type=float, default=0.03,
+    s.add_argument("--duration", type=_number(0.0, name="seconds > 0"), default=20.0,
+                   help="s per excitation profile")
+    s.add_argument("--tolerance", type=_number(0.0, name="a fraction > 0"), default=0.03,
                    help="relative change reported as 'changed' (default 0.03)")
-    s.add_argument("--log-period", type=float, default=0.01,
+    s.add_argument("--log-period", type=_number(0.0, strict=False, name="seconds >= 0"),
+                   default=0.01,
                    help="state log period, s (default 0.01; 0: every physics step, exact)")
     s.add_argument("--json", metavar="PATH", help="also write the fit as JSON")
     s.set_defaults(fn=cmd_identify)
@@ -310,26 +506,91 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a field, e.g. --set horizon=10")
     s.add_argument("--result", metavar="DIR", help="replay a saved run (result.npz and "
                                                    "summary.json) instead of running")
-    s.add_argument("--speed", type=float, help="simulated seconds per second (default: "
+    s.add_argument("--speed", type=_number(0.0, name="simulated seconds per second > 0"),
+                   help="simulated seconds per second (default: "
                    "real time; with --html, runs longer than 60 s play in 60 s and AMB "
                    "runs at 0.1x, as the page states)")
     s.add_argument("--html", metavar="FILE", help="write one self-contained HTML file "
                                                   "instead of starting a viewer")
+    memory_arg(s)
     s.set_defaults(fn=cmd_view)
 
     return p
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised where the process is, so that every cleanup runs on the way out."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated
+
+
+def _error(message: str) -> None:
+    from .errors import one_line
+    try:
+        print(f"mjdob: error: {one_line(message)}", file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass   # stderr itself is gone
+
+
+def _quiet_stdout() -> None:
+    """After a broken pipe: point stdout at /dev/null so the interpreter's final flush does
+    not report the pipe again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exit_:   # --help, --version, or a usage error (one line, code 2)
+        return exit_.code if isinstance(exit_.code, int) else 0
+    previous = None
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:   # not the main thread (an embedding program): leave signals alone
+        pass
     try:
         return args.fn(args)
-    except ConfigError as err:
-        print(f"mjdob: error: {err}", file=sys.stderr)
+    except (ConfigError, ResultError) as err:
+        _error(str(err))
         return 2
+    except _NothingToShow as err:
+        _error(str(err))
+        return 1
     except KeyboardInterrupt:
-        print("mjdob: interrupted", file=sys.stderr)
+        _error_line("mjdob: interrupted")
         return 130
+    except _Terminated:
+        _error_line("mjdob: terminated")
+        return 143
+    except BrokenPipeError:
+        _quiet_stdout()   # the reader went away (e.g. 'mjdob list | head'): nothing to say
+        return 141
+    except OSError as err:
+        where = f"{err.filename}: " if err.filename else ""
+        _error(f"{where}{err.strerror or err}")
+        return 1
+    except Exception as err:  # noqa: BLE001  (the last line of defence: no traceback)
+        if os.environ.get("MJDOB_DEBUG"):
+            raise
+        _error(f"internal error: {type(err).__name__}: {err} (please report it; "
+               "MJDOB_DEBUG=1 shows the traceback)")
+        return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _error_line(text: str) -> None:
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import ConfigError
+from .validation import check_positive
 
 NAMES = ("m11", "m22", "m33", "Xuu", "Yvv", "Nrr")
 UNITS = ("kg", "kg", "kg m^2", "N s^2/m^2", "N s^2/m^2", "N m s^2")
@@ -68,12 +69,13 @@ class Identification:
     tolerance: float = 0.03
 
     def rel_error(self) -> dict[str, float]:
-        """(identified - nominal) / nominal per parameter."""
-        return {k: self.values[k] / self.nominal[k] - 1.0 for k in NAMES}
+        """(identified - nominal) / nominal per parameter (NaN where the nominal is 0: no
+        relative change is defined)."""
+        return {k: _rel(self.values[k], self.nominal[k]) for k in NAMES}
 
     def changed(self) -> list[str]:
         """Parameters whose identified value differs from the nominal by more than tolerance."""
-        return [k for k, e in self.rel_error().items() if abs(e) > self.tolerance]
+        return [k for k, e in self.rel_error().items() if abs(e) > self.tolerance]  # NaN: no
 
     def added_mass(self) -> dict[str, tuple[float, float]]:
         """(identified, nominal) added masses a11, a22, a33 given the nominal rigid body."""
@@ -90,11 +92,24 @@ class Identification:
         for k, u in zip(NAMES, UNITS):
             flag = "  **changed**" if k in self.changed() else ""
             rows.append(f"| {k} | {u} | {self.nominal[k]:.6g} | {self.values[k]:.6g} | "
-                        f"{100 * rel[k]:+.2f} %{flag} |")
+                        f"{_percent(rel[k])}{flag} |")
         for a, (ident, nom) in self.added_mass().items():
             rows.append(f"| {a} (= total - rigid) | {'kg m^2' if a == 'a33' else 'kg'} | "
-                        f"{nom:.6g} | {ident:.6g} | {100 * (ident / nom - 1):+.2f} % |")
+                        f"{nom:.6g} | {ident:.6g} | {_percent(_rel(ident, nom))} |")
         return "\n".join(rows)
+
+
+def _rel(value: float, nominal: float) -> float:
+    return value / nominal - 1.0 if nominal != 0 else math.nan
+
+
+def _percent(rel: float) -> str:
+    return f"{100 * rel:+.2f} %" if math.isfinite(rel) else "n/a (nominal 0)"
+
+
+#: log samples each profile must give at least (6 parameters, 3 equations per sample; a
+#: margin so that the least-squares fit is overdetermined within every profile)
+MIN_SAMPLES = 20
 
 
 def log_open_loop(plant, profile: Profile, duration: float):
@@ -150,14 +165,26 @@ def regressors(xs: np.ndarray, us: np.ndarray, dt: float, every: int = 1):
 
 
 def fit(blocks_A, blocks_b) -> tuple[np.ndarray, tuple[float, float, float]]:
-    """Least squares with each equation scaled by its input's RMS (N against N m)."""
+    """Least squares with each equation scaled by its input's RMS (N against N m).
+
+    A ConfigError if the data do not determine every parameter (rank below 6, or so
+    ill-conditioned that the fit is rounding): the excitation was too short or too weak."""
     rows, rhs, scales = [], [], []
     for A, b in zip(blocks_A, blocks_b):
         sc = 1.0 / max(float(np.sqrt(np.mean(b**2))), 1e-12)
         rows.append(A * sc)
         rhs.append(b * sc)
         scales.append(sc)
-    theta, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
+    A = np.vstack(rows)
+    if not np.all(np.isfinite(A)):
+        raise ConfigError("the logged states are not finite (the open-loop run diverged); "
+                          "identification needs a bounded run")
+    theta, _, rank, sv = np.linalg.lstsq(A, np.concatenate(rhs), rcond=None)
+    if rank < A.shape[1] or sv[-1] < 1e-10 * sv[0]:
+        cond = sv[0] / sv[-1] if sv[-1] > 0 else math.inf
+        raise ConfigError(f"duration: the logged runs do not determine the {A.shape[1]} "
+                          f"parameters (rank {rank}, condition number {cond:.3g}); use a "
+                          "longer duration or a richer excitation")
     res = tuple(float(np.sqrt(np.mean((A @ theta - b) ** 2))) for A, b in zip(blocks_A, blocks_b))
     return theta, res
 
@@ -170,12 +197,21 @@ def identify_ucat(plant, nominal_params, profiles: list[Profile] | None = None,
     ``log_period``: how often the state is logged, s (a whole multiple of the physics step;
     ``None`` logs every physics step and the fit is then exact up to rounding).
     """
-    if not duration > 0:
-        raise ConfigError(f"duration: must be > 0 s, got {duration}")
+    check_positive("duration", duration)
+    check_positive("tolerance", tolerance)
+    if log_period is not None:
+        check_positive("log_period", log_period)
     every = 1 if log_period is None else int(round(log_period / plant.dt))
     if every < 1 or abs(every * plant.dt - (log_period or plant.dt)) > 1e-9:
         raise ConfigError(f"log_period: must be a whole multiple of the physics step "
                           f"{plant.dt} s, got {log_period}")
+    n = int(round(duration / plant.dt))
+    samples = n if every == 1 else len(range(every, n + 1 - every, every))
+    if samples < MIN_SAMPLES:
+        need = (MIN_SAMPLES if every == 1 else (MIN_SAMPLES + 1) * every) * plant.dt
+        raise ConfigError(f"duration: {duration} s logged every {every * plant.dt:g} s gives "
+                          f"{samples} samples per profile; the fit of 6 parameters needs at "
+                          f"least {MIN_SAMPLES} (duration >= {need:.3g} s)")
     profiles = default_profiles() if profiles is None else profiles
     As, bs = [[], [], []], [[], [], []]
     for prof in profiles:
@@ -185,6 +221,9 @@ def identify_ucat(plant, nominal_params, profiles: list[Profile] | None = None,
             As[i].append(A)
             bs[i].append(b)
     theta, res = fit([np.vstack(a) for a in As], [np.concatenate(b) for b in bs])
+    if not np.all(np.isfinite(theta)):
+        raise ConfigError(f"duration: the open-loop runs of {duration} s do not determine "
+                          "the 6 parameters (the fit is not finite); use a longer duration")
     p = nominal_params
     nominal = {"m11": p.m11, "m22": p.m22, "m33": p.m33, "Xuu": p.Xuu, "Yvv": p.Yvv,
                "Nrr": p.Nrr}

@@ -140,20 +140,24 @@ def _probe(field: str, folder: Path, target: Path) -> None:
         with tempfile.TemporaryFile(dir=folder, prefix=".mjdob-probe-"):
             pass
     except OSError as err:
-        raise ConfigError(f"{field}: cannot write to {folder} ({err.strerror or err}), so "
-                          f"{target} cannot be written") from None
+        raise ConfigError(f"{field}: {target} cannot be written: no file can be made in "
+                          f"{folder} ({err.strerror or err})") from None
 
 
-def check_output_dir(field: str, path: str | Path) -> Path:
+def check_output_dir(field: str, path: str | Path, target: Path | None = None) -> Path:
     """``path`` is a folder that exists or can be made, and files can be written into it.
     Nothing is created."""
     path = Path(path)
+    target = target or path
     if path.exists() and not path.is_dir():
-        raise ConfigError(f"{field}: {path} exists and is not a folder")
+        raise ConfigError(f"{field}: {path} exists and is not a folder" if target == path
+                          else f"{field}: {target} cannot be written: {path} is a file, "
+                               "not a folder")
     base = _existing_ancestor(path)
     if not base.is_dir():
-        raise ConfigError(f"{field}: {path} cannot be made: {base} is a file, not a folder")
-    _probe(field, base, path)
+        raise ConfigError(f"{field}: {target} cannot be written: {base} is a file, not a "
+                          "folder")
+    _probe(field, base, target)
     return path
 
 
@@ -165,5 +169,5 @@ def check_output_file(field: str, path: str | Path) -> Path:
         raise ConfigError(f"{field}: {path} is a folder; give a file name")
     if not text or text.endswith(("/", os.sep)):
         raise ConfigError(f"{field}: {show(text)} names a folder; give a file name")
-    check_output_dir(field, path.parent if str(path.parent) else Path("."))
+    check_output_dir(field, path.parent, target=path)
     return path

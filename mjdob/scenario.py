@@ -241,8 +241,135 @@ def load_toml(path: str | Path) -> Scenario:
     return from_spec(data)
 
 
-def dumps_toml(scenario: Scenario) -> str:
-    return tomli_w.dumps(scenario.to_dict())
+def dumps_toml(scenario: Scenario, notes: bool = False) -> str:
+    """The scenario as TOML. ``notes=True`` adds comments: the unit of each field where it
+    is known, the value in hours (1/h, K/h, ...) where a time-based value is clearer so,
+    and the parameter dataclass's own note (e.g. the paper's kWh or kg/h) where the
+    value is the documented default. The comments do not change what the file loads as."""
+    text = tomli_w.dumps(scenario.to_dict())
+    return _annotate(text, _notes(scenario)) if notes else text
+
+
+_TIME_FIELDS = {"horizon", "dt_control", "dt_physics", "record_period"}
+_TERM_TIME = {"time", "start", "stop", "tau"}
+_TERM_VALUE = {"value", "amplitude", "std"}
+
+
+def _hours(seconds: float) -> str:
+    return f"{seconds / 3600:.6g} h" if abs(seconds) >= 3600 else ""
+
+
+def _per_hour(values, unit: str) -> str:
+    """``values`` in ``unit`` (``X/s``) per hour instead, when that reads better."""
+    vals = [values] if is_real(values) else list(values)
+    if not unit.endswith("/s") or not vals or max(abs(v) for v in vals) >= 0.1 \
+            or not any(vals):
+        return ""
+    per_h = ", ".join(f"{3600 * v:.6g}" for v in vals)
+    return f"{per_h} {unit[:-2] or '1'}/h"
+
+
+def _note(unit: str, extra: str) -> str:
+    return f"{unit} = {extra}" if extra else unit
+
+
+def _field_comments(cls: type) -> dict[str, str]:
+    """``name: type = default  # comment`` lines of a dataclass's source: name -> comment."""
+    import inspect
+    import io
+    import tokenize
+    try:
+        source = inspect.getsource(cls)
+    except (OSError, TypeError):
+        return {}
+    out, line_name = {}, {}
+    try:
+        for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+            if tok.type == tokenize.NAME and tok.start[1] == 4 and tok.start[0] not in line_name:
+                line_name[tok.start[0]] = tok.string
+            elif tok.type == tokenize.COMMENT and tok.start[0] in line_name:
+                out[line_name[tok.start[0]]] = " ".join(tok.string.lstrip("#").split())
+    except (tokenize.TokenError, SyntaxError):
+        return {}
+    return out
+
+
+def _notes(sc: Scenario) -> dict[str, str]:
+    """Comment per TOML key path (``params.C2``, ``disturbances.1.value``)."""
+    notes: dict[str, str] = {}
+    for k in _TIME_FIELDS:
+        notes[k] = _note("s", _hours(getattr(sc, k)))
+    comments = _field_comments(type(sc.params))
+    default = type(sc.params)()  if _has_defaults(type(sc.params)) else None
+    for f in dataclasses.fields(sc.params):
+        c = comments.get(f.name)
+        if c and default is not None and getattr(default, f.name) == getattr(sc.params, f.name):
+            notes[f"params.{f.name}"] = c
+    if sc.mismatch:
+        notes["mismatch"] = "relative error of each true parameter: true = nominal (1 + e)"
+    if sc.observer.poles:
+        notes["observer.poles"] = _note("1/s", _per_hour(sc.observer.poles, "1/s"))
+    for section in ("controller", "reference"):
+        obj = getattr(sc, section)
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if f.name == "poles" and v:
+                notes[f"{section}.poles"] = _note("1/s", _per_hour(v, "1/s"))
+            elif f.name in ("duration", "period", "time") and is_real(v):
+                notes[f"{section}.{f.name}"] = _note("s", _hours(v))
+    units = _channel_units(sc)
+    for i, term in enumerate(sc.disturbances):
+        unit = units.get(term.channel, "")
+        for f in dataclasses.fields(term):
+            v, key = getattr(term, f.name), f"disturbances.{i}.{f.name}"
+            if f.name in _TERM_TIME and is_real(v):
+                notes[key] = _note("s", _hours(v))
+            elif f.name == "frequency" and v:
+                notes[key] = _note("Hz", f"period {_hours(1 / v)}" if 1 / v >= 3600 else "")
+            elif f.name == "phase":
+                notes[key] = "rad"
+            elif f.name in _TERM_VALUE | {"slope"} and unit:
+                u = f"{unit}/s" if f.name == "slope" else unit
+                notes[key] = _note(u, _per_hour(v, u))
+    return notes
+
+
+def _has_defaults(cls: type) -> bool:
+    return all(f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+               for f in dataclasses.fields(cls) if f.init)
+
+
+def _channel_units(sc: Scenario) -> dict[str, str]:
+    """Disturbance channel -> unit (of its first component; the components of a channel
+    may differ, e.g. N and N m: then all are listed)."""
+    channels = getattr(sc.kind.plant, "channels", ())
+    out = {}
+    for ch in channels if isinstance(channels, tuple) else ():
+        units = tuple(dict.fromkeys(ch.signals.units))
+        out[ch.name] = units[0] if len(units) == 1 else ", ".join(ch.signals.units)
+    return out
+
+
+def _annotate(text: str, notes: dict[str, str]) -> str:
+    """Append ``# note`` to the TOML lines whose key path has one."""
+    lines, section, counts = [], "", {}
+    for line in text.splitlines():
+        stripped = line.strip()
+        if stripped.startswith("[[") and stripped.endswith("]]"):
+            name = stripped[2:-2].strip()
+            counts[name] = counts.get(name, -1) + 1
+            section = f"{name}.{counts[name]}"
+        elif stripped.startswith("[") and stripped.endswith("]") and " = " not in line:
+            section = stripped[1:-1].strip()
+            if section in notes:
+                line = f"{line}  # {notes[section]}"
+        elif " = " in line and not line.startswith(" "):
+            key = line.split(" = ", 1)[0].strip()
+            path = f"{section}.{key}" if section else key
+            if path in notes and notes[path]:
+                line = f"{line}  # {notes[path]}"
+        lines.append(line)
+    return "\n".join(lines) + "\n"
 
 
 def save_toml(scenario: Scenario, path: str | Path) -> None:

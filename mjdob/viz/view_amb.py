@@ -52,9 +52,10 @@ def amb_view(result: Result, model: mujoco.MjModel | None, qpos_fn: Callable | N
     F = force_columns(result)
     if F is not None:
         view.readouts.append(("force", "N", F[rep.rows, 0]))
-    if F is not None and np.max(np.abs(F)) > 0:
-        F = F[rep.rows]
-        peak = float(np.max(np.linalg.norm(F, axis=1)))
+    F = F[rep.rows] if F is not None else None
+    # the peak over the frames shown (a short run may show only rows of zero force)
+    peak = float(np.max(np.linalg.norm(F, axis=1))) if F is not None and len(F) else 0.0
+    if np.isfinite(peak) and peak > 0:
         k = nice_down(0.08 / peak)
         origins = centre + np.stack([gain * x1, np.zeros_like(x1), np.full_like(x1, 0.025)], 1)
         view.layers.append(ov.ForceArrow("force", origins, F, k, radius=0.003))
