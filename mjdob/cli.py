@@ -14,6 +14,7 @@ import os
 import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from .errors import ConfigError, ResultError
@@ -555,7 +556,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:   # not the main thread (an embedding program): leave signals alone
         pass
     try:
-        return args.fn(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return args.fn(args)
     except (ConfigError, ResultError) as err:
         _error(str(err))
         return 2
@@ -584,6 +587,13 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning (numpy's overflow, a library's deprecation) on one line, like errors."""
+    from .errors import one_line
+    _error_line(f"mjdob: warning: {category.__name__}: {one_line(str(message))} "
+                f"({Path(filename).name}:{lineno})")
 
 
 def _error_line(text: str) -> None:

@@ -349,10 +349,13 @@ def _read_npz(out: Path) -> dict[str, np.ndarray]:
         raise ResultError(f"{out}: no result.npz (the save did not finish, or the file was "
                           "removed)")
     try:
-        with np.load(path, allow_pickle=False) as data:
+        # the file is opened here, so that it is closed also when numpy refuses it
+        with open(path, "rb") as fh:
+            data = np.load(fh, allow_pickle=False)
             if not hasattr(data, "files"):
                 raise ResultError(f"{path}: a single array, not a result archive")
-            return {k: np.asarray(data[k]) for k in data.files}
+            with data:
+                return {k: np.asarray(data[k]) for k in data.files}
     except ResultError:
         raise
     except Exception as err:  # noqa: BLE001  (any failure to parse the file: it is damaged)
