@@ -126,26 +126,28 @@ def cmd_reproduce(args) -> int:
                               f"paper scenarios: {', '.join(names('paper'))}")
     by_plant: dict[str, list[str]] = {}
     for name in wanted:
-        by_plant.setdefault(get(name).plant, []).append(name)
+        by_plant.setdefault(_plant_of(name), []).append(name)
     # the most work first, so the shorter tasks fill in beside it
     plants = sorted(by_plant, key=lambda p: -len(by_plant[p]))
     jobs = min(_check_jobs(args.jobs), len(plants))
     t0 = time.perf_counter()
-    outcomes, problems, reported = [], [], set()
+    outcomes, problems, reported, missing = [], [], set(), set()
     tasks = [(by_plant[p], out, args.resume, args.max_memory) for p in plants]
     try:
         with _pool(jobs) as pool:
-            for runs, paths, reps, probs in pool.imap(_reproduce_task, tasks):
+            for runs, paths, reps, probs, lost in pool.imap(_reproduce_task, tasks):
                 for name, status, failure, secs in runs:
                     how = "kept (--resume)" if secs is None else f"in {secs:.1f} s"
                     print(f"{name}: {status}{' (' + failure + ')' if failure else ''} {how}",
                           file=sys.stderr)
                 outcomes += runs
                 problems += probs
+                missing |= set(lost)
                 reported |= set(reps)
                 for path in paths:
                     print(f"wrote {path}")
-        paths, probs = _reports(wanted, out, skip=reported)  # reports across plant kinds
+        # reports across plant kinds
+        paths, probs = _reports(wanted, out, skip=reported, missing=missing)
         problems += probs
         for path in paths:
             print(f"wrote {path}")
@@ -166,6 +168,17 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def _plant_of(name: str) -> str:
+    """The plant kind of a named scenario; one that does not validate is grouped by what
+    its spec names (its own task then reports why it cannot run)."""
+    from .scenarios import _SCENARIOS, get
+    try:
+        return get(name).plant
+    except ConfigError:
+        plant = _SCENARIOS[name]().get("plant")
+        return plant if isinstance(plant, str) else "?"
+
+
 def _reproduce_task(task):
     return _reproduce_plant(*task)
 
@@ -177,7 +190,7 @@ def _reproduce_plant(wanted: list[str], out: Path, resume: bool = False, max_mem
     handled, problems); an outcome's seconds are None for a result kept by ``resume``."""
     from .results import Result
     from .scenarios import get
-    runs, paths, results, problems = [], [], {}, []
+    runs, paths, results, problems, missing = [], [], {}, [], set()
     for name in wanted:
         t0 = time.perf_counter()
         try:
@@ -186,9 +199,11 @@ def _reproduce_plant(wanted: list[str], out: Path, resume: bool = False, max_mem
             res = kept or run_one(sc, out / name, quiet=True, max_memory=max_memory)
         except (ConfigError, ResultError) as err:
             problems.append(f"{name}: {err}")
+            missing.add(name)
             continue
         except Exception as err:  # noqa: BLE001  (one scenario must not stop the others)
             problems.append(f"{name}: {type(err).__name__}: {err}")
+            missing.add(name)
             continue
         results[name] = res
         runs.append((name, res.status, res.failure,
@@ -202,8 +217,9 @@ def _reproduce_plant(wanted: list[str], out: Path, resume: bool = False, max_mem
             except Exception as err:  # noqa: BLE001
                 problems.append(f"{name}: {getattr(hook, '__name__', 'hook')}: "
                                 f"{type(err).__name__}: {err}")
-    reps, probs = _reports(wanted, out, results=results)
-    return runs, paths + reps, [r.name for r in _reports_for(wanted)], problems + probs
+    reps, probs = _reports(wanted, out, results=results, missing=missing)
+    return (runs, paths + reps, [r.name for r in _reports_for(wanted)], problems + probs,
+            sorted(missing))
 
 
 def _finished(folder: Path, sc):
@@ -227,13 +243,19 @@ def _reports_for(wanted, skip=()):
     return [r for r in reports() if r.name not in skip and set(r.scenarios) <= set(wanted)]
 
 
-def _reports(wanted, out: Path, skip=(), results=None) -> tuple[list[Path], list[str]]:
+def _reports(wanted, out: Path, skip=(), results=None,
+             missing=()) -> tuple[list[Path], list[str]]:
     """Every report whose scenarios are all in ``wanted`` (loaded from ``out`` unless
-    given), except those named in ``skip``: (written paths, problems). A report whose
-    scenario has no result is skipped, one that fails is reported; the others are made."""
+    given), except those named in ``skip``: (written paths, problems). A report that needs
+    a scenario in ``missing`` (it could not run: an older folder of it is not used) or
+    without a result is not made, one that fails is reported; the others are made."""
     from .results import Result
     written, problems = [], []
     for rep in _reports_for(wanted, skip):
+        lost = [n for n in rep.scenarios if n in missing]
+        if lost:
+            problems.append(f"{rep.name}: not made, {', '.join(lost)} did not run")
+            continue
         try:
             res = {n: (results or {}).get(n) or Result.load(out / n) for n in rep.scenarios}
         except ResultError as err:
@@ -342,13 +364,13 @@ def cmd_identify(args) -> int:
 
 def cmd_view(args) -> int:
     """3D view of a run (see :mod:`mjdob.viz.view`): live in meshcat, or ``--html`` offline."""
-    from .viz.view import build_view, serve, write_html
     if (args.scenario is None) == (args.result is None):
         raise ConfigError("view: give a scenario name / .toml file, or --result DIR "
                           "(one of the two)")
     if args.html:
         from .preflight import check_output_file
         check_output_file("--html", args.html)
+    from .viz.view import build_view, serve, write_html
 
     def make_view():
         if args.result:
@@ -558,6 +580,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
+            # a library's deprecation is for its developers, not for a user of the CLI
+            warnings.filterwarnings("ignore", category=DeprecationWarning)
+            warnings.filterwarnings("ignore", category=PendingDeprecationWarning)
             return args.fn(args)
     except (ConfigError, ResultError) as err:
         _error(str(err))
