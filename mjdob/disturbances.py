@@ -25,7 +25,7 @@ def _vec(field: str, value, n: int) -> np.ndarray:
     if arr.size == 1:
         return np.full(n, float(arr[0]))
     if arr.size != n:
-        want = "1 value" if n == 1 else f"1 value (for every component) or {n} values"
+        want = "1 value" if n == 1 else f"1 or {n} values"
         raise ConfigError(f"{field}: expected {want} for this channel, got {arr.size}")
     return arr
 
