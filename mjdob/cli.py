@@ -79,6 +79,10 @@ def check_scenario(sc, max_memory=None) -> None:
 
 def cmd_list(args) -> int:
     from .scenarios import _SCENARIOS, names
+    if args.tag is not None and not names(args.tag):
+        tags = sorted({t for n in names() for t in _SCENARIOS[n]().get("tags", ())})
+        raise ConfigError(f"--tag: no scenario has the tag {args.tag!r}; tags: "
+                          f"{', '.join(tags)}")
     for n in names(args.tag):
         spec = _SCENARIOS[n]()
         print(f"{n:28s} [{', '.join(spec.get('tags', ()))}]  {spec.get('description', '')}")

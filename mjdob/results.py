@@ -193,6 +193,8 @@ class Result:
     def load(cls, out_dir: str | Path) -> "Result":
         """Read a folder written by :meth:`save`, checking it (ResultError if it is not a
         complete, consistent result)."""
+        if not isinstance(out_dir, (str, os.PathLike)):
+            raise ResultError(f"Result.load: expected a folder path, got {show(out_dir)}")
         out = Path(out_dir)
         if not out.is_dir():
             raise ResultError(f"{out}: no such result folder" if not out.exists()

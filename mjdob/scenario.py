@@ -231,9 +231,12 @@ def _apply(params: Any, mismatch: Mapping[str, float]) -> Any:
 def load_toml(path: str | Path) -> Scenario:
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_bytes().decode("utf-8")
     except OSError as err:
         raise ConfigError(f"scenario file {path}: cannot read ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"scenario file {path}: not UTF-8 text (byte {err.start}); a "
+                          "TOML file is UTF-8") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:

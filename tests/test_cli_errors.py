@@ -70,6 +70,11 @@ def test_wrong_type_in_a_toml_file(capsys, no_run, tmp_path):
     path.write_text(out.replace("horizon = 86400.0", 'horizon = "100"'))
     code, _, err = call(capsys, "run", str(path))
     assert_one_line(err, code, 2, "horizon: expected a number, got '100'")
+    path.write_bytes(b'name = "\xff"\n')
+    code, _, err = call(capsys, "run", str(path))
+    assert_one_line(err, code, 2, "not UTF-8 text")
+    code, _, err = call(capsys, "run", str(tmp_path / "absent.toml"))
+    assert_one_line(err, code, 2, "cannot read")
 
 
 # ---- work first, check later -----------------------------------------------------------------
@@ -129,6 +134,8 @@ def test_nonsense_is_refused(capsys):
     assert_one_line(err, code, 2, "--only")
     code, _, err = call(capsys, "run", "amb-paper", "--set", "observer.order=20")
     assert_one_line(err, code, 2, "observer.order: must be 1..")
+    code, _, err = call(capsys, "list", "--tag", "zzz")
+    assert_one_line(err, code, 2, "--tag: no scenario has the tag 'zzz'; tags:")
     for opt in ("nan", "inf", "-1", "x"):
         code, _, err = call(capsys, "identify", "--duration", opt)
         assert_one_line(err, code, 2, "--duration")
