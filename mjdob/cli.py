@@ -392,7 +392,14 @@ def cmd_view(args) -> int:
                   file=sys.stderr)
         # live: real time unless --speed; a recording picks a watchable speed and says so
         speed = args.speed if (args.speed or args.html) else 1.0
-        view = build_view(res, speed=speed)
+        try:
+            view = build_view(res, speed=speed)
+        except (KeyError, IndexError) as err:
+            if not args.result:
+                raise
+            # a saved folder whose columns are not those of its plant (foreign or edited)
+            raise ResultError(f"{args.result}: cannot be shown: its columns are not those "
+                              f"of a {res.spec.get('plant')!r} run ({err})") from None
         print(f"playing {res.name}: {view.replay.rows.size} frames at "
               f"{view.replay.speed:.3g}x real time", file=sys.stderr)
         return view

@@ -213,6 +213,12 @@ def identify_ucat(plant, nominal_params, profiles: list[Profile] | None = None,
                           f"{samples} samples per profile; the fit of 6 parameters needs at "
                           f"least {MIN_SAMPLES} (duration >= {need:.3g} s)")
     profiles = default_profiles() if profiles is None else profiles
+    from .preflight import human, memory_limit
+    need = len(profiles) * (n + 1) * 8 * (6 + 3 + 3 * 2 * 7)   # logs, regressors, copies
+    if need > memory_limit():
+        raise ConfigError(f"duration: {duration} s per profile needs about {human(need)} of "
+                          f"memory, above the limit of {human(memory_limit())}; shorten "
+                          "it or raise the limit (MJDOB_MAX_MEMORY)")
     As, bs = [[], [], []], [[], [], []]
     for prof in profiles:
         xs, us = log_open_loop(plant, prof, duration)

@@ -395,6 +395,9 @@ def _checked(cls, out: Path, summary: dict, arrays: dict[str, np.ndarray]) -> Re
     if not isinstance(n, int) or isinstance(n, bool) or n < 0:
         raise bad(f"summary.json: n_ticks must be a whole number >= 0, got {show(n)}")
     signals = _columns(summary["columns"], bad)
+    unlabelled = [k for k in ARRAYS if k not in signals]
+    if unlabelled:
+        raise bad(f"summary.json: columns has no labels for {', '.join(unlabelled)}")
     aliases = summary.get("aliases", {})
     if not isinstance(aliases, dict) or not all(
             isinstance(k, str) and isinstance(v, str) for k, v in aliases.items()):
@@ -431,7 +434,7 @@ def _checked(cls, out: Path, summary: dict, arrays: dict[str, np.ndarray]) -> Re
         if a.shape[0] != n:
             raise bad(f"result.npz: {k} has {a.shape[0]} rows but summary.json records {n} "
                       "(the files do not belong together)")
-        if want == 2 and k in signals and a.shape[1] != len(signals[k]):
+        if want == 2 and a.shape[1] != len(signals[k]):
             raise bad(f"result.npz: {k} has {a.shape[1]} columns but summary.json labels "
                       f"{len(signals[k])}")
     t = arrays["t"]

@@ -145,6 +145,8 @@ def from_spec(data: Mapping[str, Any]) -> Scenario:
     return Scenario(**dict(data))
 
 
+#: most physics steps per controller tick (the paper's plants use 1 to 10)
+MAX_SUBSTEPS = 10**6
 #: largest seed (numpy's SeedSequence takes any size; a TOML integer is 64-bit signed)
 MAX_SEED = 2**63 - 1
 
@@ -192,6 +194,10 @@ def _validated(sc: Scenario) -> dict[str, Any]:
             f"got {dt_c} s = {ratio:.6g} physics steps")
     if dt_c > horizon:
         raise ConfigError(f"dt_control: must not exceed horizon ({horizon} s), got {dt_c} s")
+    if round(ratio) > MAX_SUBSTEPS:
+        raise ConfigError(f"dt_physics: {dt_p} s gives {ratio:.3g} physics steps per "
+                          f"controller tick (dt_control / dt_physics), more than "
+                          f"{MAX_SUBSTEPS:.0e}; raise dt_physics or lower dt_control")
     for i, term in enumerate(out["disturbances"]):
         f = getattr(term, "frequency", None)
         if f is not None and f * dt_p >= 0.5:  # sampled per physics step: it would alias

@@ -180,6 +180,18 @@ def test_view_of_a_damaged_result(capsys, saved, tmp_path, damage, fragment):
     assert_one_line(err, code, 2, fragment)
 
 
+def test_view_of_a_folder_whose_columns_are_not_its_plants(capsys, saved, tmp_path):
+    import shutil
+    folder = tmp_path / "r"
+    shutil.copytree(saved, folder)
+    summary = json.loads((folder / "summary.json").read_text())
+    summary["columns"]["x"]["labels"] = ["q1", "q2", "q3", "q4"]
+    (folder / "summary.json").write_text(json.dumps(summary))
+    code, _, err = call(capsys, "view", "--result", str(folder), "--html",
+                        str(tmp_path / "v.html"))
+    assert_one_line(err, code, 2, "cannot be shown: its columns are not those of a 'amb' run")
+
+
 # ---- viewing a failed run --------------------------------------------------------------------
 def test_view_of_a_failed_run_with_no_row(capsys, saved, tmp_path):
     res = Result.load(saved)

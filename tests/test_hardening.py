@@ -131,6 +131,7 @@ def test_a_white_noise_disturbance_counts_in_the_estimate():
     ("record_period=-1", "record_period: expected seconds >= 0"),
     ("disturbances.2.frequency=5", "Nyquist"),
     ("horizon=inf", "horizon: must be finite"),
+    ("dt_physics=1e-9", "physics steps per controller tick"),
 ])
 def test_periods_must_make_sense(override, message):
     with pytest.raises(ConfigError, match=message):
@@ -151,6 +152,8 @@ def test_identify_refuses_too_short_a_run():
         identify(mjdob.get_scenario("ucat-paper"), duration=0.001)
     with pytest.raises(ConfigError, match="tolerance: must be > 0"):
         identify(mjdob.get_scenario("ucat-paper"), duration=1.0, tolerance=0.0)
+    with pytest.raises(ConfigError, match="duration: .* of memory"):
+        identify(mjdob.get_scenario("ucat-paper"), duration=1e9)
 
 
 def test_identify_with_a_zero_nominal_says_so_instead_of_dividing():
