@@ -404,10 +404,11 @@ plausible = st.one_of(
 @given(name=st.sampled_from(sorted(SPECS)),
        sets=st.lists(st.tuples(st.sampled_from(_leaf_keys()), plausible), min_size=1,
                      max_size=2))
-def test_accepted_scenarios_build_or_refuse_with_one_line(name, sets):
+def test_accepted_scenarios_build_or_refuse_with_one_line(tmp_path, monkeypatch, name, sets):
     """The components of an accepted scenario are built (as 'run' and 'show' do before the
     first tick): that works, or refuses with a ConfigError; nothing else."""
     from mjdob.sim import build
+    monkeypatch.chdir(tmp_path)   # MuJoCo logs warnings of odd models to ./MUJOCO_LOG.TXT
     sc = check_scenario_or_config_error(
         lambda: apply_overrides(mjdob.get_scenario(name), [f"{k}={v}" for k, v in sets]))
     if sc is None:
