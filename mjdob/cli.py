@@ -120,7 +120,7 @@ def cmd_reproduce(args) -> int:
     from concurrent.futures.process import BrokenProcessPool
 
     from .preflight import check_output_dir
-    from .scenarios import get, names
+    from .scenarios import names
     out = check_output_dir("--out", Path(args.out))
     wanted = names("paper")
     if args.only:
