@@ -162,7 +162,7 @@ def _validated(sc: Scenario) -> dict[str, Any]:
     tags = sc.tags
     if isinstance(tags, str) or not isinstance(tags, (list, tuple)):
         raise ConfigError(f"tags: expected a list of strings, got {show(tags)}")
-    out["tags"] = tuple(check_name(f"tags[{i}]", t) for i, t in enumerate(tags))
+    out["tags"] = tuple(check_name(f"tags[{i}]", t, why="") for i, t in enumerate(tags))
     params = out["params"] = from_dict(kind.params, sc.params, "params")
     mismatch = out["mismatch"] = _mismatch(sc.mismatch, params)
     if mismatch:   # the true plant's parameters must be valid parameters too

@@ -119,14 +119,14 @@ def check_string(field: str, value: Any) -> str:
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,99}$")
 
 
-def check_name(field: str, value: Any) -> str:
+def check_name(field: str, value: Any, why: str = "since it names the output folder") -> str:
     """A name that is safe as one folder name: letters, digits, ``_ . + -``, starting with
     a letter or digit, at most 100 characters (no ``/``, no ``..``, no spaces)."""
     check_string(field, value)
     if not NAME_RE.match(value) or ".." in value:
         raise ConfigError(f"{field}: {show(value)} is not a valid name: use 1-100 letters, "
                           "digits and _ . + - (starting with a letter or digit; no '/', "
-                          "'..' or spaces), since it names the output folder")
+                          f"'..' or spaces){', ' + why if why else ''}")
     return value
 
 
