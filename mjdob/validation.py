@@ -214,7 +214,10 @@ def _coerce(field: str, tp: Any, value: Any) -> Any:
 
 @functools.lru_cache(maxsize=None)
 def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
+    try:
+        return typing.get_type_hints(cls)
+    except Exception:  # noqa: BLE001  (a user's class with unresolvable annotations)
+        return {f.name: Any for f in dataclasses.fields(cls)}
 
 
 def fields_of(obj: Any) -> dict[str, Any]:
@@ -261,7 +264,12 @@ def from_dict(cls: type, data: Any, where: str) -> Any:
         raise ConfigError(f"{where}: {err}") from None
     check = getattr(obj, "validate", None)
     if check is not None:
-        check(where)
+        try:
+            check(where)
+        except ConfigError:
+            raise
+        except (TypeError, ValueError, ArithmeticError) as err:  # a user's own validate
+            raise ConfigError(f"{where}: {err}") from None
     return obj
 
 
