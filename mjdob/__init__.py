@@ -34,6 +34,6 @@ def get_scenario(name: str) -> Scenario:
     return get(name)
 
 
-__all__ = ["Component", "ConfigError", "PlantFailure", "Result", "ResultError", "Scenario", "apply_overrides",
-           "from_spec", "get_scenario", "load_toml", "register_controller",
+__all__ = ["Component", "ConfigError", "PlantFailure", "Result", "ResultError", "Scenario",
+           "apply_overrides", "from_spec", "get_scenario", "load_toml", "register_controller",
            "register_observer", "register_reference", "run", "run_batch", "save_toml"]
