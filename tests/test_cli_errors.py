@@ -397,3 +397,24 @@ def test_worker_processes_are_stopped_at_once_on_ctrl_c():
             raise KeyboardInterrupt
     assert time.perf_counter() - t0 < 30
     assert procs and not any(p.is_alive() for p in procs)
+
+
+@pytest.mark.slow
+def test_ctrl_c_of_a_real_reproduce_with_workers(tmp_path):
+    """The whole paper in two worker processes, Ctrl-C a few seconds in: exit 130, one
+    line, no temporary file, every folder written is complete; --resume finishes it."""
+    out = tmp_path / "paper"
+    proc = _mjdob("reproduce", "--out", str(out), "--jobs", "2",
+                  preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(6.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("reproduce finished before the interrupt (a fast machine)")
+    assert_one_line(err, proc.returncode, 130, "interrupted", "--resume")
+    assert not list(out.rglob("*.tmp"))
+    for summary in out.glob("*/summary.json"):
+        Result.load(summary.parent)
+    proc = _mjdob("reproduce", "--out", str(out), "--jobs", "2", "--resume")
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
