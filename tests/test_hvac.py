@@ -49,10 +49,39 @@ def test_flatness_maps_invert_the_model():
 
 
 def test_short_run_tracks_the_start_of_the_reference(short):
-    res = run(short("hvac-paper", 1800.0))
+    """First 2 h: max |x2 - x2_ref| measured 0.022 K with the estimate, 0.48 K with the
+    no-estimate twin. Bound: measured + 50 % (0.033 K); the twin at least 10x worse."""
+    res = run(short("hvac-paper", 7200.0))
+    twin = run(short("hvac-paper-nodob", 7200.0))
+    assert res.ok and twin.ok
+    assert np.all(res.u >= 0) and np.all(res.u <= 5000 / HOUR)
+    err = np.max(np.abs(res.z - res.y_ref))
+    assert err < 1.5 * 0.022
+    assert np.max(np.abs(twin.z - twin.y_ref)) > 10 * err
+
+
+@pytest.mark.parametrize("engine", ["auto", "numpy"])
+def test_upper_input_limit_clips_and_is_counted(short, engine):
+    """A 300 K/h load needs ~1030 kg/h of supply air (measured); with u_max = 800 kg/h the
+    input sits exactly at the upper limit for a while, flagged saturated there and only
+    there, and never above; the lower limit 0 holds too."""
+    u_max = 800.0 / HOUR
+    sc = short("hvac-paper", 7200.0, f"params.u_max={u_max}",
+               f'disturbances=[{{kind="constant", channel="w", value={300 / HOUR}}}]')
+    res = run(sc, engine=engine)
     assert res.ok
-    assert np.all(res.u >= 0) and np.all(res.u <= 5000 / HOUR + 1e-12)
-    assert np.max(np.abs(res.z - res.y_ref)) < 0.05
+    u, sat = res.u[:, 0], res.saturated[:, 0] > 0
+    assert np.max(u) == u_max and np.min(u) >= 0.0
+    at_top = u == u_max
+    assert at_top.sum() >= 5
+    np.testing.assert_array_equal(sat, at_top | (u == 0.0))
+    assert HVACPlant(HVACParams(u_max=u_max), 0.1).input_high[0] == u_max
+    assert HVACPlant(HVACParams(), 0.1).input_high[0] == 5000 / HOUR
+    # the same run without the limit asks for more than u_max
+    free = run(short("hvac-paper", 7200.0,
+                     f'disturbances=[{{kind="constant", channel="w", value={300 / HOUR}}}]'),
+               engine=engine)
+    assert np.max(free.u) > 1.2 * u_max
 
 
 @pytest.fixture(scope="module")
@@ -70,6 +99,9 @@ def test_paper_claim_room_temperature_with_and_without_the_estimate(paper_runs):
     x1_nodob = paper_runs["hvac-paper-nodob"].column("x", "x1")[last]
     assert np.max(np.abs(x1 - 20.0)) < 0.5
     assert np.min(np.abs(x1_nodob - 20.0)) > 2.0
+    # measured (README): 0.031 K with, >= 3.78 K without; bounds: measured +- 50 %
+    assert np.max(np.abs(x1 - 20.0)) < 1.5 * 0.031
+    assert np.min(np.abs(x1_nodob - 20.0)) > 3.78 / 1.5
 
 
 def test_paper_claim_estimate_follows_the_load(paper_runs):
