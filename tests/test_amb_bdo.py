@@ -54,10 +54,32 @@ def test_gains_from_poles_are_those_of_eq_27():
                                [-160, -40], rtol=1e-12)
 
 
-def test_analytic_formula_values():
-    e0, e1 = analytic_amplitudes(W, OMEGA, *POLES)
-    assert e0 == pytest.approx(W * OMEGA**2 / abs(6400 - OMEGA**2 + 200j * OMEGA))
-    assert e0 == pytest.approx(4.693e-3, rel=1e-3) and e1 == pytest.approx(0.9406, rel=1e-3)
+@pytest.mark.parametrize("w0, w1", [POLES, (60.0, 90.0)])
+def test_analytic_amplitudes_against_the_error_system_integrated(w0, w1):
+    """The helper against two independent answers: the transfer function of error system
+    (6), E0(s) / W(s) = s^2 / (s^2 + c1 s + c2), E1 = (s + c1) E0, evaluated by
+    scipy.signal.freqs; and a Radau integration (rtol 1e-11) of e0' = -c1 e0 + e1,
+    e1' = -c2 e0 + w'' for w = W sin(om t), amplitudes fitted over the last 0.5 s."""
+    from scipy.integrate import solve_ivp
+    from scipy.signal import freqs
+    c1, c2 = w0 + w1, w0 * w1
+    a0, a1 = analytic_amplitudes(W, OMEGA, w0, w1)
+    _, h0 = freqs([1.0, 0.0, 0.0], [1.0, c1, c2], worN=[OMEGA])
+    _, h1 = freqs([1.0, c1, 0.0, 0.0], [1.0, c1, c2], worN=[OMEGA])
+    assert a0 == pytest.approx(W * abs(h0[0]), rel=1e-12)
+    assert a1 == pytest.approx(W * abs(h1[0]), rel=1e-12)
+
+    def f(t, e):
+        return [-c1 * e[0] + e[1], -c2 * e[0] - W * OMEGA**2 * np.sin(OMEGA * t)]
+    t = np.linspace(0.5, 1.0, 2001)
+    # start from e = (0, W om) (w_hat = 0, w' = W om at t = 0); transients die as e^-20
+    sol = solve_ivp(f, (0, 1.0), [0.0, W * OMEGA], method="Radau", rtol=1e-11, atol=1e-13,
+                    t_eval=t)
+    assert fitted_amplitude(t, sol.y[0], OMEGA) == pytest.approx(a0, rel=1e-6)
+    assert fitted_amplitude(t, sol.y[1], OMEGA) == pytest.approx(a1, rel=1e-6)
+    # the paper's design in numbers
+    if (w0, w1) == POLES:
+        assert a0 == pytest.approx(4.693e-3, rel=1e-3) and a1 == pytest.approx(0.9406, rel=1e-3)
 
 
 @pytest.fixture(scope="module")

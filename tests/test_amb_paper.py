@@ -40,6 +40,10 @@ def test_estimate_shrinks_the_rotor_motion_at_least_five_times(paper_runs):
     assert len(with_dob.t) == len(without.t) == 20001
     ratio = peak_last_second(without) / peak_last_second(with_dob)
     assert ratio >= 5.0
+    # measured (README): 8.8 um with, 141 um without (16x); bounds: measured + 30 %, and
+    # the ratio at least 12x
+    assert peak_last_second(with_dob) < 1.3 * 8.8e-6
+    assert ratio >= 12.0
     assert touchdown_summary(with_dob)["count"] == 0
 
 
