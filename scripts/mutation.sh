@@ -1,0 +1,76 @@
+#!/usr/bin/env bash
+# Mutation testing of mjdob's core with mutmut (docs/TESTING.md). Not part of the default
+# test run or CI: it takes minutes per module.
+#
+#   scripts/mutation.sh                      # every module below, one after another
+#   scripts/mutation.sh observers metrics    # only these
+#   MUTATION_DIR=/tmp/mut JOBS=2 scripts/mutation.sh observers
+#
+# Each module runs in its own scratch copy of the working tree ($MUTATION_DIR/<module>;
+# the checkout is never touched), with a [mutmut] section that mutates only that module and
+# selects the fast tests that hold it. mutmut then runs, for each mutant, only the selected
+# tests that execute the mutated function. The summary (killed / survived / timeout / no
+# tests per file) is printed and written to $MUTATION_DIR/<module>/summary.txt; list
+# survivors with `cd $MUTATION_DIR/<module> && mutmut results`, show one with
+# `mutmut show <name>`.
+set -euo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+out=${MUTATION_DIR:-/tmp/mjdob-mutation}
+jobs=${JOBS:-2}
+
+declare -A FILES TESTS
+FILES[observers]="mjdob/observers/*"
+TESTS[observers]="tests/test_observers.py tests/test_closed_forms.py tests/test_boundary.py
+tests/test_belief_batch.py tests/test_sim.py tests/test_batch_loop.py tests/test_amb_bdo.py
+tests/test_custom_components.py"
+FILES[metrics]="mjdob/metrics.py"
+TESTS[metrics]="tests/test_results.py tests/test_metrics_real.py"
+FILES[disturbances]="mjdob/disturbances.py"
+TESTS[disturbances]="tests/test_closed_forms.py tests/test_disturbances.py tests/test_sim.py
+tests/test_batch_loop.py"
+FILES[controllers]="mjdob/controllers/*"
+TESTS[controllers]="tests/test_ucat_control.py tests/test_boundary.py tests/test_belief_batch.py
+tests/test_batch_loop.py tests/test_custom_components.py tests/test_hvac.py tests/test_amb_plant.py"
+FILES[plants]="mjdob/plants/*"
+TESTS[plants]="tests/test_hvac.py tests/test_amb_plant.py tests/test_ucat_plant.py
+tests/test_contract.py tests/test_boundary.py tests/test_belief_batch.py"
+FILES[sim]="mjdob/sim.py"
+TESTS[sim]="tests/test_sim.py tests/test_boundary.py tests/test_batch_loop.py tests/test_results.py"
+ALL="observers metrics disturbances controllers plants sim"
+
+modules=${*:-$ALL}
+for m in $modules; do
+  [[ -n "${FILES[$m]:-}" ]] || { echo "unknown module $m (one of: $ALL)" >&2; exit 2; }
+  work=$out/$m
+  rm -rf "$work" && mkdir -p "$work"
+  (cd "$repo" && git ls-files -co --exclude-standard -- mjdob tests xml_models pyproject.toml \
+     | tar -cf - -T -) | tar -xf - -C "$work"
+  {
+    echo "[mutmut]"
+    echo "source_paths = mjdob"
+    echo "only_mutate ="
+    for f in ${FILES[$m]}; do echo "    $f"; done
+    echo "also_copy = xml_models"
+    echo "pytest_add_cli_args_test_selection ="
+    for t in ${TESTS[$m]}; do echo "    $t"; done
+  } > "$work/setup.cfg"
+  echo "== $m: mutating ${FILES[$m]} against ${TESTS[$m]//$'\n'/ }"
+  start=$(date +%s)
+  (cd "$work" && mutmut run --max-children "$jobs" > run.log 2>&1) || true
+  (cd "$work" && mutmut results --all true > results.txt 2>&1) || true
+  python3 - "$work" "$m" "$(( $(date +%s) - start ))" <<'PY' | tee "$work/summary.txt"
+import collections, re, sys
+work, module, secs = sys.argv[1], sys.argv[2], sys.argv[3]
+counts = collections.defaultdict(collections.Counter)
+for line in open(f"{work}/results.txt"):
+    m = re.match(r"\s*(mjdob\.[\w.]+?)\.x\w*__mutmut_\d+: (.+)", line)
+    if m:
+        counts[m.group(1).rsplit(".", 1)[0] if "ǁ" in m.group(1) else m.group(1)][m.group(2).strip()] += 1
+total = collections.Counter()
+for f, c in sorted(counts.items()):
+    total.update(c)
+    print(f"{module:13s} {f:40s} " + ", ".join(f"{k} {v}" for k, v in sorted(c.items())))
+print(f"{module:13s} {'TOTAL':40s} " + ", ".join(f"{k} {v}" for k, v in sorted(total.items()))
+      + f"   ({secs} s)")
+PY
+done
