@@ -101,3 +101,78 @@ def test_the_real_runs_exercise_every_metric(runs):
     assert abs(wrong - metrics.rms_estimation_error(amb)[0]) > 0.1
     assert metrics.n_events(uc) >= 3
     assert np.all(metrics.rms_tracking_error(amb) > 0)
+
+
+@pytest.fixture(scope="module")
+def no_observer():
+    res = mjdob.run(scenario("ucat-paper-events", 3.0, "observer.type=none"))
+    assert res.ok and res.w_hat.shape[1] == 0 and res.w.shape[1] == 3
+    return res
+
+
+def test_without_an_observer_the_estimation_error_is_nan(no_observer):
+    got = metrics.rms_estimation_error(no_observer)
+    assert got.shape == (3,) and np.all(np.isnan(got))
+    assert np.all(np.isnan(metrics.compute_all(no_observer)["rms_estimation_error"]))
+
+
+@pytest.mark.parametrize("name", ["amb", "hvac"])
+def test_an_empty_window_gives_nan_or_zero_without_warnings(runs, name):
+    """A window with no row: RMS and peak NaN per column, integrals 0, no events, and no
+    numpy warning (the code checks for the empty case instead of dividing by 0)."""
+    import warnings
+    res = runs[name]
+    lo = res.t[-1] + 100.0
+    m, q = res.u.shape[1], res.z.shape[1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rms = metrics.rms_tracking_error(res, t_from=lo)
+        assert rms.shape == (q,) and np.all(np.isnan(rms))
+        est = metrics.rms_estimation_error(res, t_from=lo)
+        assert est.shape == (res.w.shape[1],) and np.all(np.isnan(est))
+        peak = metrics.peak_input(res, t_from=lo)
+        assert peak.shape == (m,) and np.all(np.isnan(peak))
+        for fn, n in ((metrics.iae_tracking_error, q), (metrics.control_energy, m),
+                      (metrics.time_saturated, m)):
+            v = fn(res, t_from=lo)
+            assert v.shape == (n,) and np.all(v == 0)
+        assert metrics.n_events(res, t_from=lo) == 0
+
+
+def test_a_result_without_rows():
+    """A run that failed before its first record: every metric is defined, none raises."""
+    from mjdob.results import Result
+    from mjdob.signals import Signals
+    empty = {"t": np.zeros(0), "z": np.zeros((0, 1)), "y_ref": np.zeros((0, 1)),
+             "u": np.zeros((0, 2)), "saturated": np.zeros((0, 2)), "w": np.zeros((0, 1)),
+             "w_hat": np.zeros((0, 1)), "event": np.zeros(0)}
+    for period in (0.0, 1.0):
+        res = Result(arrays=empty, signals={"z": Signals(("z",), ("m",))},
+                     spec={"dt_control": 0.1, "record_period": period})
+        out = metrics.compute_all(res)
+        assert np.all(np.isnan(out["rms_tracking_error"])) and len(out["peak_input"]) == 2
+        assert out["control_energy"] == [0.0, 0.0] and out["n_events"] == 0
+
+
+def test_compute_all_is_plain_and_quiet_on_an_overflowing_run():
+    """A diverged run may hold 1e200: its squares overflow to inf without a numpy warning,
+    and the summary holds plain lists and ints (JSON), not arrays."""
+    import json
+    import warnings
+    from mjdob.results import Result
+    from mjdob.signals import Signals
+    T = 5
+    big = np.full((T, 1), 1e200)
+    arrays = {"t": np.arange(T) * 0.1, "z": big, "y_ref": -big, "u": big,
+              "saturated": np.zeros((T, 1)), "w": np.full((T, 1), np.inf),
+              "w_hat": np.full((T, 1), np.inf), "event": np.zeros(T)}   # inf - inf: invalid
+    res = Result(arrays=arrays, signals={"z": Signals(("z",), ("m",))},
+                 spec={"dt_control": 0.1, "record_period": 0.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = metrics.compute_all(res)
+    assert out["control_energy"] == [np.inf] and out["rms_tracking_error"] == [np.inf]
+    assert np.isnan(out["rms_estimation_error"][0])
+    for key, value in out.items():
+        assert type(value) in (list, int), key
+    json.dumps(out)
