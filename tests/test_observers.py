@@ -165,3 +165,83 @@ def test_extended_system_signals_for_higher_order():
     sys2 = HVACModel(HVACParams()).extended_system(2)
     assert sys2.signals.labels == ("x1", "x2", "w", "w'")
     assert isinstance(sys2, ExtendedSystem) and isinstance(sys2.signals, Signals)
+
+
+# ---- the BDO's refusals, labels and batch shapes (mutation testing, docs/TESTING.md) ----
+def test_bdo_refusals_name_the_field_and_the_numbers():
+    from mjdob.observers.bdo import BDO
+    from mjdob.plants.amb import AMBModel, AMBParams
+    hv = HVACModel(HVACParams())
+    hv_nog2 = type("NoG2", (), {"g2": None})()
+    with pytest.raises(ConfigError, match=r"^observer.type: 'bdo' needs a nominal model with "
+                       r"constant g2 \(disturbance entering linearly\); NoG2 has none$"):
+        BDO(hv_nog2, [-1.0], 1)
+    amb = AMBModel(AMBParams())
+    with pytest.raises(ConfigError, match=r"^observer.poles: order 2 needs 2 poles, got 1 "
+                       r"\(\[-40.0\]\)$"):
+        BDO(amb, [-40.0], 2)
+    with pytest.raises(ConfigError, match=r"^observer.x0: expected 2 initial estimates "
+                       r"\(w, w', ... per channel\), got 3$"):
+        BDO(amb, [-40.0, -160.0], 2, x0=[0.0, 0.0, 0.0])
+    bdo = BDO(hv, [-0.01], 1)
+    for y0, got in ((np.array(27.0), 1), (np.array([27.0, 1.0, 2.0]), 3)):
+        with pytest.raises(ConfigError, match=rf"^observer.type: 'bdo' needs the full state "
+                           rf"measured \(2 values\), but the plant measures {got}$"):
+            bdo.reset(y0, np.zeros(1))
+
+
+def test_bdo_labels_units_and_float_estimates():
+    from mjdob.observers.bdo import BDO, build_bdo
+    from mjdob.observers.spec import ObserverSpec
+    from mjdob.plants.amb import AMBModel, AMBParams
+    amb = AMBModel(AMBParams())
+    b3 = BDO(amb, [-40.0, -50.0, -60.0], 3)
+    assert b3.signals.labels == ("w_hat", "w_hat'", "w_hat''")
+    assert b3.signals.units == ("N", "N/s", "N/s^2")
+    b1 = BDO(amb, [-40.0], 1, x0=[1])           # an int x0 still gives float estimates
+    b1.reset(np.array([0, 0, 0, 1]), np.zeros(2))
+    assert b1.estimate().w.dtype == np.float64 and b1.estimate().w[0] == 1.0
+    # build_bdo passes the spec's x0 through
+    obs = build_bdo(ObserverSpec(type="bdo", poles=(-40.0, -160.0), order=2, x0=(0.3, -2.0)),
+                    amb)
+    obs.reset(np.array([1e-4, 0.0, 0.0, 5e-4]), np.zeros(2))
+    assert obs.estimate().w[0] == 0.3 and obs.estimate().derivatives[0][0] == -2.0
+
+
+def test_stacked_bdo_reset_gives_one_estimate_per_member():
+    from mjdob.observers.bdo import BDO
+    from mjdob.plants.amb import AMBModel, AMBParams
+    amb = AMBModel(AMBParams())
+    stacked = BDO.stack([BDO(amb, [-40.0, -160.0], 2, x0=[0.1 * i, 0.0]) for i in range(3)])
+    y0 = np.tile([1e-4, 0.0, 0.0, 5e-4], (3, 1))
+    stacked.reset(y0, np.zeros((3, 2)))
+    assert stacked.w_hat.shape == (3, 2, 1)
+    np.testing.assert_array_equal(stacked.estimate().w[:, 0], [0.0, 0.1, 0.2])
+
+
+def test_eso_refuses_a_nominal_model_without_observer_form():
+    from mjdob.observers.eso import build_eso
+    from mjdob.observers.spec import ObserverSpec
+    from mjdob.plants.amb import AMBModel, AMBParams
+    with pytest.raises(ConfigError, match=r"^observer.type: 'eso' needs a nominal model in "
+                       r"observer form; AMBModel provides no extended_system\(\)$"):
+        build_eso(ObserverSpec(type="eso", poles=(-1.0,) * 5), AMBModel(AMBParams()))
+
+
+def test_stacking_esos_discretized_for_different_periods():
+    """Members that ran at different periods are discretized again for the batch: the
+    stacked step equals each member's own step."""
+    model = HVACModel(HVACParams())
+    poles = [-60 / 3600, -70 / 3600, -80 / 3600]
+    a, b = ESO(model.extended_system(1), poles), ESO(model.extended_system(1), poles)
+    for eso, T in ((a, 1.0), (b, 2.0)):
+        eso.reset(np.array([27.0]), np.array([0.1]))
+        eso.update(np.array([26.9]), np.array([0.1]), T)
+    stacked = ESO.stack([a, b])
+    y0, y1, u = np.array([[27.0], [25.0]]), np.array([[26.0], [24.5]]), np.array([[0.1], [0.2]])
+    stacked.reset(y0, u)
+    stacked.update(y1, u, 5.0)
+    for i, eso in enumerate((a, b)):
+        eso.reset(y0[i], u[i])
+        eso.update(y1[i], u[i], 5.0)
+        np.testing.assert_allclose(stacked.x_hat[i], eso.x_hat, rtol=1e-13)
