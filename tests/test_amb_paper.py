@@ -83,18 +83,20 @@ def run_loaded(mismatch: str, use_estimate: str = "continuous", horizon: float =
 # alone (through the force constant kf, mass right), unknown to observer and controller
 @pytest.mark.parametrize("mismatch", ["{m=0.2}", "{m=-0.2}", "{kf=0.2}", "{kf=-0.2}"])
 def test_robust_to_parameter_errors_and_a_2N_step_load(mismatch):
+    """Measured over the 4 cases: peak |x1| 105-170 um, |x1| after 0.6 s 7.3-10.8 um with
+    the estimate; the no-estimate twin touches down (3 times) and sits on the 200-um
+    bearing. Bounds: 200 um (the clearance) and 14 um (the worst + 30 %)."""
     res = run_loaded(mismatch)
     assert res.ok
     assert touchdown_summary(res)["count"] == 0
     assert np.max(np.abs(res.x[:, 0])) < 2e-4
     # the k = 2 observer absorbs the step and the model error: back near x1 = 0 (the
     # static 2 N displacement without it would be 1.5 mm)
-    assert np.max(np.abs(res.x[res.t > 0.6, 0])) < 2e-5
-
-
-def test_the_same_load_without_the_estimate_touches_down():
-    res = run_loaded("{m=0.2}", use_estimate="none")
-    assert res.ok and touchdown_summary(res)["count"] >= 1
+    late = np.max(np.abs(res.x[res.t > 0.6, 0]))
+    assert late < 1.4e-5
+    twin = run_loaded(mismatch, use_estimate="none")
+    assert twin.ok and touchdown_summary(twin)["count"] >= 1
+    assert np.max(np.abs(twin.x[twin.t > 0.6, 0])) > 10 * late
 
 
 @pytest.mark.slow
