@@ -43,14 +43,14 @@ for m in $modules; do
   [[ -n "${FILES[$m]:-}" ]] || { echo "unknown module $m (one of: $ALL)" >&2; exit 2; }
   work=$out/$m
   rm -rf "$work" && mkdir -p "$work"
-  (cd "$repo" && git ls-files -co --exclude-standard -- mjdob tests xml_models pyproject.toml \
+  (cd "$repo" && git ls-files -co --exclude-standard -- mjdob tests xml_models scripts pyproject.toml \
      | tar -cf - -T -) | tar -xf - -C "$work"
   {
     echo "[mutmut]"
     echo "source_paths = mjdob"
     echo "only_mutate ="
     for f in ${FILES[$m]}; do echo "    $f"; done
-    echo "also_copy = xml_models"
+    printf "also_copy =\n    xml_models\n    scripts\n"
     echo "pytest_add_cli_args_test_selection ="
     for t in ${TESTS[$m]}; do echo "    $t"; done
   } > "$work/setup.cfg"
