@@ -245,3 +245,28 @@ def test_stacking_esos_discretized_for_different_periods():
         eso.reset(y0[i], u[i])
         eso.update(y1[i], u[i], 5.0)
         np.testing.assert_allclose(stacked.x_hat[i], eso.x_hat, rtol=1e-13)
+
+
+def test_gain_design_refusals_name_the_field():
+    A, C = double_integrator(extend_d1=False, extend_d2=True)
+    with pytest.raises(ConfigError, match=r"^observer.poles: expected 3 poles, got 2 "):
+        place_observer(A, C, [-1.0, -2.0])
+    with pytest.raises(ConfigError, match=r"^observer.poles: every pole must have a negative"):
+        place_observer(A, C, [-1.0, -2.0, 0.5])
+    with pytest.raises(ConfigError, match=r"^observer: g2 \(4x2\) must have full column rank 2 "
+                       r"for the BDO: some disturbances do not act on the state independently$"):
+        bdo_gains(np.array([[0, 0], [1.0, 2.0], [0, 0], [0, 0]]), [-1.0])
+    with pytest.raises(ConfigError, match=r"^observer.poles: every pole must have a negative"):
+        bdo_gains(np.array([[0.0], [1.0]]), [1.0])
+
+
+def test_place_observer_with_two_outputs():
+    """Two measured outputs take scipy's place_poles branch: the poles land where asked."""
+    A = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0],
+                  [0.0, 0.0, 0.0, -1.0]])
+    C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    poles = [-1.0, -2.0, -3.0, -4.0]
+    L = place_observer(A, C, poles)
+    assert L.shape == (4, 2)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(A - L @ C).real), [-4, -3, -2, -1],
+                               atol=1e-8)
