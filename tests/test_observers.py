@@ -142,7 +142,7 @@ def test_eso_discretization_is_exact_for_linear_part():
 
 def test_eso_refuses_wrong_x0_size():
     model = HVACModel(HVACParams())
-    with pytest.raises(ConfigError, match="observer.x0: expected 3 values"):
+    with pytest.raises(ConfigError, match=r"^observer.x0: expected 3 values \(x1, x2, w\), got 2$"):
         ESO(model.extended_system(1), [-1, -2, -3], x0=[1.0, 2.0])
 
 
@@ -270,3 +270,19 @@ def test_place_observer_with_two_outputs():
     assert L.shape == (4, 2)
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(A - L @ C).real), [-4, -3, -2, -1],
                                atol=1e-8)
+
+
+def test_one_eso_broadcasts_over_a_leading_batch_axis():
+    """A single ESO reset with (B, p) measurements runs B copies: each row as its own."""
+    model = HVACModel(HVACParams())
+    poles = [-60 / 3600, -70 / 3600, -80 / 3600]
+    eso = ESO(model.extended_system(1), poles, x0=[26.0, 26.0, 0.001])
+    y0, y1, u = np.array([[27.0], [25.0]]), np.array([[26.0], [24.5]]), np.array([[0.1], [0.2]])
+    eso.reset(y0, u)
+    assert eso.x_hat.shape == (2, 3)
+    eso.update(y1, u, 60.0)
+    for i in range(2):
+        one = ESO(model.extended_system(1), poles, x0=[26.0, 26.0, 0.001])
+        one.reset(y0[i], u[i])
+        one.update(y1[i], u[i], 60.0)
+        np.testing.assert_allclose(eso.x_hat[i], one.x_hat, rtol=1e-13)
