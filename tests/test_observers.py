@@ -286,3 +286,34 @@ def test_one_eso_broadcasts_over_a_leading_batch_axis():
         one.reset(y0[i], u[i])
         one.update(y1[i], u[i], 60.0)
         np.testing.assert_allclose(eso.x_hat[i], one.x_hat, rtol=1e-13)
+
+
+def test_check_poles_refusals_word_for_word():
+    from mjdob.observers.gains import check_poles
+    with pytest.raises(ConfigError, match=r"^f: expected a list of poles \(1/s\), got 'abc'$"):
+        check_poles("f", "abc")
+    with pytest.raises(ConfigError, match=r"^f: expected 3 poles, got 2 \(\[-1.0, -2.0\]\)$"):
+        check_poles("f", [-1.0, -2.0], 3)
+    with pytest.raises(ConfigError, match=r"^f: poles must be finite, got \[-1.0, nan\]$"):
+        check_poles("f", [-1.0, float("nan")])
+    for bad in ([0.0, -1.0], [-1.0, 0.5], [-1.0, 1.0]):     # 0 is not stable either
+        with pytest.raises(ConfigError, match=r"^f: every pole must have a negative real part "
+                           rf"\(a stable error system\), got \[{bad[0]}, {bad[1]}\]$"):
+            check_poles("f", bad)
+    np.testing.assert_array_equal(check_poles("f", [-1e-9, -2.0]), [-1e-9, -2.0])
+    np.testing.assert_array_equal(check_poles("f", [-1 + 2j, -1 - 2j]), [-1 + 2j, -1 - 2j])
+
+
+def test_unobservable_and_ill_conditioned_designs_are_refused_word_for_word():
+    A, C = double_integrator()
+    with pytest.raises(ConfigError, match=r"^observer: the extended system is not observable: "
+                       r"observability matrix has rank 3, but there are 4 \(extended\) states; "
+                       r"an observer cannot estimate them all from this output$"):
+        check_observable(A, C)
+    # HVAC order 2 with poles at -10..-13 1/s, five decades faster than the plant: the
+    # placed poles come out 1e-3 off, and the design is refused with what it got
+    s = HVACModel(HVACParams()).extended_system(2)
+    with pytest.raises(ConfigError, match=r"^observer.poles: placement is ill-conditioned "
+                       r"\(asked .*-13.*, got \[.*-12\.9.*\]\); choose poles further apart or "
+                       r"better scaled$"):
+        place_observer(s.A, s.C, [-10.0, -11.0, -12.0, -13.0])
