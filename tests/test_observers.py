@@ -317,3 +317,14 @@ def test_unobservable_and_ill_conditioned_designs_are_refused_word_for_word():
                        r"\(asked .*-13.*, got \[.*-12\.9.*\]\); choose poles further apart or "
                        r"better scaled$"):
         place_observer(s.A, s.C, [-10.0, -11.0, -12.0, -13.0])
+
+
+def test_one_bdo_broadcasts_over_a_leading_batch_axis():
+    from mjdob.observers.bdo import BDO
+    from mjdob.plants.amb import AMBModel, AMBParams
+    amb = AMBModel(AMBParams())
+    bdo = BDO(amb, [-40.0, -160.0], 2, x0=[0.2, -1.0])
+    y0 = np.array([[1e-4, 0.0, 0.0, 5e-4], [2e-4, 1e-3, 0.0, 5e-4]])
+    bdo.reset(y0, np.zeros((2, 2)))
+    assert bdo.w_hat.shape == (2, 2, 1)
+    np.testing.assert_array_equal(bdo.estimate().w[:, 0], [0.2, 0.2])
