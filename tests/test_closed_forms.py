@@ -95,9 +95,8 @@ def test_two_eso_steps_use_the_previous_sample_not_the_first():
 
 # ---- BDO, eq. (4) ------------------------------------------------------------------------
 def amb_drift(p: AMBParams, x, u):
-    """Eq. (24) written out again (w = 0): x1' = x2, x2' = th1 x3 x4 (force), the fluxes
-    x3' = u1 - th3 x1 x4 ... taken from the nominal model's own equation (it is checked
-    against MuJoCo and scipy in test_amb_plant.py); only the observer step is under test."""
+    """The nominal drift of eq. (24) (w = 0), taken from the nominal model: it is checked
+    against MuJoCo and scipy in test_amb_plant.py; only the observer step is under test."""
     return AMBModel(p).dynamics(x, u, np.zeros(1))
 
 
