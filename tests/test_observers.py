@@ -142,7 +142,7 @@ def test_eso_discretization_is_exact_for_linear_part():
 
 def test_eso_refuses_wrong_x0_size():
     model = HVACModel(HVACParams())
-    with pytest.raises(ConfigError, match="observer.x0: expected 3 values"):
+    with pytest.raises(ConfigError, match=r"^observer.x0: expected 3 values \(x1, x2, w\), got 2$"):
         ESO(model.extended_system(1), [-1, -2, -3], x0=[1.0, 2.0])
 
 
@@ -165,3 +165,166 @@ def test_extended_system_signals_for_higher_order():
     sys2 = HVACModel(HVACParams()).extended_system(2)
     assert sys2.signals.labels == ("x1", "x2", "w", "w'")
     assert isinstance(sys2, ExtendedSystem) and isinstance(sys2.signals, Signals)
+
+
+# ---- the BDO's refusals, labels and batch shapes (mutation testing, docs/TESTING.md) ----
+def test_bdo_refusals_name_the_field_and_the_numbers():
+    from mjdob.observers.bdo import BDO
+    from mjdob.plants.amb import AMBModel, AMBParams
+    hv = HVACModel(HVACParams())
+    hv_nog2 = type("NoG2", (), {"g2": None})()
+    with pytest.raises(ConfigError, match=r"^observer.type: 'bdo' needs a nominal model with "
+                       r"constant g2 \(disturbance entering linearly\); NoG2 has none$"):
+        BDO(hv_nog2, [-1.0], 1)
+    amb = AMBModel(AMBParams())
+    with pytest.raises(ConfigError, match=r"^observer.poles: order 2 needs 2 poles, got 1 "
+                       r"\(\[-40.0\]\)$"):
+        BDO(amb, [-40.0], 2)
+    with pytest.raises(ConfigError, match=r"^observer.x0: expected 2 initial estimates "
+                       r"\(w, w', ... per channel\), got 3$"):
+        BDO(amb, [-40.0, -160.0], 2, x0=[0.0, 0.0, 0.0])
+    bdo = BDO(hv, [-0.01], 1)
+    for y0, got in ((np.array(27.0), 1), (np.array([27.0, 1.0, 2.0]), 3)):
+        with pytest.raises(ConfigError, match=rf"^observer.type: 'bdo' needs the full state "
+                           rf"measured \(2 values\), but the plant measures {got}$"):
+            bdo.reset(y0, np.zeros(1))
+
+
+def test_bdo_labels_units_and_float_estimates():
+    from mjdob.observers.bdo import BDO, build_bdo
+    from mjdob.observers.spec import ObserverSpec
+    from mjdob.plants.amb import AMBModel, AMBParams
+    amb = AMBModel(AMBParams())
+    b3 = BDO(amb, [-40.0, -50.0, -60.0], 3)
+    assert b3.signals.labels == ("w_hat", "w_hat'", "w_hat''")
+    assert b3.signals.units == ("N", "N/s", "N/s^2")
+    b1 = BDO(amb, [-40.0], 1, x0=[1])           # an int x0 still gives float estimates
+    b1.reset(np.array([0, 0, 0, 1]), np.zeros(2))
+    assert b1.estimate().w.dtype == np.float64 and b1.estimate().w[0] == 1.0
+    # build_bdo passes the spec's x0 through
+    obs = build_bdo(ObserverSpec(type="bdo", poles=(-40.0, -160.0), order=2, x0=(0.3, -2.0)),
+                    amb)
+    obs.reset(np.array([1e-4, 0.0, 0.0, 5e-4]), np.zeros(2))
+    assert obs.estimate().w[0] == 0.3 and obs.estimate().derivatives[0][0] == -2.0
+
+
+def test_stacked_bdo_reset_gives_one_estimate_per_member():
+    from mjdob.observers.bdo import BDO
+    from mjdob.plants.amb import AMBModel, AMBParams
+    amb = AMBModel(AMBParams())
+    stacked = BDO.stack([BDO(amb, [-40.0, -160.0], 2, x0=[0.1 * i, 0.0]) for i in range(3)])
+    y0 = np.tile([1e-4, 0.0, 0.0, 5e-4], (3, 1))
+    stacked.reset(y0, np.zeros((3, 2)))
+    assert stacked.w_hat.shape == (3, 2, 1)
+    np.testing.assert_array_equal(stacked.estimate().w[:, 0], [0.0, 0.1, 0.2])
+
+
+def test_eso_refuses_a_nominal_model_without_observer_form():
+    from mjdob.observers.eso import build_eso
+    from mjdob.observers.spec import ObserverSpec
+    from mjdob.plants.amb import AMBModel, AMBParams
+    with pytest.raises(ConfigError, match=r"^observer.type: 'eso' needs a nominal model in "
+                       r"observer form; AMBModel provides no extended_system\(\)$"):
+        build_eso(ObserverSpec(type="eso", poles=(-1.0,) * 5), AMBModel(AMBParams()))
+
+
+def test_stacking_esos_discretized_for_different_periods():
+    """Members that ran at different periods are discretized again for the batch: the
+    stacked step equals each member's own step."""
+    model = HVACModel(HVACParams())
+    poles = [-60 / 3600, -70 / 3600, -80 / 3600]
+    a, b = ESO(model.extended_system(1), poles), ESO(model.extended_system(1), poles)
+    for eso, T in ((a, 1.0), (b, 2.0)):
+        eso.reset(np.array([27.0]), np.array([0.1]))
+        eso.update(np.array([26.9]), np.array([0.1]), T)
+    stacked = ESO.stack([a, b])
+    y0, y1, u = np.array([[27.0], [25.0]]), np.array([[26.0], [24.5]]), np.array([[0.1], [0.2]])
+    stacked.reset(y0, u)
+    stacked.update(y1, u, 5.0)
+    for i, eso in enumerate((a, b)):
+        eso.reset(y0[i], u[i])
+        eso.update(y1[i], u[i], 5.0)
+        np.testing.assert_allclose(stacked.x_hat[i], eso.x_hat, rtol=1e-13)
+
+
+def test_gain_design_refusals_name_the_field():
+    A, C = double_integrator(extend_d1=False, extend_d2=True)
+    with pytest.raises(ConfigError, match=r"^observer.poles: expected 3 poles, got 2 "):
+        place_observer(A, C, [-1.0, -2.0])
+    with pytest.raises(ConfigError, match=r"^observer.poles: every pole must have a negative"):
+        place_observer(A, C, [-1.0, -2.0, 0.5])
+    with pytest.raises(ConfigError, match=r"^observer: g2 \(4x2\) must have full column rank 2 "
+                       r"for the BDO: some disturbances do not act on the state independently$"):
+        bdo_gains(np.array([[0, 0], [1.0, 2.0], [0, 0], [0, 0]]), [-1.0])
+    with pytest.raises(ConfigError, match=r"^observer.poles: every pole must have a negative"):
+        bdo_gains(np.array([[0.0], [1.0]]), [1.0])
+
+
+def test_place_observer_with_two_outputs():
+    """Two measured outputs take scipy's place_poles branch: the poles land where asked."""
+    A = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0],
+                  [0.0, 0.0, 0.0, -1.0]])
+    C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    poles = [-1.0, -2.0, -3.0, -4.0]
+    L = place_observer(A, C, poles)
+    assert L.shape == (4, 2)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(A - L @ C).real), [-4, -3, -2, -1],
+                               atol=1e-8)
+
+
+def test_one_eso_broadcasts_over_a_leading_batch_axis():
+    """A single ESO reset with (B, p) measurements runs B copies: each row as its own."""
+    model = HVACModel(HVACParams())
+    poles = [-60 / 3600, -70 / 3600, -80 / 3600]
+    eso = ESO(model.extended_system(1), poles, x0=[26.0, 26.0, 0.001])
+    y0, y1, u = np.array([[27.0], [25.0]]), np.array([[26.0], [24.5]]), np.array([[0.1], [0.2]])
+    eso.reset(y0, u)
+    assert eso.x_hat.shape == (2, 3)
+    eso.update(y1, u, 60.0)
+    for i in range(2):
+        one = ESO(model.extended_system(1), poles, x0=[26.0, 26.0, 0.001])
+        one.reset(y0[i], u[i])
+        one.update(y1[i], u[i], 60.0)
+        np.testing.assert_allclose(eso.x_hat[i], one.x_hat, rtol=1e-13)
+
+
+def test_check_poles_refusals_word_for_word():
+    from mjdob.observers.gains import check_poles
+    with pytest.raises(ConfigError, match=r"^f: expected a list of poles \(1/s\), got 'abc'$"):
+        check_poles("f", "abc")
+    with pytest.raises(ConfigError, match=r"^f: expected 3 poles, got 2 \(\[-1.0, -2.0\]\)$"):
+        check_poles("f", [-1.0, -2.0], 3)
+    with pytest.raises(ConfigError, match=r"^f: poles must be finite, got \[-1.0, nan\]$"):
+        check_poles("f", [-1.0, float("nan")])
+    for bad in ([0.0, -1.0], [-1.0, 0.5], [-1.0, 1.0]):     # 0 is not stable either
+        with pytest.raises(ConfigError, match=r"^f: every pole must have a negative real part "
+                           rf"\(a stable error system\), got \[{bad[0]}, {bad[1]}\]$"):
+            check_poles("f", bad)
+    np.testing.assert_array_equal(check_poles("f", [-1e-9, -2.0]), [-1e-9, -2.0])
+    np.testing.assert_array_equal(check_poles("f", [-1 + 2j, -1 - 2j]), [-1 + 2j, -1 - 2j])
+
+
+def test_unobservable_and_ill_conditioned_designs_are_refused_word_for_word():
+    A, C = double_integrator()
+    with pytest.raises(ConfigError, match=r"^observer: the extended system is not observable: "
+                       r"observability matrix has rank 3, but there are 4 \(extended\) states; "
+                       r"an observer cannot estimate them all from this output$"):
+        check_observable(A, C)
+    # HVAC order 2 with poles at -10..-13 1/s, five decades faster than the plant: the
+    # placed poles come out 1e-3 off, and the design is refused with what it got
+    s = HVACModel(HVACParams()).extended_system(2)
+    with pytest.raises(ConfigError, match=r"^observer.poles: placement is ill-conditioned "
+                       r"\(asked .*-13.*, got \[.*-12\.9.*\]\); choose poles further apart or "
+                       r"better scaled$"):
+        place_observer(s.A, s.C, [-10.0, -11.0, -12.0, -13.0])
+
+
+def test_one_bdo_broadcasts_over_a_leading_batch_axis():
+    from mjdob.observers.bdo import BDO
+    from mjdob.plants.amb import AMBModel, AMBParams
+    amb = AMBModel(AMBParams())
+    bdo = BDO(amb, [-40.0, -160.0], 2, x0=[0.2, -1.0])
+    y0 = np.array([[1e-4, 0.0, 0.0, 5e-4], [2e-4, 1e-3, 0.0, 5e-4]])
+    bdo.reset(y0, np.zeros((2, 2)))
+    assert bdo.w_hat.shape == (2, 2, 1)
+    np.testing.assert_array_equal(bdo.estimate().w[:, 0], [0.2, 0.2])
