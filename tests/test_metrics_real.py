@@ -174,5 +174,5 @@ def test_compute_all_is_plain_and_quiet_on_an_overflowing_run():
     assert out["control_energy"] == [np.inf] and out["rms_tracking_error"] == [np.inf]
     assert np.isnan(out["rms_estimation_error"][0])
     for key, value in out.items():
-        assert type(value) in (list, int), key
+        assert isinstance(value, (list, int)), key  # lists (labelled by signal) or counts
     json.dumps(out)
