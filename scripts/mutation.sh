@@ -38,6 +38,7 @@ FILES[sim]="mjdob/sim.py"
 TESTS[sim]="tests/test_sim.py tests/test_boundary.py tests/test_batch_loop.py tests/test_results.py"
 ALL="observers metrics disturbances controllers plants sim"
 
+command -v mutmut >/dev/null || { echo "mutation.sh: mutmut is not installed (pip install mutmut)" >&2; exit 2; }
 modules=${*:-$ALL}
 for m in $modules; do
   [[ -n "${FILES[$m]:-}" ]] || { echo "unknown module $m (one of: $ALL)" >&2; exit 2; }
