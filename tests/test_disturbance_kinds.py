@@ -84,3 +84,45 @@ def test_an_impulse_in_the_loop_moves_the_rotor_by_its_momentum():
 def test_bad_parameters_get_one_line(term, message):
     with pytest.raises(mjdob.ConfigError, match=message):
         signals(term)
+
+
+def test_chirp_values_equal_the_closed_form_before_during_and_after_the_sweep():
+    """Independent of the code's phase function: sin of the integral of the linear
+    frequency law, from the start time on, with the phase offset."""
+    A, f0, f1, D, t0, ph = 1.5, 0.5, 3.0, 1.2, 0.3, 0.4
+    s = signals({"kind": "chirp", "channel": "force", "amplitude": A, "f0": f0, "f1": f1,
+                 "duration": D, "start": t0, "phase": ph})
+    t = np.array([0.0, 0.29, 0.3, 0.9, 1.5, 1.51, 2.2, 2.999])
+    got = s._eval(0, t)[:, 0]
+    tau = t - t0
+    during = 2 * np.pi * (f0 * tau + (f1 - f0) * tau**2 / (2 * D))
+    after = 2 * np.pi * ((f0 + f1) / 2 * D + f1 * (tau - D))
+    want = np.where(tau < 0, 0.0, A * np.sin(np.where(tau <= D, during, after) + ph))
+    assert np.allclose(got, want, rtol=0, atol=1e-12)
+    rate = 2 * np.pi * np.where(tau <= D, f0 + (f1 - f0) * tau / D, f1)
+    dwant = np.where(tau < 0, 0.0, A * rate * np.cos(np.where(tau <= D, during, after) + ph))
+    assert np.allclose(s.derivative_block(t)[:, 0], dwant, rtol=0, atol=1e-12)
+
+
+def test_a_single_pulse_and_an_endless_train():
+    one = signals({"kind": "pulse", "channel": "force", "start": 0.5, "width": 0.2,
+                   "value": 2.0})
+    t = np.array([0.49, 0.5, 0.69, 0.71, 1.0, 5.5])  # (0.7 - 0.5 rounds below 0.2)
+    assert one._eval(0, t)[:, 0].tolist() == [0.0, 2.0, 2.0, 0.0, 0.0, 0.0]
+    train = signals({"kind": "pulse", "channel": "force", "start": 0.0, "width": 0.1,
+                     "value": -1.0, "period": 1.0})
+    t = np.array([0.05, 0.15, 1.05, 2.95, 2.05, 2.5])
+    assert train._eval(0, t)[:, 0].tolist() == [-1.0, 0.0, -1.0, 0.0, -1.0, 0.0]
+
+
+@pytest.mark.parametrize("term, message", [
+    ({"kind": "chirp", "channel": "force", "f0": -1.0}, "f0: must be >= 0 Hz"),
+    ({"kind": "chirp", "channel": "force", "f1": -0.5}, "f1: must be >= 0 Hz"),
+    ({"kind": "chirp", "channel": "force", "amplitude": float("nan")}, "amplitude"),
+    ({"kind": "pulse", "channel": "force", "width": 0.1, "count": 0}, "count: must be >= 1"),
+    ({"kind": "impulse", "channel": "force", "width": 0.0}, "width: must be > 0"),
+])
+def test_more_bad_parameters_get_one_line(term, message):
+    with pytest.raises(mjdob.ConfigError, match=message) as err:
+        signals(term)
+    assert "\n" not in str(err.value)
