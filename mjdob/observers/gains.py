@@ -52,6 +52,22 @@ def check_observable(A: np.ndarray, C: np.ndarray, what: str = "extended system"
                           "cannot estimate them all from this output")
 
 
+def _gain(A: np.ndarray, C: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """L with eig(A - L C) = p: Ackermann for one output, scipy's place_poles for several
+    (the callers check observability and the placed polynomial)."""
+    n = A.shape[0]
+    if C.shape[0] == 1:
+        coeffs = char_poly(p)
+        phi = sum(c * np.linalg.matrix_power(A, n - i) for i, c in enumerate(coeffs))
+        e_n = np.zeros((n, 1))
+        e_n[-1, 0] = 1.0
+        return phi @ np.linalg.solve(observability_matrix(A, C), e_n)
+    # imported here, not at the top: scipy.signal costs ~0.6 s, and only designs with
+    # several outputs need it
+    import scipy.signal
+    return scipy.signal.place_poles(A.T, C.T, p).gain_matrix.T
+
+
 def place_observer(A: np.ndarray, C: np.ndarray, poles) -> np.ndarray:
     """L such that eig(A - L C) are ``poles`` (Ackermann for one output, else scipy)."""
     A = np.asarray(A, float)
@@ -59,17 +75,7 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles) -> np.ndarray:
     n = A.shape[0]
     p = check_poles("observer.poles", poles, n)
     check_observable(A, C)
-    if C.shape[0] == 1:
-        coeffs = char_poly(p)
-        phi = sum(c * np.linalg.matrix_power(A, n - i) for i, c in enumerate(coeffs))
-        e_n = np.zeros((n, 1))
-        e_n[-1, 0] = 1.0
-        L = phi @ np.linalg.solve(observability_matrix(A, C), e_n)
-    else:
-        # imported here, not at the top: scipy.signal costs ~0.6 s, and only designs with
-        # several outputs need it
-        import scipy.signal
-        L = scipy.signal.place_poles(A.T, C.T, p).gain_matrix.T
+    L = _gain(A, C, p)
     # Compare characteristic polynomials, not eigenvalues: repeated poles are legitimate
     # but their computed eigenvalues scatter by eps^(1/multiplicity).
     got = np.real(np.poly(A - L @ C))
@@ -168,15 +174,7 @@ def place_observer_z(Ad: np.ndarray, C: np.ndarray, poles_z, T: float,
     p = check_poles_z("observer.poles_z", poles_z, n)
     check_observable_discrete(Ad, C, T, what)
     CA = C @ Ad
-    if C.shape[0] == 1:
-        coeffs = char_poly(p)
-        phi = sum(c * np.linalg.matrix_power(Ad, n - i) for i, c in enumerate(coeffs))
-        e_n = np.zeros((n, 1))
-        e_n[-1, 0] = 1.0
-        L = phi @ np.linalg.solve(observability_matrix(Ad, CA), e_n)
-    else:
-        import scipy.signal
-        L = scipy.signal.place_poles(Ad.T, CA.T, p).gain_matrix.T
+    L = _gain(Ad, CA, p)
     got = np.real(np.poly(Ad - L @ CA))
     want = char_poly(p)
     if np.max(np.abs(got - want)) > 1e-6 * (1 + np.max(np.abs(want))):
