@@ -36,7 +36,8 @@ FILES[plants]="mjdob/plants/*"
 TESTS[plants]="tests/test_plants_closed_forms.py tests/test_hvac.py tests/test_amb_plant.py tests/test_ucat_plant.py
 tests/test_contract.py tests/test_boundary.py tests/test_belief_batch.py"
 FILES[sim]="mjdob/sim.py"
-TESTS[sim]="tests/test_sim.py tests/test_boundary.py tests/test_batch_loop.py tests/test_results.py"
+TESTS[sim]="tests/test_loop_contract.py tests/test_sim.py tests/test_boundary.py tests/test_batch_loop.py
+tests/test_results.py tests/test_sensors_actuators.py tests/test_state_disturbances.py tests/test_drift.py"
 # functions not to mutate (in the scratch copy their `def` line gets mutmut's
 # `# pragma: no mutate block`; the checkout is not changed): the plants' registration
 # runs once at import, before mutmut switches a mutant on, so none of its mutants could
