@@ -70,10 +70,10 @@ class ScriptedController:
                              plan=np.array([1.0]) if self.plan else None)
 
 
-def scripted_run(record_period=0.0, plan=False, progress=None):
+def scripted_run(record_period=0.0, plan=False, progress=None, **more):
     sc = from_spec(toy_spec(horizon=T * (len(U_CMD) - 1), dt_control=T, dt_physics=DT,
                             params={"u_max": U_MAX, "x0": [0.2, -0.1]},
-                            record_period=record_period))
+                            record_period=record_period, **more))
     parts = sim.build(sc)
     parts.observer, parts.controller = SpyObserver(), ScriptedController(plan)
     res = sim.run_loop(sc, parts, progress)
@@ -124,6 +124,14 @@ def test_recorded_inputs_flags_estimates_and_the_final_plant_time():
     np.testing.assert_array_equal(parts.plant.state(), res.x[-1])
 
 
+def test_an_actuator_that_does_not_limit_keeps_the_plant_limit_flags():
+    """An actuator range wider than the plant's: the command is still clipped at the
+    plant's limits first, and those ticks stay flagged."""
+    _, _, res = scripted_run(actuator={"low": [-10.0], "high": [10.0]})
+    assert res.arrays["u_cmd"][:, 0].tolist() == np.clip(U_CMD, -U_MAX, U_MAX).tolist()
+    assert res.arrays["saturated"][:, 0].tolist() == [0, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0]
+
+
 def test_events_between_kept_rows_are_counted_into_the_next_one():
     """record_period = 5 ticks: rows at ticks 0, 5, 10 and 11; events at 1, 2, 3 -> row of
     tick 5 (3), at 7 -> row of tick 10 (1)."""
@@ -138,7 +146,7 @@ def test_a_plan_without_recorded_signals_is_not_recorded():
     assert res.ok and "plan" not in res.arrays
 
 
-@pytest.mark.parametrize("horizon, every", [(1.49, 1), (2.0, 2), (0.05, 1)])
+@pytest.mark.parametrize("horizon, every", [(1.49, 1), (2.0, 2), (2.01, 2), (0.05, 1)])
 def test_progress_every_whole_percent_of_the_ticks_and_at_the_end(horizon, every):
     """N ticks: reported after ticks 1, 1 + e, 1 + 2 e, ... (e = max(1, N // 100), a whole
     percent of the ticks) and after the last."""
