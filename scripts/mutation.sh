@@ -27,7 +27,7 @@ FILES[metrics]="mjdob/metrics.py"
 TESTS[metrics]="tests/test_results.py tests/test_metrics_real.py"
 FILES[disturbances]="mjdob/disturbances.py"
 TESTS[disturbances]="tests/test_closed_forms.py tests/test_disturbances.py tests/test_disturbance_kinds.py
-tests/test_disturbance_edges.py tests/test_sim.py
+tests/test_disturbance_edges.py tests/test_state_disturbances.py tests/test_drift.py tests/test_sim.py
 tests/test_batch_loop.py"
 FILES[controllers]="mjdob/controllers/*"
 TESTS[controllers]="tests/test_flatness_closed_forms.py tests/test_ucat_control.py tests/test_boundary.py
