@@ -328,3 +328,78 @@ def test_one_bdo_broadcasts_over_a_leading_batch_axis():
     bdo.reset(y0, np.zeros((2, 2)))
     assert bdo.w_hat.shape == (2, 2, 1)
     np.testing.assert_array_equal(bdo.estimate().w[:, 0], [0.2, 0.2])
+
+
+def chain_of_integrators(order):
+    """x' = w, y = x, with w modelled as a polynomial of degree ``order - 1``: the extended
+    state (x, w, w', ..., w^(order-1)) is a chain of order + 1 integrators."""
+    N = order + 1
+    A = np.diag(np.ones(N - 1), 1)
+    C = np.eye(1, N)
+    labels = ("x", "w") + tuple("w" + "'" * i for i in range(1, order))
+    return ExtendedSystem(A=A, C=C, g=lambda y, u: np.zeros(np.shape(y)[:-1] + (N,)),
+                          n=1, rho=1, order=order,
+                          signals=Signals(labels, ("m",) + ("m/s",) * order))
+
+
+def test_an_order_3_eso_reports_each_derivative_from_its_own_state():
+    # x_hat = (x, w, w', w''): the estimate's derivatives are w' and w'' in that order
+    eso = ESO(chain_of_integrators(3), [-1.0, -2.0, -3.0, -4.0], x0=[5.0, 7.0, 11.0, 13.0])
+    eso.reset(np.array([5.0]), np.zeros(1))
+    est = eso.estimate()
+    assert est.x.tolist() == [5.0] and est.w.tolist() == [7.0]
+    assert [d.tolist() for d in est.derivatives] == [[11.0], [13.0]]
+    # started on the truth of a ramp y = 5 + 7 t (w = 7, w' = w'' = 0), the observer's
+    # error stays zero over an exact step with y held first-order (a line between samples)
+    eso = ESO(chain_of_integrators(3), [-1.0, -2.0, -3.0, -4.0], x0=[5.0, 7.0, 0.0, 0.0],
+              hold="foh")
+    eso.reset(np.array([5.0]), np.zeros(1))
+    T = 0.01
+    eso.update(np.array([5.0 + 7.0 * T]), np.zeros(1), T)
+    est = eso.estimate()
+    np.testing.assert_allclose(np.r_[est.x, est.w, np.ravel(est.derivatives)],
+                               [5.0 + 7.0 * T, 7.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_an_integer_eso_x0_gives_float_estimates_from_the_start():
+    eso = ESO(chain_of_integrators(1), [-1.0, -2.0], x0=[1, 2])
+    assert eso.x0.dtype == np.float64
+    eso.reset(np.array([1.0]), np.zeros(1))
+    est = eso.estimate()
+    assert est.w.dtype == np.float64 and est.x.dtype == np.float64
+
+
+def test_the_placement_check_is_relative_for_designs_with_small_coefficients(monkeypatch):
+    # poles at -1e-4 .. -3e-4 /s: characteristic coefficients 6e-4, 1.1e-7, 6e-12. A gain
+    # 0.1 % off must be refused (the check compares coefficients relative to their own
+    # size, so small designs are held to the same 1e-6 as large ones); the exact gain passes.
+    from mjdob.observers import gains
+    A = np.diag([1.0, 1.0], 1)
+    C = np.eye(1, 3)
+    poles = [-1e-4, -2e-4, -3e-4]
+    L = place_observer(A, C, poles)
+    np.testing.assert_allclose(np.poly(A - L @ C), [1.0, 6e-4, 1.1e-7, 6e-12], rtol=1e-9)
+    exact = gains._gain
+    monkeypatch.setattr(gains, "_gain", lambda *a: exact(*a) * (1.0 + 1e-3))
+    with pytest.raises(ConfigError, match=r"^observer.poles: placement is ill-conditioned"):
+        place_observer(A, C, poles)
+
+
+def test_observer_spec_refusals_name_the_field_word_for_word():
+    from mjdob.observers.spec import MAX_ORDER, ObserverSpec
+    with pytest.raises(ConfigError, match=rf"^obs.order: must be 1..{MAX_ORDER} \(the number "
+                       r"of estimated disturbance derivatives, w .. w\^\(k-1\); beyond 4 they "
+                       r"are peaking and rounding\), got 5$"):
+        ObserverSpec(type="bdo", poles=(-1.0,) * 5, order=5).validate("obs")
+    for bad in (0, -1):
+        with pytest.raises(ConfigError, match=rf"^obs.order: .*got {bad}$"):
+            ObserverSpec(type="bdo", order=bad).validate("obs")
+    for k in (1, MAX_ORDER):
+        ObserverSpec(type="bdo", poles=(-1.0,) * k, order=k).validate("obs")
+    cases = [({"type": "magic"}, r"^obs.type: "), ({"form": "magic"}, r"^obs.form: "),
+             ({"hold": "magic"}, r"^obs.hold: "),
+             ({"poles": (float("nan"),)}, r"^obs.poles: "),
+             ({"x0": (float("inf"),)}, r"^obs.x0: ")]
+    for kw, msg in cases:
+        with pytest.raises(ConfigError, match=msg):
+            ObserverSpec(**{"type": "bdo", "poles": (-1.0,), **kw}).validate("obs")
