@@ -2,7 +2,8 @@
 # Mutation testing of mjdob's core with mutmut (docs/TESTING.md). Not part of the default
 # test run or CI: it takes minutes per module.
 #
-#   scripts/mutation.sh                      # every module below, one after another
+#   scripts/mutation.sh                      # the core modules ($ALL), one after another
+#   scripts/mutation.sh all                  # the core and the extra modules ($EXTRA)
 #   scripts/mutation.sh observers metrics    # only these
 #   MUTATION_DIR=/tmp/mut JOBS=2 scripts/mutation.sh observers
 #
@@ -22,7 +23,7 @@ declare -A FILES TESTS
 FILES[observers]="mjdob/observers/*"
 TESTS[observers]="tests/test_observers.py tests/test_closed_forms.py tests/test_boundary.py
 tests/test_belief_batch.py tests/test_sim.py tests/test_batch_loop.py tests/test_amb_bdo.py
-tests/test_custom_components.py"
+tests/test_custom_components.py tests/test_discrete_observers.py"
 FILES[metrics]="mjdob/metrics.py"
 TESTS[metrics]="tests/test_results.py tests/test_metrics_real.py"
 FILES[disturbances]="mjdob/disturbances.py"
@@ -38,6 +39,12 @@ tests/test_contract.py tests/test_boundary.py tests/test_belief_batch.py"
 FILES[sim]="mjdob/sim.py"
 TESTS[sim]="tests/test_loop_contract.py tests/test_sim.py tests/test_boundary.py tests/test_batch_loop.py
 tests/test_results.py tests/test_sensors_actuators.py tests/test_state_disturbances.py tests/test_drift.py"
+# the perturbation layer and the KPIs (not in the issue's core list; run by name or `all`)
+FILES[perturbations]="mjdob/sensors.py mjdob/actuators.py mjdob/drift.py"
+TESTS[perturbations]="tests/test_sensors_actuators.py tests/test_drift.py tests/test_loop_contract.py
+tests/test_scenario.py"
+FILES[kpis]="mjdob/kpis.py"
+TESTS[kpis]="tests/test_kpis.py"
 # functions not to mutate (in the scratch copy their `def` line gets mutmut's
 # `# pragma: no mutate block`; the checkout is not changed): the plants' registration
 # runs once at import, before mutmut switches a mutant on, so none of its mutants could
@@ -46,11 +53,13 @@ tests/test_results.py tests/test_sensors_actuators.py tests/test_state_disturban
 declare -A SKIP
 SKIP[plants]="_register|_view"
 ALL="observers metrics disturbances controllers plants sim"
+EXTRA="perturbations kpis"
 
 command -v mutmut >/dev/null || { echo "mutation.sh: mutmut is not installed (pip install mutmut)" >&2; exit 2; }
 modules=${*:-$ALL}
+[[ "$modules" == all ]] && modules="$ALL $EXTRA"
 for m in $modules; do
-  [[ -n "${FILES[$m]:-}" ]] || { echo "unknown module $m (one of: $ALL)" >&2; exit 2; }
+  [[ -n "${FILES[$m]:-}" ]] || { echo "unknown module $m (one of: $ALL $EXTRA, or all)" >&2; exit 2; }
   work=$out/$m
   rm -rf "$work" && mkdir -p "$work"
   (cd "$repo" && git ls-files -co --exclude-standard -- mjdob tests xml_models scripts pyproject.toml \

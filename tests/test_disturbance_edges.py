@@ -254,3 +254,108 @@ def test_ou_on_a_two_step_grid_is_the_exact_recursion_of_the_seeded_draws():
     want = std * np.array([w[0], a * w[0] + math.sqrt(1 - a * a) * w[1]])
     assert s.block(0, 2) == pytest.approx(want, rel=1e-14, abs=0)
     assert s.noisy is True
+
+
+# ---------------------------------------------------------------- scheduled and state-dependent kinds
+
+HOUR = 3600.0
+DAY = {"kind": "daily", "channel": "w", "occupancy": 0.5, "occupied_from": 8.0,
+       "occupied_to": 18.0, "solar": 0.25, "sunrise": 6.0, "sunset": 20.0}
+
+
+def test_daily_edges_an_empty_occupancy_window_and_the_slope_at_sunrise_and_sunset():
+    """occupied_from == occupied_to is an empty window (never occupied, not always); the
+    solar slope is pi solar / (day length) cos(0) at sunrise and cos(pi) at sunset (both
+    ends inside the lit half-sine), and zero an hour before and after."""
+    s = signals([dict(DAY, occupied_from=9.0, occupied_to=9.0, solar=0.0)], ONE)
+    t = np.arange(0.0, 24 * HOUR, 0.25 * HOUR)
+    assert not np.any(s._eval(0, t))
+    s = signals([dict(DAY, occupancy=0.0)], ONE)
+    slope = math.pi * 0.25 / (14 * HOUR)
+    t = np.array([5.0, 6.0, 20.0, 21.0]) * HOUR     # exact hours: h = t / 3600 exactly
+    assert s.derivative_block(t)[:, 0].tolist() == [0.0, slope, -slope, 0.0]
+    # an unoccupied hour with a zero occupancy is a plain zero plus the sun (not 0/0)
+    v = s._eval(0, np.array([7.0 * HOUR]))[0, 0]
+    assert v == 0.25 * math.sin(math.pi / 14)
+    assert signals([dict(DAY, occupied_to=24.0, sunset=24.0, clock=24.0)], ONE)
+
+
+def test_daily_and_runup_refusals_word_for_word():
+    refused([dict(DAY, sunset=6.0)], "disturbances[0].sunset: must be after sunrise (6.0 h), "
+            "got 6.0", channels=ONE)
+    refused([dict(DAY, clock=24.5)], "disturbances[0].clock: expected an hour of the day in "
+            "0..24, got 24.5", channels=ONE)
+    runup = {"kind": "runup", "channel": "wrench", "mass": 0.01, "radius": 0.01,
+             "omega1": 2 * math.pi * 512}       # 512 Hz exactly: dt = 2^-10's Nyquist
+    refused([runup], "disturbances[0].omega1: 512 Hz of spin is at or above the physics "
+            "step's Nyquist frequency 1 / (2 dt_physics) = 512 Hz; the force would alias")
+    assert signals([dict(runup, omega1=2 * math.pi * 511)])
+
+
+@pytest.mark.parametrize("term, field", [
+    (dataclasses.replace(term_from_dict(DAY, "d"), occupancy=float("nan")), "occupancy"),
+    (dataclasses.replace(term_from_dict(DAY, "d"), solar=float("inf")), "solar"),
+    (term_from_dict({"kind": "runup", "channel": "wrench"}, "d").__class__(
+        "wrench", phase=float("nan")), "phase"),
+])
+def test_a_scheduled_terms_own_validate_names_the_non_finite_field(term, field):
+    with pytest.raises(ConfigError) as err:
+        term.validate("d[3]")
+    assert str(err.value).startswith(f"d[3].{field}: must be finite (no NaN or inf), got ")
+
+
+@pytest.mark.parametrize("term, field", [
+    (DAY, "solar"), (DAY, "occupancy"),
+    ({"kind": "runup", "channel": "w", "mass": 0.01, "radius": 0.01}, "phase")])
+def test_a_scheduled_value_of_the_wrong_length_names_its_field(term, field):
+    refused([{**term, field: [1.0, 2.0]}],
+            f"disturbances[0].{field}: expected 1 value for this channel, got 2", channels=ONE)
+
+
+def test_runup_phase_shifts_each_component_by_its_own_angle():
+    """F_i = m e (omega^2 sin(phi + phase_i) - alpha cos(phi + phase_i)) and its derivative
+    3 alpha omega sin + omega^3 cos, written here from the closed forms of omega and phi,
+    before, on and after the ramp (start 0.25 s, duration 0.5 s)."""
+    me, w0, w1, start, D = 0.02 * 0.05, 3.0, 11.0, 0.25, 0.5
+    phase = np.array([0.3, 0.0, -1.2])
+    s = signals([{"kind": "runup", "channel": "wrench", "mass": 0.02, "radius": 0.05,
+                  "omega0": w0, "omega1": w1, "start": start, "duration": D,
+                  "phase": phase.tolist()}])
+    t = np.array([0.1, 0.4, 0.6, 1.0])
+    tau = np.clip(t - start, 0.0, D)
+    om = w0 + (w1 - w0) * tau / D
+    al = np.where((t >= start) & (t < start + D), (w1 - w0) / D, 0.0)
+    phi = w0 * t + (w1 - w0) * tau ** 2 / (2 * D) + (w1 - w0) * np.maximum(t - start - D, 0.0)
+    arg = phi[:, None] + phase
+    want = me * ((om ** 2)[:, None] * np.sin(arg) - al[:, None] * np.cos(arg))
+    dwant = me * ((3 * al * om)[:, None] * np.sin(arg) + (om ** 3)[:, None] * np.cos(arg))
+    np.testing.assert_allclose(s._eval(0, t), want, rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(s.derivative_block(t), dwant, rtol=1e-13, atol=1e-16)
+
+
+def test_current_bounds_and_the_plant_check_word_for_word():
+    """speed 0 and a width below 1 m are allowed; a plant with a flow channel but no
+    flow_wrench is refused by name, and so is a current on another channel than the
+    plant's flow channel."""
+    current = {"kind": "current", "channel": "wrench", "speed": 0.0, "width": 0.5}
+    s = signals([current])
+
+    class Bare:
+        flow_channel = "wrench"
+
+    with pytest.raises(ConfigError) as err:
+        s.check_plant(Bare())
+    assert str(err.value) == ("disturbances[0].kind: a water current needs a plant that "
+                              "moves in water (one with flow_wrench, e.g. ucat); the Bare "
+                              "has none")
+
+    class Swimmer(Bare):
+        def flow_wrench(self, vc):
+            return np.zeros(3)
+
+    s.check_plant(Swimmer())
+    two = THREE + (Channel("extra", Signals(("a", "b", "c"), ("N",) * 3)),)
+    with pytest.raises(ConfigError) as err:
+        signals([dict(current, channel="extra")], two).check_plant(Swimmer())
+    assert str(err.value) == ("disturbances[0].channel: a water current enters through "
+                              "'wrench', got 'extra'")
