@@ -23,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .disturbances import DisturbanceSignals
-from .drift import live_truth
+from .drift import Schedule, live_truth
 from .errors import PlantFailure
 from .observers.base import NoEstimate, Observer
 from .plants.base import NominalModel, Plant, Signals
@@ -77,10 +77,11 @@ def build(scenario: Scenario, max_memory=None) -> Parts:
     # more children, same first two: the disturbance and noise streams keep their bits
     dist_seed, noise_seed, sensor_seed = np.random.SeedSequence(scenario.seed).spawn(3)
     try:
-        _preflight(scenario, plant, nominal, observer, max_memory)
+        sensor, actuator = _perturbations(scenario, plant, sensor_seed)   # small arrays only
+        _preflight(scenario, Parts(plant, nominal, observer, controller, reference, None,
+                                   None, sensor=sensor, actuator=actuator), max_memory)
         dist = DisturbanceSignals(scenario.disturbances, plant.channels, scenario.horizon,
                                   plant.dt, np.random.default_rng(dist_seed))
-        sensor, actuator = _perturbations(scenario, plant, sensor_seed)
         live = live_truth(scenario, plant, dist)
     except BaseException:
         plant.close()
@@ -100,12 +101,17 @@ def _perturbations(scenario: Scenario, plant: Plant, seed):
             build_actuator(sc.actuator, plant, sc.dt_physics, sc.dt_control, sc.substeps))
 
 
-def _preflight(scenario: Scenario, plant: Plant, nominal, observer, max_memory) -> None:
-    """What needs the plant's signals and must hold before anything large is made."""
+def _preflight(scenario: Scenario, parts: Parts, max_memory) -> None:
+    """What needs the plant's signals and must hold before anything large is made.
+    ``parts`` has everything but the disturbances (the noise arrays are what may be
+    large) and the live truth; the drift's ``theta`` columns are counted from the spec."""
     from .disturbances import OU, White
     from .preflight import check_memory
+    plant = parts.plant
     _check_noise(np.asarray(scenario.noise, dtype=float), plant)
-    sig = signals_of(Parts(plant, nominal, observer, None, None, None, None), scenario)
+    sig = signals_of(parts, scenario)
+    if scenario.drift:
+        sig["theta"] = Schedule(scenario.drift, scenario.true_params()).signals
     widths = {ch.name: len(ch.signals) for ch in plant.channels}
     noisy = sum(widths.get(t.channel, 0) for t in scenario.disturbances
                 if isinstance(t, (White, OU)))

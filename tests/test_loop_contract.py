@@ -298,3 +298,19 @@ def test_the_signals_the_loop_records_under():
     assert sig["plan"] == Signals(("p_r",), ("m",)) and sig["theta"] == Signals(("k",), ("1",))
     assert sig["w_hat"] == Signals((), ()) and "u_cmd" not in sig
     assert sim.recorded_signals(object()) == {}
+
+
+def test_the_memory_check_counts_the_command_plan_and_drift_columns():
+    """The event controller's plan and deviation, the commanded input of a real actuator
+    and the drifting parameters are recorded too, and the estimate counts them (a U-CAT
+    run of 1e6 kept rows, where the rows dominate: 43 columns, 34 before they were counted)."""
+    d = mjdob.get_scenario("ucat-paper-events").to_dict()
+    d.update(actuator={"rate": 100.0},
+             drift=[{"param": "m", "shape": "ramp", "start": 0.0, "amount": 0.1,
+                     "duration": 1.0}, {"param": "Iz", "shape": "step", "amount": 0.1}])
+    short = from_spec({**d, "horizon": 0.5})
+    res = sim.run_loop(short, sim.build(short))
+    assert {"u_cmd", "plan", "deviation", "theta"} <= set(res.arrays)
+    with pytest.raises(ConfigError) as err:
+        sim.build(from_spec({**d, "horizon": 1e4, "record_period": 0.0}), max_memory="100M")
+    assert f"kept rows of {recorded_columns(res)} columns" in str(err.value)
