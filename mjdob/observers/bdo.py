@@ -49,7 +49,7 @@ from ..errors import ConfigError
 from ..signals import Batchable, NominalModel, Signals, matvec
 from .base import Estimate, Observer
 from .gains import (bdo_error_matrix, bdo_gains, check_poles, check_poles_z, discrete_poles,
-                    place_observer_z)
+                    place_observer_z, pole_list)
 
 
 def shift_matrix(k: int, rho: int) -> np.ndarray:
@@ -96,7 +96,7 @@ class BDO(Batchable, Observer):
         if len(poles) != order and not (form == "current" and poles_z is not None
                                         and len(poles_z)):
             raise ConfigError(f"observer.poles: order {order} needs {order} poles, "
-                              f"got {len(poles)} ({list(poles)})")
+                              f"got {len(poles)} ({pole_list(poles)})")
         from .eso import _check_form
         self.form, self.hold = _check_form(self.FORMS, form, hold)
         self.nominal = nominal

@@ -13,8 +13,10 @@ Forms (``observer.form``, see ``docs/SAMPLING.md``):
 
 - ``predictive`` (default, the numbers above): the continuous design ``L`` stepped exactly
   over the period with ``y`` held at the midpoint (``hold = "midpoint"``), or held by a
-  zero-order (``"zoh"``: ``y_{k-1}``) or first-order hold (``"foh"``: ``y`` linear from
-  ``y_{k-1}`` to ``y_k``, which removes the midpoint's ``-L T^2/12 y''`` bias);
+  zero-order (``"zoh"``: ``y_{k-1}``) or first-order hold (``"foh"``: the observer's input
+  ``v = g(y, u) + L y`` linear from its value at ``y_{k-1}`` to its value at ``y_k``, which
+  removes the midpoint's ``-L T^2/12 y''`` bias; for a ``g`` linear in ``y`` that is ``y``
+  itself held linearly, otherwise ``g`` is interpolated, not evaluated along the line);
 - ``current``: the current estimator of the sampled extended system, designed in discrete
   time. With ``Ad = e^{AT}`` and the hold matrices ``B0``, ``B1``
   (:func:`~mjdob.observers.gains.hold_matrices`)::
@@ -74,16 +76,15 @@ class ESO(Batchable, Observer):
                  hold: str | None = None, poles_z=None):
         self.sys = system
         self.form, self.hold = _check_form(self.FORMS, form, hold)
-        N0 = system.A.shape[-1]
+        N = system.A.shape[-1]
         if form == "current":
             # the discrete gains are placed at the first period (T is not known here);
             # the continuous poles are only mapped, so they need not be placeable in s
             #: poles_z given (True) or continuous poles mapped by z = exp(s T) (False)
             self.design_in_z = poles_z is not None and len(poles_z) > 0
-            self.design_poles = (check_poles_z("observer.poles_z", poles_z, N0)
-                                 if self.design_in_z else check_poles("observer.poles", poles, N0))
-            for A, C in _members(system.A, system.C):
-                check_observable(A, C)
+            self.design_poles = (check_poles_z("observer.poles_z", poles_z, N)
+                                 if self.design_in_z else check_poles("observer.poles", poles, N))
+            check_observable(system.A, system.C)   # built unstacked (stack() copies)
             self.L = np.zeros(system.A.shape[:-1] + system.C.shape[-2:-1])
         else:
             if poles_z is not None and len(poles_z):
@@ -91,11 +92,10 @@ class ESO(Batchable, Observer):
                                   "discrete time; the 'predictive' form takes observer.poles")
             self.L = place_observer(system.A, system.C, poles)
         self.ALC = system.A - self.L @ system.C
-        N = system.A.shape[0]
         self.x0 = np.zeros(N) if x0 is None else np.asarray(x0, float)
         if self.x0.size != N:
-            raise ConfigError(f"observer.x0: expected {N} values ({', '.join(system.signals.labels)}),"
-                              f" got {self.x0.size}")
+            raise ConfigError(f"observer.x0: expected {N} values "
+                              f"({', '.join(system.signals.labels)}), got {self.x0.size}")
         self._T = None
         n, rho, k = system.n, system.rho, system.order
         labels, units = system.signals.labels, system.signals.units
@@ -224,11 +224,3 @@ def _check_form(forms: dict, form: str, hold: str | None) -> tuple[str, str]:
         raise ConfigError(f"observer.hold: {hold!r} is not available with form {form!r}; "
                           f"allowed: {', '.join(allowed)}")
     return form, hold
-
-
-def _members(A, C):
-    """(A_b, C_b) per member of possibly stacked matrices."""
-    N = A.shape[-1]
-    As = A.reshape(-1, N, N)
-    Cs = np.broadcast_to(C, A.shape[:-2] + C.shape[-2:]).reshape((-1,) + C.shape[-2:])
-    return list(zip(As, Cs))

@@ -9,6 +9,16 @@ import numpy as np
 from ..errors import ConfigError
 
 
+def pole_list(poles) -> str:
+    """Poles for a message, as a list of plain numbers: ``[-1.0, (-2+3j)]``, whether they
+    came from the spec (floats) or from numpy (whose scalars print as ``np.float64(..)``);
+    a complex value with a zero imaginary part prints as its real part."""
+    def one(v):
+        v = complex(v)
+        return repr(v.real) if v.imag == 0 else repr(v)
+    return "[" + ", ".join(one(v) for v in np.ravel(np.asarray(poles, dtype=complex))) + "]"
+
+
 def check_poles(field: str, poles, n: int | None = None) -> np.ndarray:
     """Poles as a complex array: finite, in the open left half-plane, conjugates paired."""
     try:
@@ -16,15 +26,16 @@ def check_poles(field: str, poles, n: int | None = None) -> np.ndarray:
     except (TypeError, ValueError):
         raise ConfigError(f"{field}: expected a list of poles (1/s), got {poles!r}") from None
     if n is not None and p.size != n:
-        raise ConfigError(f"{field}: expected {n} poles, got {p.size} ({list(poles)})")
+        raise ConfigError(f"{field}: expected {n} poles, got {p.size} ({pole_list(poles)})")
     if not np.all(np.isfinite(p)):
-        raise ConfigError(f"{field}: poles must be finite, got {list(poles)}")
+        raise ConfigError(f"{field}: poles must be finite, got {pole_list(poles)}")
     if np.any(p.real >= 0):
         raise ConfigError(f"{field}: every pole must have a negative real part "
-                          f"(a stable error system), got {list(poles)}")
+                          f"(a stable error system), got {pole_list(poles)}")
     coeffs = np.poly(p)
     if np.max(np.abs(coeffs.imag)) > 1e-9 * np.max(np.abs(coeffs)):
-        raise ConfigError(f"{field}: complex poles must come in conjugate pairs, got {list(poles)}")
+        raise ConfigError(f"{field}: complex poles must come in conjugate pairs, "
+                          f"got {pole_list(poles)}")
     return p
 
 
@@ -82,8 +93,8 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles) -> np.ndarray:
     want = char_poly(p)
     scale = np.abs(want) + np.abs(got) + 1e-300
     if np.max(np.abs(got - want) / scale) > 1e-6:
-        raise ConfigError(f"observer.poles: placement is ill-conditioned (asked {list(p)}, "
-                          f"got {list(np.linalg.eigvals(A - L @ C))}); "
+        raise ConfigError(f"observer.poles: placement is ill-conditioned (asked {pole_list(p)}, "
+                          f"got {pole_list(np.linalg.eigvals(A - L @ C))}); "
                           "choose poles further apart or better scaled")
     return L
 
@@ -127,15 +138,16 @@ def check_poles_z(field: str, poles, n: int | None = None) -> np.ndarray:
     except (TypeError, ValueError):
         raise ConfigError(f"{field}: expected a list of z-plane poles, got {poles!r}") from None
     if n is not None and p.size != n:
-        raise ConfigError(f"{field}: expected {n} poles, got {p.size} ({list(poles)})")
+        raise ConfigError(f"{field}: expected {n} poles, got {p.size} ({pole_list(poles)})")
     if not np.all(np.isfinite(p)):
-        raise ConfigError(f"{field}: poles must be finite, got {list(poles)}")
+        raise ConfigError(f"{field}: poles must be finite, got {pole_list(poles)}")
     if np.any(np.abs(p) >= 1.0):
         raise ConfigError(f"{field}: every z-plane pole must lie inside the unit circle "
-                          f"(|z| < 1, a stable discrete error system), got {list(poles)}")
+                          f"(|z| < 1, a stable discrete error system), got {pole_list(poles)}")
     coeffs = np.poly(p)
     if np.max(np.abs(coeffs.imag)) > 1e-9 * np.max(np.abs(coeffs)):
-        raise ConfigError(f"{field}: complex poles must come in conjugate pairs, got {list(poles)}")
+        raise ConfigError(f"{field}: complex poles must come in conjugate pairs, "
+                          f"got {pole_list(poles)}")
     return p
 
 
@@ -178,8 +190,9 @@ def place_observer_z(Ad: np.ndarray, C: np.ndarray, poles_z, T: float,
     got = np.real(np.poly(Ad - L @ CA))
     want = char_poly(p)
     if np.max(np.abs(got - want)) > 1e-6 * (1 + np.max(np.abs(want))):
+        got_poles = pole_list(np.linalg.eigvals(Ad - L @ CA))
         raise ConfigError(f"observer.poles_z: placement is ill-conditioned at T = {T:g} s "
-                          f"(asked {list(p)}, got {list(np.linalg.eigvals(Ad - L @ CA))})")
+                          f"(asked {pole_list(p)}, got {got_poles})")
     return L
 
 
