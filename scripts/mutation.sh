@@ -25,7 +25,7 @@ TESTS[observers]="tests/test_observers.py tests/test_closed_forms.py tests/test_
 tests/test_belief_batch.py tests/test_sim.py tests/test_batch_loop.py tests/test_amb_bdo.py
 tests/test_custom_components.py tests/test_discrete_observers.py tests/test_observer_forms_edges.py"
 FILES[metrics]="mjdob/metrics.py"
-TESTS[metrics]="tests/test_results.py tests/test_metrics_real.py"
+TESTS[metrics]="tests/test_results.py tests/test_metrics_real.py tests/test_metrics_edges.py"
 FILES[disturbances]="mjdob/disturbances.py"
 TESTS[disturbances]="tests/test_closed_forms.py tests/test_disturbances.py tests/test_disturbance_kinds.py
 tests/test_disturbance_edges.py tests/test_state_disturbances.py tests/test_drift.py tests/test_sim.py
