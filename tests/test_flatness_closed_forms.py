@@ -322,6 +322,11 @@ def test_event_controller_is_the_closed_form_plan_and_replans_past_eps(use):
     out = ctrl.step(t, on_plan(plan, t, (0.03 * 0.99, -0.04 * 0.99)), est(W1))
     assert out.event is False and ctrl.deviation == pytest.approx(0.99 * eps, rel=1e-9)
     assert ctrl.t_e == 0.0
+    # what the loop records (Result.plan, Result.deviation): the plan the test compared
+    # the measurement with, and the norm it compared with eps
+    np.testing.assert_allclose(out.plan, [plan.outputs(t, 0)[i][0] for i in range(2)],
+                               rtol=1e-12)
+    assert out.deviation == ctrl.deviation
     u_prev = out.u
     # 1.01 eps (its max-norm is 0.81 eps): an event; the new plan starts at the measured
     # outputs and at the rates the last input gives with the estimate now in use
@@ -330,6 +335,10 @@ def test_event_controller_is_the_closed_form_plan_and_replans_past_eps(use):
     out = ctrl.step(t, y, est(W2, 0.5))
     assert out.event is True and ctrl.deviation == pytest.approx(1.01 * eps, rel=1e-9)
     assert ctrl.t_e == t
+    # at an event the recorded plan is the one in force before the replan
+    np.testing.assert_allclose(out.plan, [plan.outputs(t, 0)[i][0] for i in range(2)],
+                               rtol=1e-12)
+    assert out.deviation == pytest.approx(1.01 * eps, rel=1e-9)
     latched = W2 if use == "events" else w_fit0
     w_sel = USED[use](latched, W2)
     plan = Plan(t, state(y, 0.5), u_prev, w_sel)
