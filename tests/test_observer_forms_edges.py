@@ -154,9 +154,12 @@ def test_z_plane_pole_refusals_word_for_word(poles, n, message):
 def test_z_plane_poles_come_back_flat_and_complex_with_pairs_accepted_to_rounding():
     p = check_poles_z("f", [[0.5], [0.25]])
     assert p.shape == (2,) and p.dtype == complex
-    # a pair that is conjugate to 1e-12 (as computed poles are) is a pair
-    p = check_poles_z("f", [0.9 + 0.1j, 0.9 - 0.1j + 1e-12j])
+    # a pair conjugate to 1e-9 (1e-9 of the polynomial's largest coefficient, 1.82, is
+    # the tolerance: here the imaginary part of c1 is 1e-9) is a pair
+    p = check_poles_z("f", [0.9 + 0.1j, 0.9 - 0.1j + 1e-9j])
     assert p.size == 2
+    with pytest.raises(ConfigError, match="conjugate pairs"):
+        check_poles_z("f", [0.9 + 0.1j, 0.9 - 0.1j + 3e-9j])
 
 
 def test_discrete_poles_name_the_field_they_came_from():
@@ -193,6 +196,9 @@ def test_place_observer_z_refusals_word_for_word(monkeypatch):
     with pytest.raises(ConfigError) as err:
         check_observable_discrete(osc, np.array([[1.0, 0.0]]), 0.5, what="chain")
     assert "observer: the chain sampled at T = 0.5 s" in str(err.value)
+    with pytest.raises(ConfigError) as err:
+        check_observable_discrete(osc, np.array([[1.0, 0.0]]), 0.5)
+    assert str(err.value).startswith("observer: the extended system sampled at T = 0.5 s")
     from mjdob.observers import gains
     exact = gains._gain
     monkeypatch.setattr(gains, "_gain", lambda *a: exact(*a) * (1.0 + 1e-3))
@@ -201,6 +207,46 @@ def test_place_observer_z_refusals_word_for_word(monkeypatch):
     assert str(err.value).startswith("observer.poles_z: placement is ill-conditioned at "
                                      "T = 0.2 s (asked [0.1, 0.2, 0.3], got [0.")
     assert "np." not in str(err.value)
+
+
+def test_the_z_placement_check_holds_the_placed_polynomial_to_1e_6_of_its_size(monkeypatch):
+    """A gain scaled so that the placed polynomial is off by 0.5 and by 1.2 times the
+    bound 1e-6 (1 + max |c_i|) (the error measured here, from the scaled gain): the first
+    is accepted, the second refused."""
+    from mjdob.observers import gains
+    Ad = scipy.linalg.expm(A3 * T)
+    CA = C3 @ Ad
+    z = [0.1, 0.2, 0.3]
+    L = place_observer_z(Ad, C3, z, T)
+    want = np.real(np.poly(z))
+    bound = 1e-6 * (1 + np.max(np.abs(want)))
+
+    def error(scale):
+        return np.max(np.abs(np.real(np.poly(Ad - L * scale @ CA)) - want))
+    unit = error(1 + 1e-6) / 1e-6          # the error per unit of relative gain change
+    exact = gains._gain
+    for factor, refused in ((0.5, False), (1.2, True)):
+        scale = 1 + factor * bound / unit
+        assert error(scale) == pytest.approx(factor * bound, rel=0.05)
+        monkeypatch.setattr(gains, "_gain", lambda *a, s=scale: exact(*a) * s)
+        if refused:
+            with pytest.raises(ConfigError, match="placement is ill-conditioned"):
+                place_observer_z(Ad, C3, z, T)
+        else:
+            place_observer_z(Ad, C3, z, T)
+
+
+def test_a_current_eso_with_two_outputs_places_its_poles_with_both():
+    C2 = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    system = ExtendedSystem(A3, C2, lambda y, u: np.zeros(np.shape(y)[:-1] + (3,)), 2, 1, 1,
+                            Signals(("x1", "x2", "w"), ("m", "m/s", "m/s^2")))
+    eso = ESO(system, [], form="current", poles_z=[0.1, 0.2, 0.3])
+    eso.reset(np.zeros(2), np.zeros(1))
+    eso.update(np.array([0.1, 0.2]), np.zeros(1), T)
+    assert eso.Lc.shape == (3, 2)
+    Ad = scipy.linalg.expm(A3 * T)
+    got = np.sort(np.linalg.eigvals((np.eye(3) - eso.Lc @ C2) @ Ad).real)
+    np.testing.assert_allclose(got, [0.1, 0.2, 0.3], atol=1e-12)
 
 
 # ---- BDO ---------------------------------------------------------------------------------
@@ -247,6 +293,9 @@ def test_bdo_current_form_designs_and_refusals():
     with pytest.raises(ConfigError) as err:
         BDO(AMB, [], 2, form="current", poles_z=[0.5, 1.5])
     assert str(err.value).startswith("observer.poles_z: every z-plane pole must lie inside")
+    with pytest.raises(ConfigError) as err:       # at construction, not at the first step
+        BDO(AMB, [], 2, form="current", poles_z=[0.5])
+    assert str(err.value) == "observer.poles_z: expected 2 poles, got 1 ([0.5])"
 
 
 def test_build_bdo_passes_the_hold_and_the_z_poles():
