@@ -293,17 +293,6 @@ class _InProcess:
         return False
 
 
-def _worker_init() -> None:
-    """A pool worker leaves Ctrl-C to the parent (which stops the pool), and turns the
-    parent's SIGTERM into SystemExit, so a save in progress removes its temporary files."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, _raise_exit)
-
-
-def _raise_exit(signum, frame):
-    raise SystemExit(128 + signum)
-
-
 class _Processes:
     """Worker processes (spawn: a clean interpreter each, no inherited threads). Leaving
     the block normally waits for them; leaving it by an exception (Ctrl-C, SIGTERM)
@@ -311,13 +300,12 @@ class _Processes:
     save in progress removes its temporary files)."""
 
     def __init__(self, jobs: int):
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-        self.ex = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
-                                      initializer=_worker_init)
+        from .procpool import spawn_pool
+        self.ex = spawn_pool(jobs)
 
     def imap(self, fn, iterable):
-        return self.ex.map(fn, iterable)
+        from .procpool import spawn_map
+        return spawn_map(self.ex, fn, iterable)
 
     def __enter__(self):
         return self

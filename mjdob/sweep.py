@@ -287,10 +287,9 @@ def _run_chunks(todo, scs, plans, jobs: int, keep: str | None = None, cluster=No
         for chunk, task in zip(todo, tasks):
             yield chunk, _rows(*task)
         return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        for chunk, rows in zip(todo, pool.map(_rows, *zip(*tasks))):
+    from .procpool import spawn_map, spawn_pool
+    with spawn_pool(jobs) as pool:
+        for chunk, rows in zip(todo, spawn_map(pool, _rows, *zip(*tasks))):
             yield chunk, rows
 
 
