@@ -41,10 +41,14 @@ TESTS[sim]="tests/test_loop_contract.py tests/test_sim.py tests/test_boundary.py
 tests/test_results.py tests/test_sensors_actuators.py tests/test_state_disturbances.py tests/test_drift.py"
 # the perturbation layer and the KPIs (not in the issue's core list; run by name or `all`)
 FILES[perturbations]="mjdob/sensors.py mjdob/actuators.py mjdob/drift.py"
+# (the run_batch-vs-run test is deselected: perturbed members run the generic loop on both
+# sides, so it compares the mutated code with itself, and its 27 s would be paid by every
+# survivor of every function that builds a scenario)
 TESTS[perturbations]="tests/test_sensors_actuators.py tests/test_drift.py tests/test_loop_contract.py
-tests/test_scenario.py"
+tests/test_scenario.py tests/test_perturbation_edges.py
+--deselect=tests/test_sensors_actuators.py::test_run_batch_on_specs_matches_run_per_scenario"
 FILES[kpis]="mjdob/kpis.py"
-TESTS[kpis]="tests/test_kpis.py"
+TESTS[kpis]="tests/test_kpis.py tests/test_kpi_edges.py"
 # functions not to mutate (in the scratch copy their `def` line gets mutmut's
 # `# pragma: no mutate block`; the checkout is not changed): the plants' registration
 # runs once at import, before mutmut switches a mutant on, so none of its mutants could
