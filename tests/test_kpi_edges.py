@@ -188,10 +188,10 @@ def test_touchdowns_from_the_plants_counters_need_both_labels():
 # ---- settling bands ------------------------------------------------------------------------
 def test_settling_bands_per_kind_and_output_and_the_relative_fallback():
     e = [[0.5, -2.0, 1.0], [-4.0, 0.25, float("nan")], [1.0, 1.0, 3.0]]
-    hv = result([0, 1, 2], plant="ucat", z=e, ref=np.zeros((3, 3)),
-                labels=("X", "speed", "psi"))
+    ref = np.full((3, 3), 8.0)                 # |z - ref| is e exactly; |z + ref| is not
+    hv = result([0, 1, 2], plant="ucat", z=e, ref=ref, labels=("X", "speed", "psi"))
     assert kpis.settling_band(hv).tolist() == [0.05, 0.02 * 2.0, 0.1]
-    toy = result([0, 1, 2], plant="toy", z=e, ref=np.zeros((3, 3)), labels=("X", "Y", "psi"))
+    toy = result([0, 1, 2], plant="toy", z=e, ref=ref, labels=("X", "Y", "psi"))
     assert kpis.settling_band(toy).tolist() == [0.02 * 4.0, 0.02 * 2.0, 0.02 * 3.0]
     a = result([0, 1, 2], plant="amb", z=[[1.0, 1.0], [0.0, 0.0], [0.0, 0.0]],
                ref=np.zeros((3, 2)), labels=("x1", "x4"))
@@ -206,13 +206,13 @@ def test_settling_band_without_rows_or_labels():
                    labels=("a", "b"))
     band = kpis.settling_band(empty)
     assert band.tolist() == [0.0, 0.0] and band.dtype == float
-    res = result([0, 1], plant="hvac", z=[1.0, -2.0], ref=np.zeros(2))
+    res = result([0, 1], plant="hvac", z=[1.0, -2.0], ref=np.full(2, 20.0))
     res.signals.pop("z")                                    # no labels: the fallback
     assert kpis.settling_band(res).tolist() == [0.04]
     all_nan = result([0, 1], plant="toy", z=[np.nan, np.nan], ref=np.zeros(2),
                      labels=("a",))
-    with pytest.warns(RuntimeWarning, match="All-NaN"):       # numpy's, not errstate's
-        assert np.isnan(kpis.settling_band(all_nan)[0])
+    with pytest.warns(RuntimeWarning, match="All-NaN"), np.errstate(all="raise"):
+        assert np.isnan(kpis.settling_band(all_nan)[0])       # numpy's warning, no error
 
 
 # ---- the table ------------------------------------------------------------------------------
@@ -247,3 +247,11 @@ def test_compute_keeps_overflow_quiet_and_infinite():
         with np.errstate(all="raise"):
             got = kpis.compute(h)
     assert math.isinf(got["ener_tot"][0])
+    # -inf + inf in the trapezoid: NaN, quietly
+    h = result([0.0, 1.0], x1=[1e308, 1e308], u=[-1e10, 1e10],
+               params={"cp": 1000.0, "Ts": 20.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with np.errstate(all="raise"):
+            got = kpis.compute(h)
+    assert math.isnan(got["ener_tot"][0])
