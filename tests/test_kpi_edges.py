@@ -236,22 +236,21 @@ def test_compute_labels_and_units_per_kind():
     assert set(kpis.KPIS) == {"hvac", "amb"}
 
 
-def test_compute_keeps_overflow_quiet_and_infinite():
-    """A diverged run (x1 near the float limit): the power overflows to inf without a
-    warning turned error."""
+def quiet_compute(res):
+    """kpis.compute with every warning an error and every float error raised."""
     import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with np.errstate(all="raise"):
+            return kpis.compute(res)
+
+
+def test_compute_keeps_overflow_and_invalid_quiet():
+    """A diverged run (x1 near the float limit): the power overflows to inf, and -inf +
+    inf in the trapezoid gives NaN, without a warning or error."""
     h = result([0.0, 1.0], x1=[1e308, 1e308], u=[1e10, 1e10],
                params={"cp": 1000.0, "Ts": 20.0})
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        with np.errstate(all="raise"):
-            got = kpis.compute(h)
-    assert math.isinf(got["ener_tot"][0])
-    # -inf + inf in the trapezoid: NaN, quietly
+    assert math.isinf(quiet_compute(h)["ener_tot"][0])
     h = result([0.0, 1.0], x1=[1e308, 1e308], u=[-1e10, 1e10],
                params={"cp": 1000.0, "Ts": 20.0})
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        with np.errstate(all="raise"):
-            got = kpis.compute(h)
-    assert math.isnan(got["ener_tot"][0])
+    assert math.isnan(quiet_compute(h)["ener_tot"][0])
