@@ -321,3 +321,14 @@ def test_a_stacked_bdo_reset_with_one_state_gives_each_member_its_start():
     st = BDO.stack([BDO(AMB, [-40.0], 1, x0=[0.5]), BDO(AMB, [-60.0], 1, x0=[-0.5])])
     st.reset(np.array([1e-4, 2e-4, 0.0, 5e-4]), np.zeros(2))
     np.testing.assert_array_equal(st.w_hat.reshape(-1), [0.5, -0.5])
+
+
+def test_s_plane_pairs_are_held_to_1e_9_of_the_polynomial_and_refused_word_for_word():
+    """(s + 1 - j)(s + 1 + j) = s^2 + 2 s + 2: a pair conjugate to 1e-9 gives c1 an
+    imaginary part of 1e-9, inside 1e-9 * max |c| = 2e-9; one to 3e-9 is refused."""
+    from mjdob.observers.gains import check_poles
+    assert check_poles("f", [-1 + 1j, -1 - 1j + 1e-9j]).size == 2
+    with pytest.raises(ConfigError) as err:
+        check_poles("f", [-1 + 1j, -1 - 1j + 3e-9j])
+    assert str(err.value) == ("f: complex poles must come in conjugate pairs, got "
+                              f"[(-1+1j), {complex(-1, -1 + 3e-9)!r}]")
