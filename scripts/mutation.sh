@@ -36,7 +36,7 @@ tests/test_belief_batch.py tests/test_custom_components.py"
 FILES[plants]="mjdob/plants/*"
 TESTS[plants]="tests/test_plants_closed_forms.py tests/test_hvac.py tests/test_amb_plant.py tests/test_ucat_plant.py
 tests/test_contract.py tests/test_boundary.py tests/test_belief_batch.py tests/test_drift.py
-tests/test_state_disturbances.py"
+tests/test_state_disturbances.py tests/test_plant_set_params.py"
 FILES[sim]="mjdob/sim.py"
 TESTS[sim]="tests/test_loop_contract.py tests/test_sim.py tests/test_boundary.py tests/test_batch_loop.py
 tests/test_results.py tests/test_sensors_actuators.py tests/test_state_disturbances.py tests/test_drift.py"
