@@ -21,9 +21,9 @@ jobs=${JOBS:-2}
 
 declare -A FILES TESTS
 FILES[observers]="mjdob/observers/*"
-TESTS[observers]="tests/test_observers.py tests/test_closed_forms.py tests/test_boundary.py
-tests/test_belief_batch.py tests/test_sim.py tests/test_batch_loop.py tests/test_amb_bdo.py
-tests/test_custom_components.py tests/test_discrete_observers.py tests/test_observer_forms_edges.py"
+TESTS[observers]="tests/test_observers.py tests/test_closed_forms.py tests/test_belief_batch.py
+tests/test_amb_bdo.py tests/test_custom_components.py tests/test_discrete_observers.py
+tests/test_observer_forms_edges.py"
 FILES[metrics]="mjdob/metrics.py"
 TESTS[metrics]="tests/test_results.py tests/test_metrics_real.py tests/test_metrics_edges.py"
 FILES[disturbances]="mjdob/disturbances.py"

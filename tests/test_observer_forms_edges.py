@@ -332,3 +332,13 @@ def test_s_plane_pairs_are_held_to_1e_9_of_the_polynomial_and_refused_word_for_w
         check_poles("f", [-1 + 1j, -1 - 1j + 3e-9j])
     assert str(err.value) == ("f: complex poles must come in conjugate pairs, got "
                               f"[(-1+1j), {complex(-1, -1 + 3e-9)!r}]")
+
+
+def test_build_eso_passes_the_initial_state_and_the_form():
+    from mjdob.observers.eso import build_eso
+    from mjdob.plants.hvac import HVACModel, HVACParams
+    spec = ObserverSpec(type="eso", poles=(-0.02, -0.025, -0.03), x0=(26.0, 25.0, 1e-3),
+                        form="current", hold="foh")
+    eso = build_eso(spec, HVACModel(HVACParams()))
+    assert eso.x0.tolist() == [26.0, 25.0, 1e-3]
+    assert (eso.form, eso.hold) == ("current", "foh")
