@@ -1,6 +1,9 @@
 """Waiting on a sweep that runs in another process (tests of interrupted and cluster sweeps)."""
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -17,3 +20,24 @@ def when(condition, timeout: float, what: str) -> None:
         if time.monotonic() > end:
             raise TimeoutError(f"waited {timeout} s for {what}")
         time.sleep(0.02)
+
+
+TESTS = str(Path(__file__).parent)
+
+
+def tests_env() -> dict:
+    """The environment with this folder on PYTHONPATH (so a child imports cluster_faults)."""
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([TESTS,
+                                                         os.environ.get("PYTHONPATH", "")])}
+
+
+def start_slow_sweep(args: list[str], chunk: int) -> subprocess.Popen:
+    """``mjdob ARGS`` in its own session, with chunks of ``chunk`` runs that each finish
+    0.5 s late (``cluster_faults.slow``), so that a signal lands mid-sweep; stderr piped."""
+    code = ("import functools, sys, cluster_faults; from mjdob import sweep; "
+            f"sweep.CHUNK = {chunk}; "
+            "sweep._rows = functools.partial(cluster_faults.slow, delay=0.5); "
+            "from mjdob.cli import main; sys.exit(main(sys.argv[1:]))")
+    return subprocess.Popen([sys.executable, "-c", code, *args], env=tests_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)

@@ -21,13 +21,12 @@ import psutil
 import pytest
 
 import cluster_faults as faults
-from sweep_waits import parts, when
+from sweep_waits import parts, start_slow_sweep, tests_env, when
 from mjdob import cluster, sweep
 from mjdob.cli import main
 from mjdob.errors import ConfigError
 from mjdob.results import Result
 
-TESTS = str(Path(__file__).parent)
 #: every test of this module stops (TimeoutError) after this many seconds
 LIMIT = 90
 #: 12 runs, 6 chunks of 2 (runs 6-11 diverge: failed rows with their failure text)
@@ -240,8 +239,7 @@ def test_dask_commands_worker_killed_scheduler_lost_and_resumed(tmp_path, local,
     """The `dask scheduler` / `dask worker` pair as a user starts them, on 127.0.0.1 with
     free ports: a worker SIGKILLed mid-sweep, then the scheduler killed mid-sweep, the
     sweep resumed on another scheduler (the module's LocalCluster)."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([TESTS, os.environ.get("PYTHONPATH",
-                                                                            "")])}
+    env = tests_env()
     bindir = Path(sys.executable).parent
     file = tmp_path / "scheduler.json"
     sched = subprocess.Popen([str(bindir / "dask"), "scheduler", "--host", "127.0.0.1",
@@ -292,16 +290,8 @@ def test_ctrl_c_keeps_finished_rows_and_stops_the_local_cluster(tmp_path, refere
     """`mjdob sweep --cluster local:2` in its own session, Ctrl-C from the terminal (SIGINT
     to the whole process group): exit 130, finished chunks kept, every process gone."""
     out = tmp_path / "o"
-    code = ("import functools, sys, cluster_faults; from mjdob import sweep; "
-            f"sweep.CHUNK = {CHUNK}; "
-            "sweep._rows = functools.partial(cluster_faults.slow, delay=0.5); "
-            "from mjdob.cli import main; sys.exit(main(sys.argv[1:]))")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([TESTS, os.environ.get("PYTHONPATH",
-                                                                            "")])}
-    proc = subprocess.Popen([sys.executable, "-c", code, "sweep", str(spec_file(tmp_path)),
-                             "--out", str(out), "--cluster", "local:2"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    proc = start_slow_sweep(["sweep", str(spec_file(tmp_path)), "--out", str(out),
+                             "--cluster", "local:2"], CHUNK)
     family = []
     try:
         when(lambda: parts(out) or proc.poll() is not None, 60, "a first finished chunk")

@@ -6,16 +6,12 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
 from mjdob import sweep
-from sweep_waits import parts, when
+from sweep_waits import parts, start_slow_sweep, when
 
-TESTS = str(Path(__file__).parent)
 SPEC = ('base = "hvac-paper"\nreplicates = 4\n[set]\nhorizon = 3600.0\n[grid]\n'
         '"disturbances.0.value" = [0.01, 50.0]\n')
 CHUNK, N_RUNS = 2, 8
@@ -29,17 +25,8 @@ def test_sigint_keeps_finished_chunks_and_resume_gives_the_uninterrupted_file(tm
     monkeypatch.setattr(sweep, "CHUNK", CHUNK)
     reference = sweep.run_sweep(sweep.load_spec(spec_path), tmp_path / "ref").read_bytes()
     out = tmp_path / "o"
-    # each chunk finishes 0.5 s late (cluster_faults.slow), so SIGINT lands mid-sweep
-    code = ("import functools, sys, cluster_faults; from mjdob import sweep; "
-            f"sweep.CHUNK = {CHUNK}; "
-            "sweep._rows = functools.partial(cluster_faults.slow, delay=0.5); "
-            "from mjdob.cli import main; sys.exit(main(sys.argv[1:]))")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([TESTS, os.environ.get("PYTHONPATH",
-                                                                            "")])}
     args = ["sweep", str(spec_path), "--out", str(out)] + (["--jobs", "2"] if jobs > 1 else [])
-    proc = subprocess.Popen([sys.executable, "-c", code, *args], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    proc = start_slow_sweep(args, CHUNK)      # chunks finish 0.5 s late: SIGINT lands mid-sweep
     try:
         when(lambda: parts(out) or proc.poll() is not None, 90, "a first finished chunk")
         os.killpg(proc.pid, signal.SIGINT)  # the whole group, as a terminal sends it
