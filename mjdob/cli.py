@@ -18,6 +18,7 @@ import warnings
 from pathlib import Path
 
 from .errors import ConfigError, ResultError
+from .procpool import spawn_map, spawn_pool
 
 DESCRIPTION = ("Disturbance observers and flatness-based control against MuJoCo/ODE plants "
                "(Kaldmae & Kotta 2020). Bad input gets one line and exit code 2, a failed "
@@ -300,11 +301,9 @@ class _Processes:
     save in progress removes its temporary files)."""
 
     def __init__(self, jobs: int):
-        from .procpool import spawn_pool
         self.ex = spawn_pool(jobs)
 
     def imap(self, fn, iterable):
-        from .procpool import spawn_map
         return spawn_map(self.ex, fn, iterable)
 
     def __enter__(self):
