@@ -25,7 +25,7 @@ def when(condition, timeout: float, what: str) -> None:
 TESTS = str(Path(__file__).parent)
 
 
-def tests_env() -> dict:
+def child_env() -> dict:
     """The environment with this folder on PYTHONPATH (so a child imports cluster_faults)."""
     return {**os.environ, "PYTHONPATH": os.pathsep.join([TESTS,
                                                          os.environ.get("PYTHONPATH", "")])}
@@ -38,6 +38,6 @@ def start_slow_sweep(args: list[str], chunk: int) -> subprocess.Popen:
             f"sweep.CHUNK = {chunk}; "
             "sweep._rows = functools.partial(cluster_faults.slow, delay=0.5); "
             "from mjdob.cli import main; sys.exit(main(sys.argv[1:]))")
-    return subprocess.Popen([sys.executable, "-c", code, *args], env=tests_env(),
+    return subprocess.Popen([sys.executable, "-c", code, *args], env=child_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)

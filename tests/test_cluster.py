@@ -21,7 +21,7 @@ import psutil
 import pytest
 
 import cluster_faults as faults
-from sweep_waits import parts, start_slow_sweep, tests_env, when
+from sweep_waits import child_env, parts, start_slow_sweep, when
 from mjdob import cluster, sweep
 from mjdob.cli import main
 from mjdob.errors import ConfigError
@@ -239,7 +239,7 @@ def test_dask_commands_worker_killed_scheduler_lost_and_resumed(tmp_path, local,
     """The `dask scheduler` / `dask worker` pair as a user starts them, on 127.0.0.1 with
     free ports: a worker SIGKILLed mid-sweep, then the scheduler killed mid-sweep, the
     sweep resumed on another scheduler (the module's LocalCluster)."""
-    env = tests_env()
+    env = child_env()
     bindir = Path(sys.executable).parent
     file = tmp_path / "scheduler.json"
     sched = subprocess.Popen([str(bindir / "dask"), "scheduler", "--host", "127.0.0.1",
