@@ -1,6 +1,6 @@
 """run_batch against mjdob.run over the whole registry: a batch of one and every member
-of a mixed batch match the generic loop of the same scenario (states within 1e-9
-relative, same status, rows and event ticks); grouping, order, recording options."""
+of a mixed batch match the generic loop of the same scenario (states within the
+tolerance tests/equivalence.py derives, same status, rows and event ticks); grouping, order, recording options."""
 import dataclasses
 
 import numpy as np
@@ -9,6 +9,7 @@ import pytest
 import mjdob
 from mjdob.batch import group_key
 from mjdob.scenarios import names
+from equivalence import assert_same_run
 
 #: horizons that keep each plant's case to about a second
 SHORT = {"hvac": 1800.0, "amb": 0.03, "ucat": 3.0}
@@ -17,21 +18,6 @@ SHORT = {"hvac": 1800.0, "amb": 0.03, "ucat": 3.0}
 def short(name: str, *overrides: str):
     sc = mjdob.get_scenario(name)
     return mjdob.apply_overrides(sc, [f"horizon={SHORT[sc.plant]}", *overrides])
-
-
-def assert_same_run(got, want):
-    """Arrays within 1e-9 of each array's scale, same status, rows and event ticks."""
-    assert got.status == want.status, (got.failure, want.failure)
-    assert set(got.arrays) == set(want.arrays)
-    for key, ref in want.arrays.items():
-        arr = got.arrays[key]
-        assert arr.shape == ref.shape, key
-        if ref.size == 0:
-            continue
-        scale = float(np.nanmax(np.abs(ref))) if np.any(np.isfinite(ref)) else 1.0
-        assert np.allclose(arr, ref, rtol=1e-9, atol=1e-12 * max(scale, 1e-300),
-                           equal_nan=True), key
-    assert np.array_equal(np.flatnonzero(got.event), np.flatnonzero(want.event))
 
 
 @pytest.mark.parametrize("name", names())

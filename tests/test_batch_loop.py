@@ -1,5 +1,5 @@
 """run_loop_batch, the generic lockstep batch loop, against the scalar generic loop
-(``mjdob.run(sc, engine="numpy")``) member by member: states within 1e-9 relative, same
+(``mjdob.run(sc, engine="numpy")``) member by member: states within the derived tolerance of tests/equivalence.py, same
 status, failure text, rows and event ticks — for mixed batches of every plant kind, and
 for batches where one member diverges, overflows in its observer or reaches the AMB
 controller's singularity while the others run on."""
@@ -14,6 +14,7 @@ from mjdob.controllers.base import Controller
 from mjdob.observers.base import Estimate, Observer
 from mjdob.signals import Batchable, ControlOutput
 from mjdob.sim import build
+from equivalence import assert_same_run as same_run
 
 #: horizons that keep each batch to a few seconds on a loaded machine
 SHORT = {"hvac": 600.0, "amb": 0.03, "ucat": 3.0}
@@ -53,21 +54,13 @@ def batch_run(scs):
             p.plant.close()
 
 
-def assert_same_run(got, want, what=""):
-    """Arrays within 1e-9 relative (of each array's scale near zero), same status,
-    failure, rows and event ticks."""
-    assert (got.status, got.failure) == (want.status, want.failure), what
-    assert set(got.arrays) == set(want.arrays), what
+def assert_same_run(got, want, what="", **how):
+    """Within the derived tolerance (tests/equivalence.py); the same aliases, dtypes and
+    metric names."""
+    same_run(got, want, what=what, **how)
     assert got.aliases == want.aliases, what
     for key, ref in want.arrays.items():
-        arr = got.arrays[key]
-        assert arr.shape == ref.shape and arr.dtype == ref.dtype, (what, key)
-        if ref.size == 0:
-            continue
-        scale = float(np.nanmax(np.abs(ref))) if np.any(np.isfinite(ref)) else 1.0
-        assert np.allclose(arr, ref, rtol=1e-9, atol=1e-12 * max(scale, 1e-300),
-                           equal_nan=True), (what, key)
-    assert np.array_equal(np.flatnonzero(got.event), np.flatnonzero(want.event)), what
+        assert got.arrays[key].dtype == ref.dtype, (what, key)
     assert got.metrics.keys() == want.metrics.keys()
 
 
@@ -220,13 +213,14 @@ def test_non_finite_inputs_and_plant_errors_fail_their_member_only():
     for p, g in zip(parts, gains):
         p.controller = _Push(g)
     results = run_loop_batch(scs, parts)
-    singles = []
-    for sc, g in zip(scs, gains):
+    def single(sc, g):
         p = build(sc)
         p.controller = _Push(g)
-        singles.append(finish(run_loop(sc, p), p))   # what mjdob.run does around it
+        return finish(run_loop(sc, p), p)   # what mjdob.run does around it
+    singles = [single(sc, g) for sc, g in zip(scs, gains)]
     assert [r.status for r in results] == ["ok", "failed", "failed", "ok"]
     assert "exceeded" in results[1].failure and "non-finite input" in results[2].failure
     assert len(results[2].t) == 0 < len(results[1].t) < len(results[0].t)
     for i, (got, want) in enumerate(zip(results, singles)):
-        assert_same_run(got, want, f"member {i}")
+        assert_same_run(got, want, f"member {i}", sc=scs[i],
+                        runner=lambda s, g=gains[i]: single(s, g))

@@ -1,8 +1,8 @@
 """The compiled AMB closed loop (mjdob.kernels.amb) against the generic loop of mjdob.sim.
 
 Every member of a kernel group must reproduce its own generic run: every recorded array
-within 1e-9 relative (atol 1e-12 of the array's scale), the same status, failure text,
-number of rows and event ticks.
+within the tolerance tests/equivalence.py derives from the run, the same status, failure
+text, number of rows and event ticks.
 """
 import numpy as np
 import pytest
@@ -10,6 +10,8 @@ import pytest
 import mjdob
 from mjdob import sim
 from mjdob.errors import PlantFailure
+from equivalence import assert_same_run as assert_matches
+from equivalence import differences
 
 pytest.importorskip("numba")
 from mjdob.kernels import amb, driver  # noqa: E402
@@ -36,35 +38,6 @@ def kernel(scenarios, every=1, parts=None):
     assert all(amb.supports(p, sc) for p, sc in zip(parts, scenarios))
     assert len({amb.group_key(sc) for sc in scenarios}) == 1
     return driver.run_group(amb, parts, scenarios, every=every)
-
-
-def differences(got, ref) -> list[str]:
-    """What differs between a kernel result and a generic one (empty: they match)."""
-    out = []
-    if got.status != ref.status:
-        out.append(f"status {got.status} != {ref.status}")
-    if got.failure != ref.failure:
-        out.append(f"failure {got.failure!r} != {ref.failure!r}")
-    if len(got.t) != len(ref.t):
-        return out + [f"rows {len(got.t)} != {len(ref.t)}"]
-    for name, want in ref.arrays.items():
-        have = got.arrays[name]
-        if have.shape != want.shape:
-            out.append(f"{name}: shape {have.shape} != {want.shape}")
-            continue
-        want, have = want.astype(float), have.astype(float)
-        scale = float(np.max(np.abs(want))) if want.size else 0.0
-        if not np.allclose(have, want, rtol=1e-9, atol=1e-12 * scale):
-            err = np.max(np.abs(have - want))
-            out.append(f"{name}: max |kernel - generic| = {err:.3g} (scale {scale:.3g})")
-    if not np.array_equal(np.flatnonzero(got.event), np.flatnonzero(ref.event)):
-        out.append("event ticks differ")
-    return out
-
-
-def assert_matches(got, ref):
-    diff = differences(got, ref)
-    assert not diff, "; ".join(diff)
 
 
 @pytest.mark.parametrize("name, overrides", [

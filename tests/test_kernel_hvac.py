@@ -12,6 +12,7 @@ from mjdob.kernels import hvac as K
 from mjdob.references import Constant
 from mjdob.scenario import from_spec
 from mjdob.sim import build
+from equivalence import assert_same_run
 
 pytest.importorskip("numba")
 
@@ -45,21 +46,6 @@ def kernel_runs(scenarios, every=1):
     finally:
         for pt in parts:
             pt.plant.close()
-
-
-def assert_same_run(got, want):
-    """Kernel result ``got`` reproduces generic result ``want``: status and failure text,
-    rows, events exactly; every array within 1e-9 relative (atol 1e-12 of its scale)."""
-    assert (got.status, got.failure) == (want.status, want.failure)
-    assert set(got.arrays) == set(want.arrays)
-    for name, w in want.arrays.items():
-        g = got.arrays[name]
-        assert g.shape == w.shape, name
-        if w.size:
-            scale = np.max(np.abs(w))
-            assert np.allclose(g, w, rtol=1e-9, atol=1e-12 * scale), name
-    assert np.array_equal(np.flatnonzero(got.event), np.flatnonzero(want.event))
-    assert np.array_equal(got.saturated, want.saturated)
 
 
 def assert_matches_generic(scenarios, every=1):

@@ -10,11 +10,8 @@ import mjdob  # noqa: E402
 from mjdob.kernels import ucat as kernel  # noqa: E402
 from mjdob.kernels.driver import run_group  # noqa: E402
 from mjdob.sim import build, run_loop  # noqa: E402
-
-#: what the kernel records (the driver fills d and d_dot)
-RECORDED = ("t", "x", "y", "u", "saturated", "w", "w_hat", "x_hat", "z", "y_ref", "event",
-            "extra", "plan", "deviation")  # the last two with event-based control only
-
+from equivalence import assert_same_run as assert_matches  # noqa: E402
+from equivalence import differences as mismatches  # noqa: E402
 
 def scenario(name: str, horizon: float, *overrides: str, **fields):
     """A registered scenario, shortened, with ``--set`` overrides and whole fields replaced
@@ -31,36 +28,11 @@ def run_kernel(scenarios, every=1):
     return run_group(kernel, parts, scenarios, every=every)
 
 
-def mismatches(k, g) -> list[str]:
-    """Why kernel result ``k`` does not reproduce generic result ``g`` (empty: it does)."""
-    bad = []
-    if k.status != g.status:
-        bad.append(f"status {k.status} != {g.status}")
-    if k.failure != g.failure:
-        bad.append(f"failure {k.failure!r} != {g.failure!r}")
-    if len(k.t) != len(g.t):
-        return bad + [f"rows {len(k.t)} != {len(g.t)}"]
-    if not np.array_equal(k.event_times, g.event_times):
-        bad.append(f"event times {k.event_times} != {g.event_times}")
-    if set(k.arrays) != set(g.arrays):
-        bad.append(f"arrays {sorted(k.arrays)} != {sorted(g.arrays)}")
-    for name in RECORDED + ("d", "d_dot"):
-        if name not in g.arrays:   # plan, deviation: event-based control only
-            continue
-        a, b = np.asarray(k.arrays[name], float), np.asarray(g.arrays[name], float)
-        if a.shape != b.shape:
-            bad.append(f"{name}: shape {a.shape} != {b.shape}")
-        elif b.size:
-            scale = np.max(np.abs(b))
-            if not np.allclose(a, b, rtol=1e-9, atol=1e-12 * scale):
-                bad.append(f"{name}: max |kernel - generic| = {np.max(np.abs(a - b)):.3g} "
-                           f"(scale {scale:.3g})")
-    return bad
-
-
-def assert_matches(k, g):
-    bad = mismatches(k, g)
-    assert not bad, "; ".join(bad)
+@pytest.fixture(autouse=True)
+def generic_loop_for_mjdob_run(monkeypatch):
+    """mjdob.run is the reference: the generic numpy loop, not the kernel under test
+    (its default engine would pick that same kernel)."""
+    monkeypatch.setenv("MJDOB_KERNELS", "0")
 
 
 @pytest.mark.parametrize("name", ["ucat-paper", "ucat-paper-events", "ucat-paper-nodob",
