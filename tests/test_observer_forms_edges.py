@@ -204,22 +204,25 @@ def test_place_observer_z_refusals_word_for_word(monkeypatch):
     monkeypatch.setattr(gains, "_gain", lambda *a: exact(*a) * (1.0 + 1e-3))
     with pytest.raises(ConfigError) as err:
         place_observer_z(Ad, C3, [0.1, 0.2, 0.3], T)
-    assert str(err.value).startswith("observer.poles_z: placement is ill-conditioned at "
-                                     "T = 0.2 s (asked [0.1, 0.2, 0.3], got [0.")
+    assert str(err.value).startswith("observer.poles_z: placement at T = 0.2 s failed "
+                                     "(asked [0.1, 0.2, 0.3], got [0.")
     assert "np." not in str(err.value)
 
 
-def test_the_z_placement_check_holds_the_placed_polynomial_to_1e_6_of_its_size(monkeypatch):
+def test_the_z_placement_check_holds_the_placed_polynomial_to_its_bound(monkeypatch):
     """A gain scaled so that the placed polynomial is off by 0.5 and by 1.2 times the
-    bound 1e-6 (1 + max |c_i|) (the error measured here, from the scaled gain): the first
-    is accepted, the second refused."""
+    bound (1e-6 + 100 kappa u) (1 + max |c_i|) (the error measured here, from the scaled
+    gain): the first is accepted, the second refused as a failed placement."""
     from mjdob.observers import gains
     Ad = scipy.linalg.expm(A3 * T)
     CA = C3 @ Ad
     z = [0.1, 0.2, 0.3]
     L = place_observer_z(Ad, C3, z, T)
     want = np.real(np.poly(z))
-    bound = 1e-6 * (1 + np.max(np.abs(want)))
+    size = 1 + np.max(np.abs(want))
+    kappa = gains.coefficient_condition(Ad - L @ CA, np.full(4, size), want)
+    bound = (1e-6 + 100 * kappa * 2.0 ** -53) * size
+    assert gains.residual_bound(kappa) * size == pytest.approx(bound, rel=1e-12)
 
     def error(scale):
         return np.max(np.abs(np.real(np.poly(Ad - L * scale @ CA)) - want))
@@ -230,7 +233,7 @@ def test_the_z_placement_check_holds_the_placed_polynomial_to_1e_6_of_its_size(m
         assert error(scale) == pytest.approx(factor * bound, rel=0.05)
         monkeypatch.setattr(gains, "_gain", lambda *a, s=scale: exact(*a) * s)
         if refused:
-            with pytest.raises(ConfigError, match="placement is ill-conditioned"):
+            with pytest.raises(ConfigError, match="placement at T = 0.2 s failed"):
                 place_observer_z(Ad, C3, z, T)
         else:
             place_observer_z(Ad, C3, z, T)

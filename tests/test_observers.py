@@ -310,13 +310,31 @@ def test_unobservable_and_ill_conditioned_designs_are_refused_word_for_word():
                        r"observability matrix has rank 3, but there are 4 \(extended\) states; "
                        r"an observer cannot estimate them all from this output$"):
         check_observable(A, C)
-    # HVAC order 2 with poles at -10..-13 1/s, five decades faster than the plant: the
-    # placed poles come out 1e-3 off, and the design is refused with what it got
+    # HVAC order 2 with poles at -100..-130 1/s, seven decades faster than the plant: the
+    # polynomial's condition number is 1.7e12, 190 times the limit 1e-6 / u = 9.0e9 (so
+    # no BLAS's rounding can move it across), and the design is refused on it; the same
+    # poles a thousand times slower (condition 1.7e6, 5000 times below) are placed
     s = HVACModel(HVACParams()).extended_system(2)
     with pytest.raises(ConfigError, match=r"^observer.poles: placement is ill-conditioned "
-                       r"\(asked .*-13.*, got \[.*-12\.9.*\]\); choose poles further apart or "
-                       r"better scaled$"):
-        place_observer(s.A, s.C, [-10.0, -11.0, -12.0, -13.0])
+                       r"\(asked \[-100.0, -110.0, -120.0, -130.0\]: its polynomial has "
+                       r"condition number 1.7e\+12, above 9e\+09, so rounding alone moves "
+                       r"it by more than 1e-06\); choose poles further apart or better scaled$"):
+        place_observer(s.A, s.C, [-100.0, -110.0, -120.0, -130.0])
+    L = place_observer(s.A, s.C, [-0.1, -0.11, -0.12, -0.13])
+    np.testing.assert_allclose(np.poly(s.A - L @ s.C), np.poly([-0.1, -0.11, -0.12, -0.13]),
+                               rtol=1e-6)
+
+
+def test_the_condition_number_of_a_2x2_polynomial_is_its_closed_form():
+    """det(sI - F) = s^2 - (a + d) s + (a d - b c): relative perturbations of the entries
+    move c1 by at most (|a| + |d|) and c2 by 2 (|a d| + |b c|), per unit of scale."""
+    from mjdob.observers.gains import coefficient_condition
+    a, b, c, d = -3.0, 1e3, -2e-3, -5.0     # badly scaled: balancing must not change it
+    F = np.array([[a, b], [c, d]])
+    coeffs = np.array([1.0, -(a + d), a * d - b * c])
+    scale = np.array([1.0, 0.5, 4.0])
+    want = max((abs(a) + abs(d)) / scale[1], 2 * (abs(a * d) + abs(b * c)) / scale[2])
+    assert coefficient_condition(F, scale, coeffs) == pytest.approx(want, rel=1e-12)
 
 
 def test_one_bdo_broadcasts_over_a_leading_batch_axis():
@@ -381,7 +399,7 @@ def test_the_placement_check_is_relative_for_designs_with_small_coefficients(mon
     np.testing.assert_allclose(np.poly(A - L @ C), [1.0, 6e-4, 1.1e-7, 6e-12], rtol=1e-9)
     exact = gains._gain
     monkeypatch.setattr(gains, "_gain", lambda *a: exact(*a) * (1.0 + 1e-3))
-    with pytest.raises(ConfigError, match=r"^observer.poles: placement is ill-conditioned"):
+    with pytest.raises(ConfigError, match=r"^observer.poles: placement failed \(asked "):
         place_observer(A, C, poles)
 
 

@@ -87,16 +87,67 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles) -> np.ndarray:
     p = check_poles("observer.poles", poles, n)
     check_observable(A, C)
     L = _gain(A, C, p)
-    # Compare characteristic polynomials, not eigenvalues: repeated poles are legitimate
-    # but their computed eigenvalues scatter by eps^(1/multiplicity).
-    got = np.real(np.poly(A - L @ C))
     want = char_poly(p)
-    scale = np.abs(want) + np.abs(got) + 1e-300
-    if np.max(np.abs(got - want) / scale) > 1e-6:
-        raise ConfigError(f"observer.poles: placement is ill-conditioned (asked {pole_list(p)}, "
-                          f"got {pole_list(np.linalg.eigvals(A - L @ C))}); "
-                          "choose poles further apart or better scaled")
+    # relative per coefficient: a Hurwitz polynomial's coefficients are all positive
+    check_placement("observer.poles: placement", A - L @ C, want, np.abs(want), p,
+                    "choose poles further apart or better scaled")
     return L
+
+
+# ---- is a placement numerically sound? ----------------------------------------------------
+#: unit roundoff of a double
+UNIT_ROUNDOFF = np.finfo(float).eps / 2
+#: a design is refused when rounding each entry of A - L C once may move its characteristic
+#: polynomial by more than this, relative to the polynomial's scale
+PLACEMENT_TOL = 1e-6
+#: the placed polynomial must match the asked one to PLACEMENT_TOL plus this many times the
+#: error that rounding can explain (kappa u), so rounding never decides a refusal
+RESIDUAL_MARGIN = 100.0
+
+
+def coefficient_condition(F: np.ndarray, scale: np.ndarray, c: np.ndarray) -> float:
+    """Condition number of the characteristic polynomial ``det(sI - F) = s^n + c_1 s^(n-1)
+    + ... + c_n`` under relative perturbations of F's entries:
+    ``max_k sum_ij |dc_k/dF_ij| |F_ij| / scale_k`` (``c`` the coefficients [1, c_1, ...]).
+
+    ``dc_k/dF_ij = -(B_{k-1})_ji`` with the Faddeev-LeVerrier matrices ``B_0 = I``,
+    ``B_k = F B_{k-1} + c_k I`` (the coefficients of adj(sI - F)). The measure is
+    invariant under diagonal scaling of F; F is balanced first (exact powers of two) so
+    that the recursion itself does not cancel. It depends on the design, not on how a
+    BLAS rounds: the computed value is good to a few digits on any build, and a design is
+    refused when ``kappa u > PLACEMENT_TOL`` (``u`` the unit roundoff)."""
+    import scipy.linalg
+    F = scipy.linalg.matrix_balance(np.asarray(F, float), permute=False)[0]
+    n = F.shape[0]
+    B, worst = np.eye(n), 0.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(1, n + 1):
+            worst = max(worst, float(np.sum(np.abs(B.T) * np.abs(F)) / scale[k]))
+            B = F @ B + c[k] * np.eye(n)
+    return worst if np.isfinite(worst) else np.inf
+
+
+def check_placement(what: str, F: np.ndarray, want: np.ndarray, scale: np.ndarray, asked,
+                    advice: str) -> None:
+    """Refuse a placed ``F = A - L C`` that is ill-conditioned (rounding alone could move
+    its polynomial by more than PLACEMENT_TOL of ``scale``) or misplaced (its polynomial
+    is not ``want``). Characteristic polynomials, not eigenvalues, are compared: repeated
+    poles are legitimate but their computed eigenvalues scatter by eps^(1/multiplicity)."""
+    kappa = coefficient_condition(F, np.broadcast_to(scale, want.shape), want)
+    if kappa * UNIT_ROUNDOFF > PLACEMENT_TOL:
+        raise ConfigError(f"{what} is ill-conditioned (asked {pole_list(asked)}: its "
+                          f"polynomial has condition number {kappa:.2g}, above "
+                          f"{PLACEMENT_TOL / UNIT_ROUNDOFF:.2g}, so rounding alone moves it "
+                          f"by more than {PLACEMENT_TOL:g}); {advice}")
+    got = np.real(np.poly(F))
+    if np.max(np.abs(got - want) / scale) > residual_bound(kappa):
+        raise ConfigError(f"{what} failed (asked {pole_list(asked)}, got "
+                          f"{pole_list(np.linalg.eigvals(F))}); {advice}")
+
+
+def residual_bound(kappa: float) -> float:
+    """How far (relative to the scale) a placed polynomial may be from the asked one."""
+    return PLACEMENT_TOL + RESIDUAL_MARGIN * kappa * UNIT_ROUNDOFF
 
 
 def bdo_gains(g2: np.ndarray, poles) -> list[np.ndarray]:
@@ -187,12 +238,12 @@ def place_observer_z(Ad: np.ndarray, C: np.ndarray, poles_z, T: float,
     check_observable_discrete(Ad, C, T, what)
     CA = C @ Ad
     L = _gain(Ad, CA, p)
-    got = np.real(np.poly(Ad - L @ CA))
     want = char_poly(p)
-    if np.max(np.abs(got - want)) > 1e-6 * (1 + np.max(np.abs(want))):
-        got_poles = pole_list(np.linalg.eigvals(Ad - L @ CA))
-        raise ConfigError(f"observer.poles_z: placement is ill-conditioned at T = {T:g} s "
-                          f"(asked {pole_list(p)}, got {got_poles})")
+    # absolute, in units of the polynomial's size: a Schur-stable polynomial's coefficients
+    # may be zero
+    check_placement(f"observer.poles_z: placement at T = {T:g} s", Ad - L @ CA, want,
+                    np.full(want.shape, 1.0 + np.max(np.abs(want))), p,
+                    "choose other z-plane poles or another dt_control")
     return L
 
 
