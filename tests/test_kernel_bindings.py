@@ -1,0 +1,57 @@
+"""The installed mujoco works the way the compiled kernels drive it (mjdob.kernels.bindings),
+and a release that does not is refused with one line, not stepped."""
+import ctypes
+
+import pytest
+
+import mujoco
+from mjdob.kernels import base, bindings
+
+
+@pytest.fixture(autouse=True)
+def fresh_check(monkeypatch):
+    monkeypatch.setattr(bindings, "_CHECKED", None)
+
+
+def _address_of(name: str) -> int:
+    """The address of another C function of the library mj_step came from."""
+    step = base.mj_step_address()
+    for handle in (ctypes.CDLL(p) for p in _loaded_libmujoco()):
+        if ctypes.cast(handle.mj_step, ctypes.c_void_p).value == step:
+            return ctypes.cast(getattr(handle, name), ctypes.c_void_p).value
+    pytest.skip("the library mj_step came from is not open by file name here")
+
+
+def _loaded_libmujoco():
+    import os
+    if not os.path.exists("/proc/self/maps"):
+        pytest.skip("no /proc/self/maps to find the loaded library by")
+    with open("/proc/self/maps") as f:
+        return sorted({line.split()[-1] for line in f if "libmujoco" in line})
+
+
+def test_the_installed_mujoco_passes():
+    bindings.check()
+    bindings.check()     # remembered
+
+
+def test_a_wrong_mj_step_is_refused_with_one_line(monkeypatch):
+    # mj_forward computes accelerations but does not integrate: the twin does not move
+    forward = _address_of("mj_forward")
+    monkeypatch.setattr(base, "mj_step_address", lambda: forward)
+    with pytest.raises(bindings.BindingsError) as err:
+        bindings.check()
+    msg = str(err.value)
+    assert msg == (f"mujoco {mujoco.__version__} does not work the way mjdob's compiled "
+                   "kernels drive it (mj_step called at its C address with MjModel._address "
+                   "and MjData._address does not step like mujoco.mj_step); install a release "
+                   "pyproject.toml allows, or run the numpy loop (MJDOB_KERNELS=0)")
+    with pytest.raises(bindings.BindingsError, match="does not step like"):
+        bindings.check()     # the verdict is kept for the process
+
+
+def test_a_missing_private_attribute_is_refused_with_one_line(monkeypatch):
+    monkeypatch.setattr(mujoco.MjData, "_address", property(
+        lambda self: (_ for _ in ()).throw(AttributeError("no _address"))), raising=False)
+    with pytest.raises(bindings.BindingsError, match=r"\(AttributeError: no _address\)"):
+        bindings.check()
