@@ -125,3 +125,23 @@ def test_identification_runs_at_its_memory_limit(monkeypatch):
             identify.identify_ucat(plant, None, duration=duration)
     finally:
         plant.close()
+
+
+# ---- the event rule replayed from the recorded deviation -------------------------------
+def test_rebuild_events_fires_strictly_above_eps_and_at_exactly_min_dwell():
+    """events.rebuild_events: "an event where deviation > eps and, with min_dwell > 0, at
+    least min_dwell s after the last event" (dyadic times and deviations: exact)."""
+    from mjdob.events import rebuild_events
+    eps = 0.5
+    t = 0.25 * np.arange(6)
+    dev = [0.0, np.nextafter(eps, 0.0), eps, np.nextafter(eps, 1.0), 0.75, eps]
+    assert rebuild_events(t, dev, eps).tolist() == [False, False, False, True, True, False]
+    assert rebuild_events(t, dev, eps, 0.0).tolist() == [False, False, False, True, True,
+                                                         False]
+    # dwell 0.75 s from t0 = 0: tick 3 (t = 0.75, exactly the dwell) fires, tick 4 (0.25 s
+    # after it) is held back
+    assert rebuild_events(t, dev, eps, 0.75).tolist() == [False, False, False, True, False,
+                                                          False]
+    # a dwell just longer than 0.75 s holds tick 3 back too; tick 4 (1 s) fires
+    assert rebuild_events(t, dev, eps, 0.75 + 1e-6).tolist() == [False, False, False, False,
+                                                                 True, False]
