@@ -235,6 +235,7 @@ class _Runner:
         self.done = as_completed(loop=client.loop)
         self.flight: dict = {}           # future -> piece
         self.token = uuid.uuid4().hex[:12]
+        self.submitted = 0               # submissions so far (task keys)
         self.env = environment()
 
     def run(self, chunks, tasks):
@@ -269,9 +270,14 @@ class _Runner:
                 return  # the workers drain, so that only a poison run can kill this one's
             piece = queue.pop(0)
             runs = piece.runs
+            # a key of its own per submission: a chunk of one tried again alone must not
+            # reuse the key of its erred future, which the client may still hold (Dask
+            # would hand back that KilledWorker instead of running it)
+            self.submitted += 1
             future = self.client.submit(task, self.rows, self.env, piece.specs, piece.plans,
                                         piece.keep, pure=False,
-                                        key=f"mjdob-chunk-{runs[0]}-{runs[-1]}-{self.token}")
+                                        key=f"mjdob-chunk-{runs[0]}-{runs[-1]}-{self.token}"
+                                            f"-{self.submitted}")
             self.flight[future] = piece
             self.done.add(future)
             if piece.alone:

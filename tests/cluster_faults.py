@@ -44,3 +44,40 @@ def slow(specs, plans, keep=None, *, delay: float):
     """The real rows, ``delay`` seconds late (so that a test can act mid-sweep)."""
     time.sleep(delay)
     return real_rows(specs, plans, keep)
+
+
+def _starts(marks: str, who: str) -> int:
+    return len(list(Path(marks).glob(f"{who}_*")))
+
+
+def _mark(marks: str, who: str) -> None:
+    Path(marks).mkdir(parents=True, exist_ok=True)
+    (Path(marks) / f"{who}_{os.getpid()}_{time.monotonic_ns()}").touch()
+
+
+def shared_worker(specs, plans, keep=None, *, innocent: int, poison: int, marks: str,
+                  rounds: int = 2, deadline: float = 60.0):
+    """Two runs on one worker of two threads. For the first ``rounds`` starts of each,
+    the innocent run marks that it started in this process and waits there, and the
+    poison run waits for that mark in its own process, then kills the worker: the two
+    share every death (no timing: each waits for the other's file). Afterwards the
+    poison run kills its worker at once and the innocent run is normal."""
+    idx = {p.index for p in plans}
+    if innocent in idx:
+        first = _starts(marks, "innocent") < rounds
+        _mark(marks, "innocent")
+        if first:
+            end = time.monotonic() + deadline
+            while time.monotonic() < end:   # the poison run kills this process
+                time.sleep(0.01)
+    if poison in idx:
+        if _starts(marks, "poison") < rounds:
+            _mark(marks, "poison")
+            end = time.monotonic() + deadline
+            while time.monotonic() < end and not list(
+                    Path(marks).glob(f"innocent_{os.getpid()}_*")):
+                time.sleep(0.01)
+        else:
+            _mark(marks, "poison")
+        _die(marks)
+    return real_rows(specs, plans, keep)
