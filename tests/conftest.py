@@ -15,3 +15,18 @@ def short():
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
+
+
+#: the tests whose numbers depend on how the machine rounds: the compiled and lockstep
+#: loops against the reference loop, the placement checks, the bindings check. .ci/run
+#: runs them again under other OpenBLAS kernels and numba compiled for a generic CPU
+#: (``pytest -m numeric_path``), so a tolerance tuned to one machine shows up there.
+NUMERIC_PATH = ("test_kernel_hvac", "test_kernel_amb", "test_kernel_ucat", "test_batch",
+                "test_batch_loop", "test_observers", "test_observer_forms_edges",
+                "test_kernel_bindings")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.module is not None and item.module.__name__ in NUMERIC_PATH:
+            item.add_marker(pytest.mark.numeric_path)
