@@ -115,12 +115,19 @@ def test_kernels_and_the_batch_loop_leave_drift_to_the_generic_loop():
         plain.plant.close()
 
 
-def test_a_mixed_batch_keeps_the_kernel_for_members_without_drift():
+def test_a_mixed_batch_keeps_the_kernel_for_members_without_drift(monkeypatch):
+    from mjdob.kernels import driver
+    on_kernel, run_group = [], driver.run_group
+
+    def spy(module, parts, scs, *args, **kw):   # which members the kernel runs
+        on_kernel.extend(sc.name + (" drifting" if sc.drift else "") for sc in scs)
+        return run_group(module, parts, scs, *args, **kw)
+    monkeypatch.setattr(driver, "run_group", spy)
     plain = spec("ucat-paper", 0.4, [])
     drifting = spec("ucat-paper", 0.4, UCAT_DRIFT)
     a, b = run_batch([plain, drifting])
-    assert np.array_equal(a.x, run(plain).x)             # the kernel's bits, which are
-    assert not np.array_equal(a.x, run(plain, engine="numpy").x)   # not the loop's
+    assert on_kernel == [plain.name]
+    assert np.array_equal(a.x, run(plain).x)             # the kernel's bits
     assert np.array_equal(b.x, run(drifting).x)
 
 
