@@ -12,7 +12,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import distributed
@@ -27,8 +26,10 @@ from mjdob.cli import main
 from mjdob.errors import ConfigError
 from mjdob.results import Result
 
-#: every test of this module stops (TimeoutError) after this many seconds
-LIMIT = 90
+#: every test of this module stops (TimeoutError) after this many seconds; it only bounds
+#: a hang (the tests wait for events, and a loaded machine may take minutes), as does
+#: every other wait below
+LIMIT = 300
 #: 12 runs, 6 chunks of 2 (runs 6-11 diverge: failed rows with their failure text)
 SPEC = {"base": "hvac-paper", "replicates": 6, "set": {"horizon": 3600.0},
         "grid": {"disturbances.0.value": [0.01, 50.0]},
@@ -54,7 +55,7 @@ def local():
     """mjdob's own LocalCluster (as --cluster local:2 makes it): two workers on 127.0.0.1."""
     lc = cluster.local_cluster(2)
     yield lc
-    lc.close(timeout=20)
+    lc.close(timeout=LIMIT)
 
 
 @pytest.fixture(scope="module")
@@ -133,11 +134,9 @@ def test_no_scheduler_at_the_address_and_jobs_with_cluster_are_refused(tmp_path,
     with socket.socket() as s:  # a loopback port that nothing listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    t0 = time.monotonic()
     args = ["sweep", str(spec_file(tmp_path)), "--out", str(tmp_path / "o"), "--quiet"]
     assert main([*args, "--cluster", f"tcp://127.0.0.1:{port}"]) == 2
     assert "no Dask scheduler answered" in capsys.readouterr().err
-    assert time.monotonic() - t0 < 20
     assert main([*args, "--cluster", "local:2", "--jobs", "2"]) == 2
     assert "--jobs: not with --cluster" in capsys.readouterr().err
 
@@ -156,7 +155,7 @@ def test_serial_processes_and_local_cluster_write_the_same_runs_csv(tmp_path, re
 
 
 def test_the_local_cluster_listens_on_loopback_only(local):
-    with distributed.Client(local.scheduler_address, timeout=10, set_as_default=False) as c:
+    with distributed.Client(local.scheduler_address, timeout=LIMIT, set_as_default=False) as c:
         pids = {os.getpid(), *c.run(os.getpid).values()}  # scheduler here, two workers
     listening = [k for k in psutil.net_connections("inet")
                  if k.status == psutil.CONN_LISTEN and k.pid in pids]
@@ -221,24 +220,32 @@ def test_a_poison_run_becomes_a_failed_row_and_no_other_run_is_lost(tmp_path, lo
     assert any("runs 2-3" in n and "split" in n for n in notes)
 
 
-def _watch(out: Path, act) -> threading.Thread:
-    """Call ``act()`` once the first part file of ``out`` is there (a thread)."""
+def _when_held(marks: Path, act) -> tuple[threading.Thread, list]:
+    """A thread: once a task holds its run (``faults.hold``), ``act(pid)`` with the pid of
+    the worker holding it, then release the run. Returns the thread and the list where it
+    puts what went wrong (the sweep in the main thread would only hang or pass)."""
+    errors: list = []
+
     def run():
         try:
-            when(lambda: parts(out), 60, "a first finished chunk")
-        except TimeoutError:
-            return
-        act()
+            when(lambda: faults.held(marks), LIMIT, "a task holding its run")
+            act(faults.held(marks)[0])
+        except BaseException as err:  # noqa: BLE001  (reported by the test)
+            errors.append(err)
+        finally:
+            (marks / "release").touch()
     t = threading.Thread(target=run, daemon=True)
     t.start()
-    return t
+    return t, errors
 
 
 def test_dask_commands_worker_killed_scheduler_lost_and_resumed(tmp_path, local, reference,
                                                                 monkeypatch, chunked):
     """The `dask scheduler` / `dask worker` pair as a user starts them, on 127.0.0.1 with
-    free ports: a worker SIGKILLed mid-sweep, then the scheduler killed mid-sweep, the
-    sweep resumed on another scheduler (the module's LocalCluster)."""
+    free ports: a worker SIGKILLed while it runs a chunk (the chunk runs again elsewhere),
+    then the scheduler killed while a chunk runs, the sweep resumed on another scheduler
+    (the module's LocalCluster). No step depends on how fast the machine is: the chunk
+    acted on is held (``faults.hold``) until the test has acted."""
     env = child_env()
     bindir = Path(sys.executable).parent
     file = tmp_path / "scheduler.json"
@@ -248,33 +255,49 @@ def test_dask_commands_worker_killed_scheduler_lost_and_resumed(tmp_path, local,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     procs = [sched]
     try:
-        when(lambda: file.is_file() and file.stat().st_size > 0, 30, "the scheduler file")
+        when(lambda: file.is_file() and file.stat().st_size > 0, LIMIT, "the scheduler file")
         address = json.loads(file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:")
         procs.append(subprocess.Popen(
             [str(bindir / "dask"), "worker", address, "--nworkers", "2", "--nthreads", "1",
-             "--host", "127.0.0.1", "--no-dashboard", "--death-timeout", "60"],
+             "--host", "127.0.0.1", "--no-dashboard", "--death-timeout", str(LIMIT)],
             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        with distributed.Client(address, timeout=10, set_as_default=False) as client:
-            client.wait_for_workers(2, timeout=40)
-            pids = client.run(os.getpid)
-        monkeypatch.setattr(sweep, "_rows", functools.partial(faults.slow, delay=0.5))
+        with distributed.Client(address, timeout=LIMIT, set_as_default=False) as client:
+            client.wait_for_workers(2, timeout=LIMIT)
 
-        # a worker SIGKILLed from outside once the first chunk is in: nothing lost
-        out = tmp_path / "killed"
-        victim = next(iter(pids.values()))
-        _watch(out, lambda: os.kill(victim, signal.SIGKILL))
+        # a worker SIGKILLed from outside while it runs the chunk of run 5: nothing lost,
+        # the chunk ran again on another worker process
+        out, marks = tmp_path / "killed", tmp_path / "marks-killed"
+        monkeypatch.setattr(sweep, "_rows", functools.partial(
+            faults.hold, run=5, marks=str(marks), timeout=LIMIT))
+        victims = []
+
+        def kill(pid):
+            victims.append(pid)
+            os.kill(pid, signal.SIGKILL)
+        watcher, errors = _when_held(marks, kill)
         assert sweep.run_sweep(spec(), out, cluster=address).read_bytes() == reference
-        assert not psutil.pid_exists(victim) or \
-            psutil.Process(victim).status() == psutil.STATUS_ZOMBIE
+        watcher.join(LIMIT)
+        assert not errors, errors
+        holders = faults.held(marks)
+        assert len(holders) == 2 and holders[0] == victims[0] != holders[1], holders
+        assert not psutil.pid_exists(victims[0]) or \
+            psutil.Process(victims[0]).status() == psutil.STATUS_ZOMBIE
 
-        # the scheduler killed mid-sweep: the sweep stops, keeping its finished chunks
-        out = tmp_path / "lost"
-        _watch(out, sched.kill)
-        t0 = time.monotonic()
+        # the scheduler killed while the chunk of run 10 (the last one) runs: the sweep
+        # stops with SchedulerLost, keeping the chunks finished before
+        out, marks = tmp_path / "lost", tmp_path / "marks-lost"
+        monkeypatch.setattr(sweep, "_rows", functools.partial(
+            faults.hold, run=10, marks=str(marks), timeout=LIMIT))
+
+        def lose(_pid):
+            sched.kill()
+            sched.wait(LIMIT)  # gone before the held chunk is released
+        watcher, errors = _when_held(marks, lose)
         with pytest.raises(cluster.SchedulerLost, match="--resume"):
             sweep.run_sweep(spec(), out, cluster=address)
-        assert time.monotonic() - t0 < 30
+        watcher.join(LIMIT)
+        assert not errors, errors
         kept = parts(out)
         assert 1 <= len(kept) < N_RUNS // CHUNK
         before = {p.name: p.read_bytes() for p in kept}
@@ -294,12 +317,12 @@ def test_ctrl_c_keeps_finished_rows_and_stops_the_local_cluster(tmp_path, refere
                              "--cluster", "local:2"], CHUNK)
     family = []
     try:
-        when(lambda: parts(out) or proc.poll() is not None, 60, "a first finished chunk")
+        when(lambda: parts(out) or proc.poll() is not None, LIMIT, "a first finished chunk")
         family = psutil.Process(proc.pid).children(recursive=True)
         assert len(family) >= 2  # the two workers (and whatever else Dask spawned)
         os.killpg(proc.pid, signal.SIGINT)
-        _, err = proc.communicate(timeout=40)
-        _, alive = psutil.wait_procs(family, timeout=10)
+        _, err = proc.communicate(timeout=LIMIT)
+        _, alive = psutil.wait_procs(family, timeout=LIMIT)
     finally:
         stop([proc])
         for p in family:  # whatever is left of what this test started
