@@ -512,56 +512,91 @@ def _children(pid: int) -> list[int]:
     return [int(p) for p in path.read_text().split()] if path.exists() else []
 
 
+#: bounds a hang of the live viewer's test (it waits for events, however long they take)
+HANG = 300
+
+
+def _until(condition, what: str, timeout: float = HANG) -> None:
+    import time
+    end = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < end, f"waited {timeout} s for {what}"
+        time.sleep(0.05)
+
+
 @pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="needs Linux /proc")
 def test_cli_view_plays_to_a_browser_stays_up_and_cleans_up(tmp_path):
     """``mjdob view``: prints the URL, streams the run to a connected page (here a bare
-    websocket client), keeps serving after the run has played, and on Ctrl-C exits with
-    its server process gone."""
+    websocket client), plays it again and again and keeps serving, and on Ctrl-C exits
+    with its server process gone. It waits for what the viewer says and sends (lines,
+    messages), never for a time: mjdob must say twice that it played the run and the page
+    must have got two loops' worth of the hull's frames, however long that takes on a
+    loaded machine."""
     import asyncio
     import signal
     import subprocess
-    import time
+    import threading
 
     from tornado.websocket import websocket_connect
     proc = subprocess.Popen([sys.executable, "-m", "mjdob.cli", "view", "ucat-paper",
                              "--set", "horizon=1", "--speed", "4"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             cwd=tmp_path)
+    lines: list[str] = []
+
+    def read() -> None:
+        for line in proc.stdout:
+            lines.append(line)
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+
+    def said(pattern: str) -> list:
+        return [m for m in (re.search(pattern, x) for x in list(lines)) if m]
+
+    def up(what: str) -> bool:
+        assert proc.poll() is None, f"mjdob view exited before {what}: {lines}"
+        return True
     try:
-        line = proc.stdout.readline()
-        url = re.search(r"http://127\.0\.0\.1:(\d+)/static/", line)
-        assert url, line
+        _until(lambda: up("its URL") and said(r"http://127\.0\.0\.1:(\d+)/static/"),
+               "the URL")
+        port = said(r"http://127\.0\.0\.1:(\d+)/static/")[0].group(1)
         server = _children(proc.pid)
         assert len(server) == 1
 
         async def listen() -> list[dict]:
-            ws = await websocket_connect(f"ws://127.0.0.1:{url.group(1)}/")
-            got, t_end = [], time.monotonic() + 8.0
-            while time.monotonic() < t_end:
+            """Every message to the page until two loops have been played and sent."""
+            ws = await websocket_connect(f"ws://127.0.0.1:{port}/")
+            got, end = [], asyncio.get_running_loop().time() + HANG
+            while True:
+                frames = said(r"playing .*: (\d+) frames")
+                n = int(frames[0].group(1)) if frames else None
+                hull = sum(m["type"] == "set_transform" and
+                           m["path"] == "/meshcat/mjdob/model/hull" for m in got)
+                if n and len(said(r"played the run")) >= 2 and hull >= 2 * n:
+                    break
+                assert up("two loops") and asyncio.get_running_loop().time() < end, \
+                    f"waited {HANG} s for two loops: {hull} frames, {lines}"
                 try:
                     msg = await asyncio.wait_for(ws.read_message(), 0.5)
                 except asyncio.TimeoutError:
                     continue
-                if msg is not None:
-                    got.append(umsgpack.unpackb(msg))
+                assert msg is not None, "the viewer closed the page's websocket"
+                got.append(umsgpack.unpackb(msg))
             ws.close()
             return got
         got = asyncio.run(listen())
         drawn = {m["path"] for m in got if m["type"] == "set_object"}
         assert "/meshcat/mjdob/model/hull/hull" in drawn
-        hull = [m for m in got if m["type"] == "set_transform"
-                and m["path"] == "/meshcat/mjdob/model/hull"]
-        # 1 s at 4x real time and 30 frames/s: 8 frames a loop, a loop every ~2.3 s, the
-        # first 1.5 s after the page connected
-        assert len(hull) >= 2 * 8, len(hull)
-        assert proc.poll() is None  # still up after playing
+        assert proc.poll() is None  # still up after playing it twice
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=60)  # liveness only; generous for a loaded machine
+        proc.wait(HANG)
+        reader.join(HANG)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 130 and "interrupted" in out
-    time.sleep(0.5)
-    assert all(not Path(f"/proc/{p}").exists() or "zombie" in
-               Path(f"/proc/{p}/status").read_text().lower() for p in server)
+    assert proc.returncode == 130 and said("interrupted"), lines
+    # the server was stopped (and reaped) by mjdob before it exited
+    _until(lambda: all(not Path(f"/proc/{p}").exists() or "zombie" in
+                       Path(f"/proc/{p}/status").read_text().lower() for p in server),
+           "the server process to be gone")
