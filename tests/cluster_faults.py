@@ -44,7 +44,9 @@ def hold(specs, plans, keep=None, *, run: int, marks: str, timeout: float):
     """A task holding run ``run`` leaves ``marks/held_<pid>_<ns>`` and waits until the
     file ``marks/release`` is there (at most ``timeout`` s, then TimeoutError), then gives
     the real rows; every other task is normal. So a test acts while that chunk is surely
-    running (it waits for the ``held_`` file, not for a time), and decides when it ends."""
+    running (it waits for the ``held_`` file, not for a time), and decides when it ends.
+    A held task of a Dask worker that starts closing (its cluster shut down) gives up
+    (RuntimeError, which nobody receives), so that it does not hold the shutdown."""
     if any(p.index == run for p in plans):
         Path(marks).mkdir(parents=True, exist_ok=True)
         (Path(marks) / f"held_{os.getpid()}_{time.monotonic_ns()}").touch()
@@ -52,17 +54,22 @@ def hold(specs, plans, keep=None, *, run: int, marks: str, timeout: float):
         while not (Path(marks) / "release").exists():
             if time.monotonic() > end:
                 raise TimeoutError(f"run {run} was held {timeout} s and never released")
+            if _worker_closing():
+                raise RuntimeError(f"run {run} was held when its worker closed")
             time.sleep(0.02)
     return real_rows(specs, plans, keep)
+
+
+def _worker_closing() -> bool:
+    """This runs in a Dask worker's task and that worker is no longer running."""
+    try:
+        from distributed import get_worker
+        return get_worker().status.name not in ("running", "paused")
+    except (ImportError, ValueError):  # not a Dask worker's task
+        return False
 
 
 def held(marks) -> list[int]:
     """The pids of the worker processes that started holding, in order."""
     files = sorted(Path(marks).glob("held_*"), key=lambda f: int(f.name.split("_")[2]))
     return [int(f.name.split("_")[1]) for f in files]
-
-
-def slow(specs, plans, keep=None, *, delay: float):
-    """The real rows, ``delay`` seconds late (so that a test can act mid-sweep)."""
-    time.sleep(delay)
-    return real_rows(specs, plans, keep)

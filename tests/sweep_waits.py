@@ -31,12 +31,16 @@ def child_env() -> dict:
                                                          os.environ.get("PYTHONPATH", "")])}
 
 
-def start_slow_sweep(args: list[str], chunk: int) -> subprocess.Popen:
-    """``mjdob ARGS`` in its own session, with chunks of ``chunk`` runs that each finish
-    0.5 s late (``cluster_faults.slow``), so that a signal lands mid-sweep; stderr piped."""
+def start_held_sweep(args: list[str], chunk: int, run: int, marks: Path,
+                     timeout: float) -> subprocess.Popen:
+    """``mjdob ARGS`` in its own session, with chunks of ``chunk`` runs, the chunk of run
+    ``run`` held (``cluster_faults.hold``: it leaves a ``held_`` file in ``marks`` and
+    waits for ``marks/release``), so that a signal sent once that file and a finished
+    chunk are there lands mid-sweep however slow the machine; stderr piped."""
     code = ("import functools, sys, cluster_faults; from mjdob import sweep; "
             f"sweep.CHUNK = {chunk}; "
-            "sweep._rows = functools.partial(cluster_faults.slow, delay=0.5); "
+            f"sweep._rows = functools.partial(cluster_faults.hold, run={run}, "
+            f"marks={str(marks)!r}, timeout={timeout}); "
             "from mjdob.cli import main; sys.exit(main(sys.argv[1:]))")
     return subprocess.Popen([sys.executable, "-c", code, *args], env=child_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,

@@ -20,7 +20,7 @@ import psutil
 import pytest
 
 import cluster_faults as faults
-from sweep_waits import child_env, parts, start_slow_sweep, when
+from sweep_waits import child_env, parts, start_held_sweep, when
 from mjdob import cluster, sweep
 from mjdob.cli import main
 from mjdob.errors import ConfigError
@@ -311,13 +311,15 @@ def test_dask_commands_worker_killed_scheduler_lost_and_resumed(tmp_path, local,
 def test_ctrl_c_keeps_finished_rows_and_stops_the_local_cluster(tmp_path, reference,
                                                                 chunked):
     """`mjdob sweep --cluster local:2` in its own session, Ctrl-C from the terminal (SIGINT
-    to the whole process group): exit 130, finished chunks kept, every process gone."""
-    out = tmp_path / "o"
-    proc = start_slow_sweep(["sweep", str(spec_file(tmp_path)), "--out", str(out),
-                             "--cluster", "local:2"], CHUNK)
+    to the whole process group) while the chunk of run 10 is held (never released):
+    exit 130, finished chunks kept, every process gone."""
+    out, marks = tmp_path / "o", tmp_path / "marks"
+    proc = start_held_sweep(["sweep", str(spec_file(tmp_path)), "--out", str(out),
+                             "--cluster", "local:2"], CHUNK, 10, marks, LIMIT)
     family = []
     try:
-        when(lambda: parts(out) or proc.poll() is not None, LIMIT, "a first finished chunk")
+        when(lambda: (faults.held(marks) and parts(out)) or proc.poll() is not None, LIMIT,
+             "a held chunk and a finished one")
         family = psutil.Process(proc.pid).children(recursive=True)
         assert len(family) >= 2  # the two workers (and whatever else Dask spawned)
         os.killpg(proc.pid, signal.SIGINT)

@@ -10,11 +10,14 @@ import signal
 import pytest
 
 from mjdob import sweep
-from sweep_waits import parts, start_slow_sweep, when
+import cluster_faults as faults
+from sweep_waits import parts, start_held_sweep, when
 
 SPEC = ('base = "hvac-paper"\nreplicates = 4\n[set]\nhorizon = 3600.0\n[grid]\n'
         '"disturbances.0.value" = [0.01, 50.0]\n')
 CHUNK, N_RUNS = 2, 8
+#: only bounds a hang (the test waits for events)
+HANG = 300
 
 
 @pytest.mark.parametrize("jobs", [1, 2])
@@ -25,12 +28,19 @@ def test_sigint_keeps_finished_chunks_and_resume_gives_the_uninterrupted_file(tm
     monkeypatch.setattr(sweep, "CHUNK", CHUNK)
     reference = sweep.run_sweep(sweep.load_spec(spec_path), tmp_path / "ref").read_bytes()
     out = tmp_path / "o"
-    args = ["sweep", str(spec_path), "--out", str(out)] + (["--jobs", "2"] if jobs > 1 else [])
-    proc = start_slow_sweep(args, CHUNK)      # chunks finish 0.5 s late: SIGINT lands mid-sweep
+    # --jobs explicit: without it a sweep takes one process per core (not the serial path)
+    args = ["sweep", str(spec_path), "--out", str(out), "--jobs", str(jobs)]
+    marks = tmp_path / "marks"
+    # the last chunk (runs 6-7) is held until SIGINT has been sent: it lands mid-sweep
+    proc = start_held_sweep(args, CHUNK, 6, marks, HANG)
     try:
-        when(lambda: parts(out) or proc.poll() is not None, 90, "a first finished chunk")
+        when(lambda: (faults.held(marks) and parts(out)) or proc.poll() is not None, HANG,
+             "a held chunk and a finished one")
         os.killpg(proc.pid, signal.SIGINT)  # the whole group, as a terminal sends it
-        _, err = proc.communicate(timeout=60)
+        # the worker processes ignore SIGINT and the pool lets a running chunk finish
+        # (its rows are dropped) before mjdob exits: release the held one now
+        (marks / "release").touch()
+        _, err = proc.communicate(timeout=HANG)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
