@@ -121,7 +121,7 @@ def _split(members: list[int], scs: list[Scenario]) -> list[list[int]]:
 
 
 def _run_group(scs: list[Scenario], engine: str, tick, max_memory=None) -> list[Result]:
-    from .sim import build, finish, kernel_for, run_loop
+    from .sim import build, finish, kernel_for, run_kernel, run_loop
     parts = []
     try:
         for sc in scs:
@@ -129,9 +129,14 @@ def _run_group(scs: list[Scenario], engine: str, tick, max_memory=None) -> list[
         modules = {kernel_for(p, sc) if engine == "auto" else None
                    for p, sc in zip(parts, scs)}
         module = modules.pop() if len(modules) == 1 else None
-        if module is not None:
-            from .kernels.driver import run_group
-            results = run_group(module, parts, scs, scs[0].record_every)
+        results = None if module is None else run_kernel(module, parts, scs)
+        if module is not None and results is None:   # not compiled: fresh parts, numpy
+            for p in parts:
+                p.plant.close()
+            parts = []
+            for sc in scs:
+                parts.append(build(sc, max_memory))
+        if results is not None:
             tick(sum(sc.n_ticks + 1 for sc in scs))
         elif len(scs) >= MIN_NUMPY_BATCH and _numpy_batchable(parts):
             from .batch_loop import run_loop_batch

@@ -410,7 +410,8 @@ def run_loop_batch(scenarios: Sequence, parts_list: Sequence,
         rows = int(np.searchsorted(rec.ticks, ticks_done[b]))
         arrays = {key: v[b, :rows].copy() for key, v in A.items()}
         res = Result(arrays=arrays, signals=signals[b], spec=sc.to_dict(),
-                     status=M.status[b], failure=M.failure[b], versions=versions())
+                     status=M.status[b], failure=M.failure[b], versions=versions(),
+                     engine="numpy")
         res.metrics = compute_all(res)
         results.append(finish(res, p))
     return results

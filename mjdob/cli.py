@@ -849,6 +849,8 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     except SystemExit as exit_:   # --help, --version, or a usage error (one line, code 2)
         return exit_.code if isinstance(exit_.code, int) else 0
+    from .kernels import jitcache
+    jitcache.compile_notices = not getattr(args, "quiet", False)   # --quiet: not even that
     previous = None
     try:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)

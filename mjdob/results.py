@@ -35,7 +35,8 @@ A run may keep only every k-th tick (``record_period`` in the spec, and always t
 rows are then the kept ticks, and the metrics weigh each row by the time to the next.
 
 Files: :meth:`Result.save` writes ``result.npz`` (the arrays) and ``summary.json`` (spec,
-status, labels and units, metrics by signal label with their units) as one unit: both
+status, labels and units, metrics by signal label with their units, the engine that ran
+the loop) as one unit: both
 carry the same random ``pair`` id, writers into one folder take turns (a lock on the
 folder), each file is written to a temporary name and renamed, and no temporary file is
 left on any exit (an error, a failed rename, Ctrl-C or SIGTERM). The JSON is strict (NaN
@@ -125,6 +126,9 @@ class Result:
     versions: dict[str, str] = field(default_factory=dict)
     #: arrays that are another array itself (``{"y": "x"}``): stored once
     aliases: dict[str, str] = field(default_factory=dict)
+    #: what ran the loop: "kernel" (compiled, :mod:`mjdob.kernels`) or "numpy" (also where
+    #: a kernel could not be compiled); "" in folders saved before it was recorded
+    engine: str = ""
 
     def __post_init__(self):
         for name, target in self.aliases.items():
@@ -170,6 +174,7 @@ class Result:
                         for k, s in self.signals.items()},
             "metrics": metrics, "versions": self.versions,
             "n_ticks": int(self.arrays["t"].shape[0]), "aliases": self.aliases,
+            "engine": self.engine,
         }
 
     def save(self, out_dir: str | Path) -> Path:
@@ -463,8 +468,11 @@ def _checked(cls, out: Path, summary: dict, arrays: dict[str, np.ndarray]) -> Re
     versions = summary.get("versions", {})
     if not isinstance(versions, dict):
         raise bad(f"summary.json: versions must be a table, got {show(versions)}")
+    engine = summary.get("engine", "")   # absent: saved before the engine was recorded
+    if not isinstance(engine, str):
+        raise bad(f"summary.json: engine must be text, got {show(engine)}")
     return cls(arrays=arrays, signals=signals, spec=spec, status=status, failure=failure,
-               metrics=metrics, versions=versions, aliases=dict(aliases))
+               metrics=metrics, versions=versions, aliases=dict(aliases), engine=engine)
 
 
 def _columns(columns: Any, bad) -> dict[str, Signals]:

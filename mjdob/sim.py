@@ -174,22 +174,38 @@ def run(scenario: Scenario, progress: Progress | None = None, engine: str = "aut
     and everything recorded up to the failure.
 
     ``engine``: ``auto`` runs a compiled kernel (:mod:`mjdob.kernels`) when one implements
-    every component of the scenario, else the generic loop; ``numpy`` always runs the
-    generic loop (the reference the kernels are tested against). ``max_memory``: refuse a
-    run estimated above this size (bytes or "16G"; default ``$MJDOB_MAX_MEMORY`` or 4 GiB,
-    see :mod:`mjdob.preflight`)."""
+    every component of the scenario, else the generic loop, which it also falls back to
+    (with one line on stderr) where the kernel cannot be compiled; ``numpy`` always runs
+    the generic loop (the reference the kernels are tested against). ``Result.engine``
+    says which ran. ``max_memory``: refuse a run estimated above this size (bytes or
+    "16G"; default ``$MJDOB_MAX_MEMORY`` or 4 GiB, see :mod:`mjdob.preflight`)."""
     from .validation import check_choice
     check_choice("engine", engine, ENGINES)
     parts = build(scenario, max_memory)
     try:
         module = kernel_for(parts, scenario) if engine == "auto" else None
         if module is not None:
-            from .kernels.driver import run_group
-            return finish(run_group(module, [parts], [scenario], scenario.record_every,
-                                    progress)[0], parts)
+            res = run_kernel(module, [parts], [scenario], progress)
+            if res is not None:
+                return finish(res[0], parts)
+            parts.plant.close()
+            parts = build(scenario, max_memory)
         return finish(run_loop(scenario, parts, progress), parts)
     finally:
         parts.plant.close()
+
+
+def run_kernel(module, parts: list[Parts], scenarios: list[Scenario], progress=None):
+    """The members' Results from ``module``'s kernel, or None where it cannot be compiled
+    (said once on stderr). The caller then builds the parts afresh for the numpy loop: the
+    kernel has already drawn the first chunk's noise and disturbances."""
+    from .kernels.driver import run_group
+    from .kernels.jitcache import KernelUnavailable, unavailable
+    try:
+        return run_group(module, parts, scenarios, scenarios[0].record_every, progress)
+    except KernelUnavailable as err:
+        unavailable(module.__name__.rpartition(".")[2], str(err))
+        return None
 
 
 def kernel_for(parts: Parts, scenario: Scenario):
@@ -326,7 +342,7 @@ def run_loop(scenario: Scenario, parts: Parts, progress: Progress | None = None)
         except (PlantFailure, FloatingPointError, np.linalg.LinAlgError) as err:
             status, failure = "failed", f"{type(err).__name__}: {err}"
     res = Result(arrays=rec.finish(), signals=signals, spec=scenario.to_dict(), status=status,
-                 failure=failure, versions=versions())
+                 failure=failure, versions=versions(), engine="numpy")
     from .metrics import compute_all
     res.metrics = compute_all(res)
     return res

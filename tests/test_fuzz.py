@@ -258,7 +258,7 @@ DAMAGE = ["truncate_npz", "truncate_json", "flip_npz", "flip_json", "drop_array"
           "random_json", "remove_npz", "remove_json", "pair", "dir_as_file", "zip_junk",
           "summary_key_value"]
 SUMMARY_KEYS = ["status", "failure", "spec", "columns", "metrics", "n_ticks", "aliases",
-                "pair", "versions", "name"]
+                "pair", "versions", "name", "engine"]
 
 
 @FUZZ

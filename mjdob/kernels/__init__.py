@@ -10,7 +10,9 @@ generic loop), calls the kernel, and turns the recorded rows into :class:`~mjdob
 
 The generic loop in :mod:`mjdob.sim` stays the reference: every kernel is tested against
 it (states within 1e-9 relative, same status and events). ``MJDOB_KERNELS=0`` in the
-environment, or numba missing, selects the generic loop everywhere.
+environment selects the generic loop everywhere; so does numba missing or unable to
+compile, with one line on stderr (:mod:`mjdob.kernels.jitcache`, which also chooses where
+the compiled code is cached). ``Result.engine`` records which loop ran.
 
 numba is imported only when a kernel is first used, so ``import mjdob`` stays light.
 """

@@ -19,10 +19,10 @@ import math
 
 import numba
 import numpy as np
-from numba import njit
 
 from ..plants.amb import SPIN_ANGLE0  # the ODE plant's constant spin angle
 from . import base
+from .jitcache import jit
 
 _call2 = base.call2()
 _as_ptr = base.as_ptr()
@@ -51,14 +51,14 @@ E_SPIN, E_SPIN_RATE, E_FMAG, E_CONTACT, E_TOUCHDOWNS, E_TOUCHDOWN_TIME = range(6
 
 
 # ---- plant ---------------------------------------------------------------------------------
-@njit(cache=True, nogil=True)
+@jit
 def rhs24(th1, th2, th3, m, N, x1, x2, x3, x4, u1, u2, w):
     """Eq. (24): (x1', x2', x3', x4'), as :func:`mjdob.plants.amb.rhs`."""
     return (x2, th1 * x3 * x4 + w / m, u1 / N + th2 * x3 + th3 * x1 * x4,
             u2 / N + th2 * x4 + th3 * x1 * x3)
 
 
-@njit(cache=True, nogil=True)
+@jit
 def count_contact(ist, x1, clearance):
     """Touchdown bookkeeping after a physics step: a new touchdown when |x1| reaches the
     clearance from free flight; steps spent there."""
@@ -70,7 +70,7 @@ def count_contact(ist, x1, clearance):
     ist[I_IN_CONTACT] = 1 if touching else 0
 
 
-@njit(cache=True, nogil=True)
+@jit
 def mujoco_physics_step(step_fn, model, data, qpos, qfrc, xfrc, qx, vx, xfrc_x, pp, fs, ist,
                         u1, u2, d_force):
     """One physics step of the MuJoCo rotor (AMBPlant.step): magnetic force
@@ -99,7 +99,7 @@ def mujoco_physics_step(step_fn, model, data, qpos, qfrc, xfrc, qx, vx, xfrc_x, 
     count_contact(ist, x1n, pp[P_CLEAR])
 
 
-@njit(cache=True, nogil=True)
+@jit
 def ode_physics_step(x, pp, ist, u1, u2, w):
     """One RK4 step of eq. (24) with the true parameters (AMBODEPlant.step), u and w held;
     touchdown is an inelastic stop at the clearance."""
@@ -125,7 +125,7 @@ def ode_physics_step(x, pp, ist, u1, u2, w):
     count_contact(ist, x[0], c)
 
 
-@njit(cache=True, nogil=True)
+@jit
 def unbalance_force(pp, spin, spin_rate, spin_acc):
     """Radial force of the spinning mass unbalance on the rotor centre,
     ``m_u e (theta'^2 cos theta + theta'' sin theta)`` (AMBPlant.unbalance_force)."""
@@ -135,13 +135,13 @@ def unbalance_force(pp, spin, spin_rate, spin_acc):
 
 
 # ---- observer -----------------------------------------------------------------------------
-@njit(cache=True, nogil=True)
+@jit
 def dot4(a, x):
     """a . x in the order of numpy's small matrix-vector product."""
     return a[0] * x[0] + a[1] * x[1] + a[2] * x[2] + a[3] * x[3]
 
 
-@njit(cache=True, nogil=True)
+@jit
 def bdo_reset(z, w_hat, x_prev, L, w0, y):
     """BDO (4) at t = 0: ``hat(w^(i)) = z_i + L_i x``, so ``z_i = w0_i - L_i y0``."""
     for i in range(z.shape[0]):
@@ -150,7 +150,7 @@ def bdo_reset(z, w_hat, x_prev, L, w0, y):
     x_prev[:] = y
 
 
-@njit(cache=True, nogil=True)
+@jit
 def bdo_update(z, w_hat, x_prev, L, g2, nom, y, u1, u2, T, innov):
     """BDO (4) over one period T with u held (BDO.update): trapezoid on the nominal drift
     f(x) + g1 u of (24) (w = 0),
@@ -175,7 +175,7 @@ def bdo_update(z, w_hat, x_prev, L, g2, nom, y, u1, u2, T, innov):
 
 
 # ---- controller ---------------------------------------------------------------------------
-@njit(cache=True, nogil=True)
+@jit
 def flatness_input(nom, cp, y, w, w_dot):
     """Eqs. (18), (25)-(26) with y = x: flat outputs (x1, x2, th1 x3 x4 + w/m) and x4,
     ``v_i = r_i^(r_i) - q_i . (y_i - r_i)`` for constant references, then the input (25)
@@ -193,7 +193,7 @@ def flatness_input(nom, cp, y, w, w_dot):
 
 
 # ---- one tick, shared by both engines ----------------------------------------------------
-@njit(cache=True, nogil=True)
+@jit
 def control_tick(k, t, x, y, fs, z, w_hat, x_prev, L, g2, w0, has_obs, nom_obs, nom_ctrl,
                  cp, lo, hi, bound, T, u, sat, innov):
     """Measurement y (noise added) -> observer -> guarded controller -> input check ->
@@ -232,7 +232,7 @@ def control_tick(k, t, x, y, fs, z, w_hat, x_prev, L, g2, w0, has_obs, nom_obs, 
     return base.OK
 
 
-@njit(cache=True, nogil=True)
+@jit
 def record_row(r, b, t, x, y, u, sat, w, w_hat, zr, yr, extra, rec_t, rec_x, rec_y, rec_u,
                rec_sat, rec_w, rec_w_hat, rec_z, rec_yref, rec_extra):
     """Row r of member b: t, x, y, u, saturated, w, w_hat, z = (x1, x4), y_ref, extras."""
@@ -253,7 +253,7 @@ def record_row(r, b, t, x, y, u, sat, w, w_hat, zr, yr, extra, rec_t, rec_x, rec
         rec_extra[b, r, i] = extra[i]
 
 
-@njit(cache=True, nogil=True)
+@jit
 def save_failure(b, k, code, x, y, u, status, ticks, fail_x, fail_y, fail_u):
     """Member b stops at tick k (its row k is not recorded); keep what the text needs."""
     status[b] = code
@@ -265,7 +265,7 @@ def save_failure(b, k, code, x, y, u, status, ticks, fail_x, fail_y, fail_u):
 
 
 # ---- member loops --------------------------------------------------------------------------
-@njit(cache=True, nogil=True)
+@jit
 def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, row_of, addr,
                 jidx, pp, fs, ist, xode, L, g2, w0, has_obs, nom_obs, nom_ctrl, cp, lim_lo,
                 lim_hi, bound, yref, z, w_hat, x_prev, fail_pre, y0, status, ticks, fail_x,

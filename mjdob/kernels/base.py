@@ -40,15 +40,9 @@ OK, NOT_FINITE_STATE, STATE_BOUND, NOT_FINITE_INPUT, PLANT_FAILURE = 0, 1, 2, 3,
 EVENT_DTYPE = np.uint32
 
 
-def numba_enabled() -> bool:
-    """Kernels are used unless ``MJDOB_KERNELS=0`` or numba is not installed."""
-    if os.environ.get("MJDOB_KERNELS", "1") == "0":
-        return False
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        return False
-    return True
+def kernels_enabled() -> bool:
+    """Kernels are used unless ``MJDOB_KERNELS=0`` (the user's choice: no notice)."""
+    return os.environ.get("MJDOB_KERNELS", "1") != "0"
 
 
 def record_rows(n_ticks: int, every: int) -> np.ndarray:
@@ -106,7 +100,7 @@ def mj_step_address() -> int:
     file name of the installed version and a pattern, in the extension's folder and every
     folder of the ``mujoco`` package; a file whose ``mj_versionString`` is not the
     bindings' version is skipped (a call into another version's mj_step would crash).
-    Raises RuntimeError naming what was tried."""
+    Raises :class:`~.jitcache.KernelUnavailable` naming what was tried."""
     global _MJ_STEP
     if _MJ_STEP is None:
         _MJ_STEP = _find_mj_step()
@@ -116,6 +110,7 @@ def mj_step_address() -> int:
 def _find_mj_step() -> int:
     import mujoco
 
+    from .jitcache import KernelUnavailable
     version = mujoco.mj_versionString()
     try:
         return _address(ctypes.CDLL(None), version)
@@ -139,8 +134,8 @@ def _find_mj_step() -> int:
                 tried.append(f"{path} ({one_line(str(err))})")
     looked = ", ".join(tried) if tried else (f"{' / '.join(exact + patterns)} in "
                                               f"{', '.join(folders)}")
-    raise RuntimeError(f"MuJoCo {version}'s library (mj_step) not found: tried the "
-                       f"process's symbols and {looked}")
+    raise KernelUnavailable(f"MuJoCo {version}'s library (mj_step) not found: tried the "
+                            f"process's symbols and {looked}")
 
 
 def _address(lib, version: str) -> int:
@@ -226,8 +221,12 @@ _POOL: ThreadPoolExecutor | None = None
 
 def parallel_members(fn, B: int, *args, min_per_thread: int = 8) -> None:
     """Run ``fn(lo, hi, *args)`` over member ranges on one thread per core; ``fn`` must be
-    a numba function compiled with ``nogil=True`` so the threads run at once."""
+    a :func:`~.jitcache.jit` function (nogil) so the threads run at once."""
     global _POOL
+    from .jitcache import compiled
+    # compiled (or loaded from the cache) here, before any member runs: a compiler failure
+    # is then KernelUnavailable, and the caller runs the numpy loop instead
+    compiled(fn, (0, B, *args), getattr(fn, "py_func", fn).__module__.rpartition(".")[2])
     n = min(threads(), max(1, B // min_per_thread))
     if n == 1:
         fn(0, B, *args)

@@ -28,10 +28,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from . import base
+from .jitcache import jit
 
 # ---- packed per-member numbers: column indices ----------------------------------------
 # true plant (21), combined as plants.hvac.rhs / HVACPlant.step combine them; limits; bound
@@ -49,27 +49,26 @@ OK, NOT_FINITE_STATE, STATE_BOUND, NOT_FINITE_INPUT = (base.OK, base.NOT_FINITE_
                                                      base.STATE_BOUND, base.NOT_FINITE_INPUT)
 #: members whose ticks are interleaved in one loop (see run_members)
 BLOCK = 4
-_JIT = dict(cache=True, nogil=True)
 
 # The functions below take the packed (B, ...) arrays and the member index b (not row
 # views): they are small and inlined, and a row view per call would cost a reference count.
 
 
 # ---- plant: eq. (21), RK4 over one physics step with u and w held -----------------------
-@numba.njit(**_JIT)
+@jit
 def hvac_rhs1(P, b, x1, x2, u, w):
     """dx1/dt of eq. (21), as plants.hvac.rhs evaluates it."""
     return (P[b, P_CP_C1] * (P[b, P_TS] - x1) * u + (x2 - x1) / P[b, P_C1R]
             + (P[b, P_TO] - x1) / P[b, P_C1RO] + w)
 
 
-@numba.njit(**_JIT)
+@jit
 def hvac_rhs2(P, b, x1, x2):
     """dx2/dt of eq. (21)."""
     return (x1 - x2) / P[b, P_C2R]
 
 
-@numba.njit(**_JIT)
+@jit
 def plant_rk4_step(P, b, x1, x2, u, w):
     """(x1, x2) after one classical RK4 step of eq. (21) of length h (HVACPlant.step)."""
     h = P[b, P_H]
@@ -85,13 +84,13 @@ def plant_rk4_step(P, b, x1, x2, u, w):
 
 
 # ---- observer: ESO (23) on the extended system (22), exact discrete step ---------------
-@numba.njit(**_JIT)
+@jit
 def eso_g0(M, b, y, u):
     """First row of g(y, u) of (22), a (Ts - y) u + To / (C1 Ro); the other rows are zero."""
     return M[b, M_CP_C1] * (M[b, M_TS] - y) * u + M[b, M_G_B]
 
 
-@numba.njit(**_JIT)
+@jit
 def eso_update_order1(M, Phi, Gamma, L, b, xh, xn, m, y_mid, u):
     """ESO.update for the paper's (22), x_hat = (x1, x2, w): xn[m] = Phi x_hat +
     Gamma (g(y_mid, u) + L y_mid), written out for N = 3 (the general loop below is
@@ -105,7 +104,7 @@ def eso_update_order1(M, Phi, Gamma, L, b, xh, xn, m, y_mid, u):
                     + (Gamma[b, i, 0] * v0 + Gamma[b, i, 1] * v1 + Gamma[b, i, 2] * v2))
 
 
-@numba.njit(**_JIT)
+@jit
 def eso_update(M, Phi, Gamma, L, b, xh, vec, xn, m, y_mid, u):
     """ESO.update for any order, x_hat = (x1, x2, w, w', ...): (23) advanced exactly over
     one period with u held and y at the midpoint of the last two samples,
@@ -125,7 +124,7 @@ def eso_update(M, Phi, Gamma, L, b, xh, vec, xn, m, y_mid, u):
 
 
 # ---- reference: rest-to-rest quintic (references.Quintic) ------------------------------
-@numba.njit(**_JIT)
+@jit
 def horner(c, b, lo, hi, s):
     """sum c[b, lo + j] s^j, highest power first (references._horner)."""
     acc = 0.0
@@ -134,7 +133,7 @@ def horner(c, b, lo, hi, s):
     return acc
 
 
-@numba.njit(**_JIT)
+@jit
 def quintic_r(Rf, b, t):
     """(r, r', r'') at t: the quintic on [0, duration), then held at ``end``."""
     if t >= Rf[b, R_DUR]:
@@ -145,7 +144,7 @@ def quintic_r(Rf, b, t):
 
 
 # ---- controller: feedback linearization (18) on y = x2 ---------------------------------
-@numba.njit(**_JIT)
+@jit
 def flatness_input(M, b, r0, r1, r2, y1, x2_hat, w_hat):
     """u_cmd of eq. (18): state (y, x2_hat), flat outputs (x2, x2'), v = r'' - q0 (x2 - r)
     - q1 (x2' - r'), then (21) solved for u (HVACModel.flat_input, with its small-gain
@@ -162,7 +161,7 @@ def flatness_input(M, b, r0, r1, r2, y1, x2_hat, w_hat):
 
 
 # ---- the loop over members and ticks ---------------------------------------------------
-@numba.njit(**_JIT)
+@jit
 def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                 P, M, Rf, Phi, Gamma, L, xh0,
                 x, xh, y_prev, u_prev, status, ticks, fail_t, fail_v,

@@ -1,26 +1,41 @@
 """Which kernel module, if any, runs a scenario: the plant kind's module under
-:mod:`mjdob.kernels` when numba is enabled and it implements every component."""
+:mod:`mjdob.kernels` when kernels are enabled and it implements every component.
+
+A kernel module that exists but cannot be imported (numba missing or broken) is no
+kernel: the run takes the numpy loop, and :func:`kernel_for` says so once on stderr."""
 from __future__ import annotations
 
 import importlib
 import importlib.util
 
-from .base import numba_enabled
+from . import jitcache
+from .base import kernels_enabled
+
+#: kernel module name -> why it could not be imported
+_BROKEN: dict[str, BaseException] = {}
 
 
 def module_for(plant: str):
-    """The kernel module of a plant kind, or None when there is none."""
+    """The kernel module of a plant kind, or None when there is none (or it cannot be
+    imported: see :func:`kernel_for`)."""
     name = f"{__package__}.{plant}"
-    if importlib.util.find_spec(name) is None:
+    if name in _BROKEN or importlib.util.find_spec(name) is None:
         return None
-    return importlib.import_module(name)
+    try:
+        return importlib.import_module(name)
+    except Exception as err:  # noqa: BLE001  (numba's ImportError, llvmlite's OSError, ...)
+        _BROKEN[name] = err
+        return None
 
 
 def kernel_for(parts, scenario):
     """The kernel module that implements every component of this run, or None."""
-    if not numba_enabled():
+    if not kernels_enabled():
         return None
     module = module_for(scenario.plant)
+    broken = _BROKEN.get(f"{__package__}.{scenario.plant}")
+    if broken is not None:
+        jitcache.unavailable(scenario.plant, broken)
     if module is None or not module.supports(parts, scenario):
         return None
     return module

@@ -32,8 +32,8 @@ import numpy as np
 
 from . import base
 from .base import NOT_FINITE_INPUT, NOT_FINITE_STATE, OK, PLANT_FAILURE, STATE_BOUND
+from .jitcache import jit
 
-_JIT = dict(cache=True, nogil=True)
 _call2 = base.call2()
 _as_ptr = base.as_ptr()
 
@@ -55,7 +55,7 @@ FAIL_ACCEL, FAIL_VELOCITY = 1, 2
 
 
 # ---- eq. (28): body-frame accelerations --------------------------------------------------
-@numba.njit(**_JIT)
+@jit
 def body_accel(H, u, v, r, tau1, tau2, tau3):
     """(u', v', r') of eq. (28) for total body-frame forces tau (plants.ucat.body_accel)."""
     m11, m22, m33 = H[H_M11], H[H_M22], H[H_M33]
@@ -66,7 +66,7 @@ def body_accel(H, u, v, r, tau1, tau2, tau3):
 
 
 # ---- plant: MuJoCo rigid body + eq. (28) hydrodynamics through qfrc_applied --------------
-@numba.njit(**_JIT)
+@jit
 def ucat_state(qpos, qvel, x):
     """x = (X, u, Y, v, psi, r) from the planar joints (UCATPlant.state)."""
     Xd, Yd, r = qvel[0], qvel[1], qvel[2]
@@ -76,7 +76,7 @@ def ucat_state(qpos, qvel, x):
     x[3], x[4], x[5] = -s * Xd + c * Yd, psi, r
 
 
-@numba.njit(**_JIT)
+@jit
 def plant_step(H, G, body, qpos, qvel, ctrl, qfrc, xfrc, u, F0, F1, F2, mj_step, m_addr,
                d_addr):
     """One physics step of UCATPlant.step: the eq. (28) joint accelerations from the forces
@@ -109,7 +109,7 @@ def plant_step(H, G, body, qpos, qvel, ctrl, qfrc, xfrc, u, F0, F1, F2, mj_step,
     return 0
 
 
-@numba.njit(**_JIT)
+@jit
 def nominal_disturbance(H, psi, F, w):
     """The wrench F as eq. (28)'s w: body-frame force over the true m11, m22, moment over
     the true m33 (UCATPlant.nominal_disturbance)."""
@@ -120,7 +120,7 @@ def nominal_disturbance(H, psi, F, w):
 
 
 # ---- observer: generalized BDO, eq. (4), nominal drift of eq. (28) ------------------------
-@numba.njit(**_JIT)
+@jit
 def nominal_drift(H, x, u, f):
     """f = UCATModel.dynamics(x, u, 0): eq. (28) with nominal parameters and w = 0."""
     uu, v, psi, r = x[1], x[3], x[4], x[5]
@@ -130,7 +130,7 @@ def nominal_drift(H, x, u, f):
     f[3], f[4], f[5] = dv + 0.0, r, dr + 0.0
 
 
-@numba.njit(**_JIT)
+@jit
 def bdo_reset(L, w0, y, z, w_hat, x_prev):
     """BDO.reset: hat(w^(i)) = z_i + L_i x  =>  z_i = w0_i - L_i y0."""
     k, rho, n = L.shape
@@ -145,7 +145,7 @@ def bdo_reset(L, w0, y, z, w_hat, x_prev):
         x_prev[j] = y[j]
 
 
-@numba.njit(**_JIT)
+@jit
 def bdo_update(H, L, g2, T, y, u, z, w_hat, x_prev, f0, f1, innov, z_new):
     """BDO.update, eq. (4) discretized over one period T with u held:
     z_i <- z_i + T (-L_i [F + g2 w0_hat] + w_{i+1}_hat), F the trapezoid of the drift;
@@ -178,7 +178,7 @@ def bdo_update(H, L, g2, T, y, u, z, w_hat, x_prev, f0, f1, innov, z_new):
 
 
 # ---- reference: circle for (X, Y), quintic for psi (CircleReference / references.Circle)
-@numba.njit(**_JIT)
+@jit
 def horner(c, s):
     acc = 0.0
     for j in range(c.shape[0] - 1, -1, -1):
@@ -186,7 +186,7 @@ def horner(c, s):
     return acc
 
 
-@numba.njit(**_JIT)
+@jit
 def circle_reference(Rf, dc, t, R):
     """Rows r, r', r'' of (X, Y, psi) at t: d^k/dt^k cos(th) = omega^k cos(th + k pi/2)."""
     th = Rf[R_PHASE] + Rf[R_OMEGA] * t
@@ -205,7 +205,7 @@ def circle_reference(Rf, dc, t, R):
 
 
 # ---- flatness maps of U-CAT, relations (16)/(17), nominal parameters --------------------
-@numba.njit(**_JIT)
+@jit
 def flat_rates(H, x, u, w):
     """(X'', Y'', psi'') that input u produces at state x with estimate w
     (UCATModel.flat_rates, the inverse of flat_input)."""
@@ -217,7 +217,7 @@ def flat_rates(H, x, u, w):
             s * du + c * dv + r * (c * uu - s * vv), dr)
 
 
-@numba.njit(**_JIT)
+@jit
 def flat_input(H, X, uu, Y, vv, psi, r, v0, v1, v2, w, u):
     """phi_u, eq. (14)/(17): the input giving (X'', Y'', psi'') = v at state
     (X, u, Y, v, psi, r) with estimate w (UCATModel.flat_input)."""
@@ -232,7 +232,7 @@ def flat_input(H, X, uu, Y, vv, psi, r, v0, v1, v2, w, u):
 
 
 # ---- event-based flatness control, eqs. (19)-(20) ---------------------------------------
-@numba.njit(**_JIT)
+@jit
 def fit_plan(e, powK, i, comb, fact, dp, coeffs):
     """Eq. (20) for flat output i: coefficients a_j = coeffs[i, j] of p with
     (p e^{-K s})^(j)(0) = e[j] (event.fit_plan); powK[i, n] = (-K_i)^n, comb[j, l] =
@@ -247,7 +247,7 @@ def fit_plan(e, powK, i, comb, fact, dp, coeffs):
         coeffs[i, j] = dp[j] / fact[j]
 
 
-@numba.njit(**_JIT)
+@jit
 def plan_derivatives(coeffs, i, K, powK, comb, fact, s, order, dp, out):
     """Eq. (19) without r(t) for flat output i: (p e^{-K s})^(j) at s for j = 0..order
     (event.plan_derivatives; p's derivatives as references.polynomial_derivatives)."""
@@ -265,7 +265,7 @@ def plan_derivatives(coeffs, i, K, powK, comb, fact, s, order, dp, out):
         out[j] = acc * ex
 
 
-@numba.njit(**_JIT)
+@jit
 def event_replan(H, K, powK, comb, fact, R, t, x, u_prev, w, coeffs, t_e, e, dp):
     """Eq. (20): each plan starts at the measured flat outputs (X, X'), (Y, Y'), (psi, r)
     (relations (16)) and at the second derivatives that the previous input gives."""
@@ -281,7 +281,7 @@ def event_replan(H, K, powK, comb, fact, R, t, x, u_prev, w, coeffs, t_e, e, dp)
     t_e[0] = t
 
 
-@numba.njit(**_JIT)
+@jit
 def event_step(H, K, powK, comb, fact, eps, use, R, t, x, w_obs, u_prev, latched, coeffs,
                t_e, wz, pd, yr, e, dp, u, pdev):
     """EventFlatness.step: planned outputs (19), the event test ||(X, Y, psi) - planned||
@@ -318,7 +318,7 @@ def event_step(H, K, powK, comb, fact, eps, use, R, t, x, w_obs, u_prev, latched
     return event
 
 
-@numba.njit(**_JIT)
+@jit
 def estimate_in_use(use, w_obs, latched, wz):
     """EventFlatness._estimate: zeros ('none'), the latched estimate ('events') or the
     latest one ('continuous')."""
@@ -330,7 +330,7 @@ def estimate_in_use(use, w_obs, latched, wz):
 
 
 # ---- feedback linearization, eq. (18) ----------------------------------------------------
-@numba.njit(**_JIT)
+@jit
 def flatness_step(H, q, use, R, x, w_obs, wz, u):
     """FeedbackLinearization.step: v_i = r_i'' - q_i0 (y_i - r_i) - q_i1 (y_i' - r_i') on
     (X, Y, psi) with (16), then u = phi_u(x, v, w)."""
@@ -345,7 +345,7 @@ def flatness_step(H, q, use, R, x, w_obs, wz, u):
 
 
 # ---- the loop over members and ticks ---------------------------------------------------
-@numba.njit(**_JIT)
+@jit
 def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_kind, has_obs,
                 mj_step, m_addr, d_addr, buf, body, HP, G, HN, bound, u_lo, u_hi,
                 L, g2, w0, Rf, dc, K, powK, comb, fact, eps, use, q,

@@ -1,0 +1,189 @@
+"""How every kernel function is compiled: one cache choice, and failures that end in the
+numpy loop instead of a crashed run.
+
+numba fixes the cache folder of an ``@njit(cache=True)`` function when the function is
+*decorated* (the kernel module is imported): NUMBA_CACHE_DIR, else ``__pycache__`` next to
+the source, else numba's user-wide folder; with none writable the decoration raises
+("cannot cache function 'body_accel': no locator available"), which ended every run of
+an install in a read-only site-packages by a user without a writable HOME. So the kernel
+modules decorate with :func:`jit`, which makes one choice for all of them:
+
+1. NUMBA_CACHE_DIR set by the user: numba uses it, as they asked;
+2. the package's ``mjdob/kernels/__pycache__`` writable: numba's in-tree cache;
+3. else mjdob's user cache folder, ``$XDG_CACHE_HOME/mjdob/numba`` (``~/.cache/mjdob/numba``;
+   ``%LOCALAPPDATA%\\mjdob\\numba`` on Windows), when it can be created and written. It is
+   numba's ``config.CACHE_DIR`` only while mjdob's functions are decorated, not the
+   environment, so other numba code in the process keeps its own caches;
+4. else no cache: the kernels compile in memory, in every run. Never a shared temporary
+   folder: numba's cache files are pickles, and loading one that another user planted
+   would run their code.
+
+:func:`compiled` compiles a kernel's entry function (or loads it from the cache) before it
+runs, so that a compiler failure is told from a failure of the run: it raises
+:class:`KernelUnavailable`, after which ``engine="auto"`` runs the numpy loop (see
+:func:`mjdob.sim.run`) and says so once on stderr. numba is imported only by the kernel
+modules, so importing this module stays light.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import threading
+from contextlib import contextmanager
+from pathlib import Path
+
+from ..errors import one_line
+
+#: per kernel module: the plant's name in notices, the first compile's seconds (CPU time
+#: of a cold ``mjdob run <plant>-paper``, numba 0.68 on x86-64: 12, 11 and 4 s, rounded
+#: up) and how many times slower the numpy loop runs the paper scenario (0.04 against
+#: 1.1 s of CPU for 20 s of U-CAT, 0.17 against 1.5 s for 0.5 s of AMB, 0.19 against
+#: 139 s for the 24 h of HVAC)
+KERNELS = {"ucat": ("U-CAT", 15, 30), "amb": ("AMB", 15, 10), "hvac": ("HVAC", 5, 700)}
+#: a first dispatch still running after this long is compiling (a cache load of the
+#: largest kernel takes 0.2 s of CPU, 1 s on a busy machine); only then the notice shows
+NOTICE_AFTER = 2.0
+
+#: False: no compile notice (the command line's --quiet); the fallback's line stays
+compile_notices = True
+
+
+class KernelUnavailable(RuntimeError):
+    """A compiled kernel cannot run here (numba missing or broken, compiling failed,
+    MuJoCo's library not found); the message says why, on one line."""
+
+    def __init__(self, message: str):
+        super().__init__(one_line(message))
+
+
+def user_cache_dir() -> Path | None:
+    """mjdob's folder for numba's cache in the user's cache folder (None: no home)."""
+    if os.name == "nt":
+        base = os.environ.get("LOCALAPPDATA")
+    else:
+        base = os.environ.get("XDG_CACHE_HOME") or None
+        if base is None:
+            home = os.path.expanduser("~")
+            base = None if home == "~" else os.path.join(home, ".cache")
+    return Path(base, "mjdob", "numba") if base else None
+
+
+def _writable(folder: Path) -> bool:
+    """Whether numba could cache in ``folder``: its own test (create, write a file)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=folder).close()
+        return True
+    except OSError:
+        return False
+
+
+_CHOICE: tuple[bool, str | None] | None = None
+
+
+def cache_choice() -> tuple[bool, str | None]:
+    """``(cache, folder)``: cache on disk or not, and the folder to give numba (None: its
+    own choice, the user's NUMBA_CACHE_DIR or ``__pycache__``); made once per process."""
+    global _CHOICE
+    if _CHOICE is None:
+        user = user_cache_dir()
+        if os.environ.get("NUMBA_CACHE_DIR") or _writable(Path(__file__).with_name(
+                "__pycache__")):
+            _CHOICE = (True, None)
+        elif user is not None and _writable(user):
+            _CHOICE = (True, str(user))
+        else:
+            _CHOICE = (False, None)
+    return _CHOICE
+
+
+@contextmanager
+def _cache_dir(folder: str | None):
+    """numba's cache folder is ``folder`` while functions are decorated (None: as is)."""
+    if folder is None:
+        yield
+        return
+    from numba.core import config
+    before = config.CACHE_DIR
+    config.CACHE_DIR = folder
+    try:
+        yield
+    finally:
+        config.CACHE_DIR = before
+
+
+def jit(fn):
+    """``numba.njit(cache=..., nogil=True)`` with the cache of :func:`cache_choice`: what
+    every kernel function is compiled with (nogil: member threads run at once)."""
+    import numba
+    cache, folder = cache_choice()
+    if cache:
+        with _cache_dir(folder):
+            try:
+                return numba.njit(cache=True, nogil=True)(fn)
+            except RuntimeError:   # "no locator available": the choice was wrong after all
+                pass
+    return numba.njit(cache=False, nogil=True)(fn)
+
+
+def why(err: BaseException) -> str:
+    """An exception in one short line: its type and the first line of its message (numba's
+    compiler errors run to dozens of lines)."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    return f"{type(err).__name__}: {lines[0]}" if lines else type(err).__name__
+
+
+def _say(text: str) -> None:
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError):   # stderr is gone: nothing to tell
+        pass
+
+
+def _compile_notice(text: str) -> None:
+    if compile_notices:
+        _say(text)
+
+
+_TOLD: set[str] = set()
+
+
+def unavailable(kernel: str, err: BaseException | str) -> None:
+    """Say once per kernel and process that the numpy loop runs instead, why, and what
+    that costs."""
+    if kernel not in _TOLD:
+        _TOLD.add(kernel)
+        label, _, slower = KERNELS.get(kernel, (kernel, 0, 10))
+        text = err if isinstance(err, str) else why(err)
+        _say(f"mjdob: compiled kernels unavailable ({one_line(text)}); running the numpy "
+             f"loop, about {slower}x slower for {label}")
+
+
+def compiled(fn, args: tuple, kernel: str) -> None:
+    """Compile ``fn`` (a :func:`jit` function) for ``args``, or load it from the cache,
+    before it is called with them; say so first when that takes long (a compile, not a
+    cache load). Raises :class:`KernelUnavailable` when numba cannot compile it."""
+    import numba
+    try:
+        sig = tuple(numba.typeof(a) for a in args)   # the types a call dispatches on
+    except Exception as err:   # an argument numba cannot type: a bug
+        raise KernelUnavailable(f"{kernel} kernel: {why(err)}") from err
+    if not hasattr(fn, "overloads") or sig in fn.overloads:   # NUMBA_DISABLE_JIT, or done
+        return
+    label, seconds, _ = KERNELS.get(kernel, (kernel, 30, 0))
+    if cache_choice()[0]:
+        text = (f"mjdob: compiling the {label} kernel once (about {seconds} s); later runs "
+                "load it from the cache")
+    else:
+        text = (f"mjdob: compiling the {label} kernel (about {seconds} s; no writable cache "
+                "folder, so every run compiles; NUMBA_CACHE_DIR names one)")
+    timer = threading.Timer(NOTICE_AFTER, _compile_notice, (text,))
+    timer.daemon = True
+    timer.start()
+    try:
+        fn.compile(sig)
+    except Exception as err:   # numba's typing, lowering, LLVM, cache I/O
+        raise KernelUnavailable(f"compiling the {label} kernel failed: {why(err)}") from err
+    finally:
+        timer.cancel()
