@@ -850,7 +850,8 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exit_:   # --help, --version, or a usage error (one line, code 2)
         return exit_.code if isinstance(exit_.code, int) else 0
     from .kernels import jitcache
-    jitcache.compile_notices = not getattr(args, "quiet", False)   # --quiet: not even that
+    notices = jitcache.compile_notices   # --quiet: no compile notice either, for this call
+    jitcache.compile_notices = notices and not getattr(args, "quiet", False)
     previous = None
     try:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
@@ -889,6 +890,7 @@ def main(argv: list[str] | None = None) -> int:
                "MJDOB_DEBUG=1 shows the traceback)")
         return 1
     finally:
+        jitcache.compile_notices = notices
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 

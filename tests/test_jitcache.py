@@ -89,6 +89,7 @@ def test_the_compile_notice_is_one_line_and_only_for_a_long_first_dispatch(capsy
                                                                           monkeypatch):
     monkeypatch.setattr(jitcache, "NOTICE_AFTER", 0.05)
     monkeypatch.setattr(jitcache, "_CHOICE", (True, None))
+    monkeypatch.setattr(jitcache, "compile_notices", True)
     fn = _Slow(0.3)
     jitcache.compiled(fn, (0, 1.0), "ucat")
     assert capsys.readouterr().err == ("mjdob: compiling the U-CAT kernel once (about 15 s); "
@@ -102,6 +103,16 @@ def test_the_compile_notice_is_one_line_and_only_for_a_long_first_dispatch(capsy
     monkeypatch.setattr(jitcache, "_CHOICE", (False, None))
     jitcache.compiled(_Slow(0.3), (0, 1.0), "hvac")
     assert "every run compiles" in capsys.readouterr().err
+
+
+def test_quiet_silences_the_compile_notice_for_that_call_only(capsys, monkeypatch):
+    from mjdob import cli
+    monkeypatch.setattr(jitcache, "compile_notices", True)
+    seen = []
+    monkeypatch.setattr(cli, "cmd_run", lambda args: seen.append(jitcache.compile_notices))
+    cli.main(["run", "hvac-paper", "--quiet"])
+    cli.main(["run", "hvac-paper"])
+    assert seen == [False, True] and jitcache.compile_notices   # as before, after the call
 
 
 def test_a_compiler_failure_is_kernel_unavailable_in_one_line():
