@@ -325,6 +325,34 @@ def test_unobservable_and_ill_conditioned_designs_are_refused_word_for_word():
                                rtol=1e-6)
 
 
+def exact_char_poly(F):
+    """Coefficients of det(sI - F) for the double matrix F, in exact rational arithmetic
+    (Faddeev-LeVerrier over Fractions): no rounding, no BLAS."""
+    from fractions import Fraction
+    n = F.shape[0]
+    M = [[Fraction(float(v)) for v in row] for row in F]
+    B = [[Fraction(int(i == j)) for j in range(n)] for i in range(n)]
+    c = [Fraction(1)]
+    for k in range(1, n + 1):
+        FB = [[sum(M[i][m] * B[m][j] for m in range(n)) for j in range(n)] for i in range(n)]
+        c.append(-sum(FB[i][i] for i in range(n)) / k)
+        B = [[FB[i][j] + (c[-1] if i == j else 0) for j in range(n)] for i in range(n)]
+    return np.array([float(v) for v in c])
+
+
+def test_a_badly_scaled_design_is_placed_to_1e_7_not_to_ackermanns_cond_o_u():
+    """HVAC order 3 with poles at -1e-3..-1.8e-3 1/s: the observability matrix has
+    condition ~6e13, so Ackermann's gain alone placed the polynomial only to 2e-6 of its
+    coefficients (refused, or not, by the BLAS's rounding); with the refinement step the
+    exact polynomial of the double A - L C is within 1e-7."""
+    s = HVACModel(HVACParams()).extended_system(3)
+    poles = [-0.001, -0.0012, -0.0014, -0.0016, -0.0018]
+    L = place_observer(s.A, s.C, poles)
+    want = np.poly(poles)
+    got = exact_char_poly(s.A - L @ np.atleast_2d(s.C))
+    assert np.max(np.abs(got - want) / np.abs(want)) < 1e-7
+
+
 def test_the_condition_number_of_a_2x2_polynomial_is_its_closed_form():
     """det(sI - F) = s^2 - (a + d) s + (a d - b c): relative perturbations of the entries
     move c1 by at most (|a| + |d|) and c2 by 2 (|a d| + |b c|), per unit of scale."""

@@ -72,7 +72,18 @@ def _gain(A: np.ndarray, C: np.ndarray, p: np.ndarray) -> np.ndarray:
         phi = sum(c * np.linalg.matrix_power(A, n - i) for i, c in enumerate(coeffs))
         e_n = np.zeros((n, 1))
         e_n[-1, 0] = 1.0
-        return phi @ np.linalg.solve(observability_matrix(A, C), e_n)
+        O = observability_matrix(A, C)
+        L = phi @ np.linalg.solve(O, e_n)
+        # One step of iterative refinement. The placed coefficients are linear in L,
+        # det(sI - A + L C) = a(s) + C adj(sI - A) L, i.e. c = a + T_a O L (T_a the lower
+        # triangular Toeplitz matrix of A's own coefficients), so the residual gives the
+        # correction; Ackermann alone loses cond(O) u of L, which for a badly scaled
+        # plant (HVAC: cond(O) ~ 1e13) is more than the placement check allows.
+        a = np.real(np.poly(A))
+        T = np.tril(np.array([[a[i - j] if i >= j else 0.0 for j in range(n)]
+                              for i in range(n)]))
+        M = T @ O
+        return L - np.linalg.solve(M, a[1:] + M @ L[:, 0] - coeffs[1:])[:, None]
     # imported here, not at the top: scipy.signal costs ~0.6 s, and only designs with
     # several outputs need it
     import scipy.signal
