@@ -15,10 +15,12 @@ Tolerances (absolute, per KPI; see :func:`scenario_tolerances`, :func:`robust_to
 * scenario KPIs: runs are bit-for-bit repeatable on one machine, so the tolerance is for
   another platform or build, whose rounding differs. Its proxy is measured: each scenario
   is also run through the generic numpy loop (a second implementation of the same
-  arithmetic, in another order) and with one true parameter off by 1e-12 relative (a
-  rounding-sized change, then amplified by the closed loop as platform differences are);
-  the tolerance is 4 x the largest deviation of the two from the stored value (two samples
-  understate the spread), at least 1e-9 of the value (1e-300 absolute) for a real and
+  arithmetic, in another order), with one true parameter off by 1e-12 relative (a
+  rounding-sized change, then amplified by the closed loop as platform differences are),
+  and with one parameter off by 1e-12 in the nominal model and the truth alike (the
+  designed gains move by a rounding-sized amount, as another BLAS's placement moves them);
+  the tolerance is 4 x the largest deviation of the three from the stored value (three
+  samples understate the spread), at least 1e-9 of the value (1e-300 absolute) for a real and
   exactly 0 for a count that did not move. A time read off the rows (settling time,
   inter-event times, time saturated) moves in steps of the row spacing when a borderline
   crossing moves, the touchdown time in physics steps: at least one such step.
@@ -122,14 +124,27 @@ def _perturbed(sc):
     return sc
 
 
+def _perturbed_design(sc):
+    """``sc`` with its first nonzero float parameter 1e-12 relative off in the nominal
+    model and the truth alike: the gains designed from it move by a rounding-sized
+    amount, as another BLAS's placement would move them."""
+    from .scenario import apply_overrides
+    for f in dataclasses.fields(sc.params):
+        v = getattr(sc.params, f.name)
+        if isinstance(v, float) and v != 0.0:
+            return apply_overrides(sc, [f"params.{f.name}={v * (1 + 1e-12)!r}"])
+    return sc
+
+
 def scenario_tolerances(scenarios: dict, base: dict) -> tuple[dict, dict]:
     """(tolerances {name: {column: tol}}, deviations {name: {column: max relative dev}})
     from the numpy loop and the perturbed truth (see the module)."""
     from .sim import run
     from .sweep import metric_columns
     variants = {n: [metric_columns(run(sc, engine="numpy"))] for n, sc in scenarios.items()}
-    for n, v in scenario_kpis({n: _perturbed(sc) for n, sc in scenarios.items()}).items():
-        variants[n].append(v["kpis"])
+    for nudge in (_perturbed, _perturbed_design):
+        for n, v in scenario_kpis({n: nudge(sc) for n, sc in scenarios.items()}).items():
+            variants[n].append(v["kpis"])
     tols, devs = {}, {}
     for n, entry in base.items():
         tols[n], devs[n] = {}, {}

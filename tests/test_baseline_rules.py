@@ -4,7 +4,7 @@ write (robust_kpis / scenario_tolerances feed update_robust / update_scenarios):
 
 - P(fail) of a study of n runs: (runs with |spec ratio - 1| <= 1e-6, plus one) / n;
 - a margin: the bisection's tol; NaN when the nominal run already fails;
-- a scenario KPI: max(4 x the largest deviation of the two variants, 1e-9 |value|, 1e-300,
+- a scenario KPI: max(4 x the largest deviation of the variants, 1e-9 |value|, 1e-300,
   the KPI's time step), exactly 0 for a count that did not move (4 x the deviation if it
   moved), inf for a deviation that is inf."""
 import json
@@ -71,7 +71,8 @@ def test_the_pfail_and_margin_tolerances_follow_the_rule(tmp_path):
 
 
 def test_the_scenario_tolerance_rule(monkeypatch):
-    """Two named scenarios, their variant KPIs (numpy loop, perturbed truth) set here."""
+    """A named scenario, its variant KPIs (numpy loop, perturbed truth, perturbed design)
+    set here."""
     sc = mjdob.get_scenario("hvac-paper")
     row_step = sc.record_every * sc.dt_control
     base = {"hvac-paper": {"status": "ok", "kpis": {
@@ -91,11 +92,14 @@ def test_the_scenario_tolerance_rule(monkeypatch):
     from mjdob import sim, sweep
     monkeypatch.setattr(sim, "run", lambda s, engine=None: "numpy-run")
     monkeypatch.setattr(sweep, "metric_columns", lambda r: dict(numpy_loop))
+    # the design nudge (a nominal parameter off, so params differ) moves rms the most
+    design = {**perturbed, "rms_tracking_error.x2 [degC]": 2.0 + 5e-6}
     monkeypatch.setattr(bl, "scenario_kpis", lambda scs: {
-        n: {"status": "ok", "kpis": dict(perturbed)} for n in scs})
+        n: {"status": "ok", "kpis": dict(design if s.params != sc.params else perturbed)}
+        for n, s in scs.items()})
     tols, devs = bl.scenario_tolerances({"hvac-paper": sc}, base)
     t = tols["hvac-paper"]
-    assert t["rms_tracking_error.x2 [degC]"] == pytest.approx(4 * 3e-6, rel=1e-6)
+    assert t["rms_tracking_error.x2 [degC]"] == pytest.approx(4 * 5e-6, rel=1e-6)
     assert t["max_tracking_error.x2 [degC]"] == pytest.approx(max(4e-12, 1e-9 * 3.0))
     assert t["max_tracking_error.x2 [degC]"] == pytest.approx(3e-9)      # the floor
     assert t["settling_time.x2 [s]"] == row_step                         # one row
@@ -103,5 +107,5 @@ def test_the_scenario_tolerance_rule(monkeypatch):
     assert t["touchdowns [1]"] == 4.0                                    # moved by 1
     assert t["gone [m]"] == math.inf
     assert t["nan [m]"] == 1e-300
-    assert devs["hvac-paper"]["rms_tracking_error.x2 [degC]"] == pytest.approx(1.5e-6,
+    assert devs["hvac-paper"]["rms_tracking_error.x2 [degC]"] == pytest.approx(2.5e-6,
                                                                               rel=1e-6)
