@@ -2,9 +2,11 @@
 and a release that does not is refused with one line, not stepped."""
 import ctypes
 
+import numpy as np
 import pytest
 
 import mujoco
+import mjdob
 from mjdob.kernels import base, bindings
 
 
@@ -55,3 +57,21 @@ def test_a_missing_private_attribute_is_refused_with_one_line(monkeypatch):
         lambda self: (_ for _ in ()).throw(AttributeError("no _address"))), raising=False)
     with pytest.raises(bindings.BindingsError, match=r"\(AttributeError: no _address\)"):
         bindings.check()
+
+
+def test_a_run_on_a_mujoco_the_kernels_cannot_drive_takes_the_numpy_loop(monkeypatch, capsys):
+    """engine='auto' on broken bindings: the numpy loop's numbers, engine 'numpy' in the
+    result, and one line on stderr saying why."""
+    from mjdob.kernels import jitcache
+    forward = _address_of("mj_forward")
+    monkeypatch.setattr(base, "_MJ_STEP", None)
+    monkeypatch.setattr(base, "_find_mj_step", lambda: forward)
+    monkeypatch.setattr(jitcache, "_TOLD", set())
+    sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"), ["horizon=0.2"])
+    res = mjdob.run(sc)
+    err = capsys.readouterr().err
+    assert res.ok and res.engine == "numpy"
+    assert np.array_equal(res.x, mjdob.run(sc, engine="numpy").x)
+    lines = [ln for ln in err.splitlines() if ln.startswith("mjdob: compiled kernels")]
+    assert len(lines) == 1 and "does not step like mujoco.mj_step" in lines[0], err
+    assert base._MJ_STEP is None      # no address handed out for a failed check

@@ -103,7 +103,10 @@ def mj_step_address() -> int:
     Raises :class:`~.jitcache.KernelUnavailable` naming what was tried."""
     global _MJ_STEP
     if _MJ_STEP is None:
-        _MJ_STEP = _find_mj_step()
+        address = _find_mj_step()
+        from . import bindings
+        bindings.check(address)   # the kernels' use of the bindings holds for this release
+        _MJ_STEP = address
     return _MJ_STEP
 
 

@@ -7,7 +7,8 @@ The MuJoCo kernels (``ucat``, ``amb``) rely on three things the bindings do not 
 * the numpy arrays ``MjData.qpos``, ``qvel``, ``ctrl``, ``qfrc_applied``, ``xfrc_applied``
   are views of that struct's buffers (what compiled code writes there, ``mj_step`` reads);
 * :func:`mjdob.kernels.base.mj_step_address` is the ``mj_step`` of the very library the
-  bindings loaded (another copy would step a struct it does not know).
+  bindings loaded (another copy would step a struct it does not know); it calls
+  :func:`check` before it hands out an address.
 
 :func:`check` tests all three on a one-body model, once per process (about a
 millisecond): it steps one copy through the bindings and a twin by calling the C address
@@ -21,6 +22,8 @@ import ctypes
 
 import numpy as np
 
+from .jitcache import KernelUnavailable
+
 #: a free body with a hinge and an actuator: qpos, qvel, ctrl and both applied forces act
 _MODEL = """<mujoco><option timestep="0.01"/><worldbody>
 <body name="b"><joint name="j" type="hinge" axis="0 0 1"/><joint type="slide" axis="1 0 0"/>
@@ -30,8 +33,9 @@ _MODEL = """<mujoco><option timestep="0.01"/><worldbody>
 _CHECKED: str | None = None
 
 
-class BindingsError(RuntimeError):
-    """The installed mujoco is not laid out as the kernels expect."""
+class BindingsError(KernelUnavailable):
+    """The installed mujoco is not laid out as the kernels expect (a run with
+    ``engine="auto"`` then takes the numpy loop, saying so once)."""
 
 
 def _prepare(mujoco, m):
@@ -44,8 +48,9 @@ def _prepare(mujoco, m):
     return d
 
 
-def check() -> None:
-    """Raise :class:`BindingsError` when the kernels cannot drive this mujoco (see the
+def check(address: int | None = None) -> None:
+    """Raise :class:`BindingsError` when the kernels cannot drive this mujoco through the
+    ``mj_step`` at ``address`` (by default :func:`~.base.mj_step_address`; see the
     module); the result is remembered for the process."""
     global _CHECKED
     if _CHECKED == "ok":
@@ -53,7 +58,10 @@ def check() -> None:
     if _CHECKED is not None:
         raise BindingsError(_CHECKED)
     try:
-        _CHECKED = _why_not() or "ok"
+        if address is None:
+            from .base import mj_step_address
+            address = mj_step_address()
+        _CHECKED = _why_not(address) or "ok"
     except Exception as exc:   # an attribute gone, a symbol missing, a library not found
         _CHECKED = f"{type(exc).__name__}: {exc}"
     if _CHECKED != "ok":
@@ -64,16 +72,15 @@ def check() -> None:
         raise BindingsError(_CHECKED)
 
 
-def _why_not() -> str | None:
-    """What breaks the kernels' use of the bindings, or None."""
+def _why_not(address: int) -> str | None:
+    """What breaks the kernels' use of the bindings with the mj_step at ``address``, or
+    None."""
     import mujoco
-
-    from .base import mj_step_address
     m = mujoco.MjModel.from_xml_string(_MODEL)
     ref, twin = _prepare(mujoco, m), _prepare(mujoco, m)
     views = {name: getattr(twin, name) for name in
              ("qpos", "qvel", "ctrl", "qfrc_applied", "xfrc_applied")}
-    step = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(mj_step_address())
+    step = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(address)
     for _ in range(3):
         mujoco.mj_step(m, ref)
         step(m._address, twin._address)
