@@ -11,9 +11,25 @@ from __future__ import annotations
 import os
 import signal
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 from mjdob.sweep import _rows as real_rows
+
+
+@contextmanager
+def alarm(limit: int):
+    """Fail what runs inside past ``limit`` seconds with a TimeoutError (SIGALRM; the
+    sweep's own cleanup still runs). It bounds a hang, never a speed."""
+    def expire(signum, frame):
+        raise TimeoutError(f"test ran past {limit} s")
+    old = signal.signal(signal.SIGALRM, expire)
+    signal.alarm(limit)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
 
 
 def _die(marks: str | None = None) -> None:

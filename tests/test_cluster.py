@@ -41,13 +41,8 @@ N_RUNS = 12
 @pytest.fixture(autouse=True)
 def bounded():
     """Fail a test that runs past LIMIT seconds (the sweep's own cleanup still runs)."""
-    def expire(signum, frame):
-        raise TimeoutError(f"test ran past {LIMIT} s")
-    old = signal.signal(signal.SIGALRM, expire)
-    signal.alarm(LIMIT)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, old)
+    with faults.alarm(LIMIT):
+        yield
 
 
 @pytest.fixture(scope="module")

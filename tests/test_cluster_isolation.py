@@ -8,7 +8,6 @@ that branch (``len(runs) == 1 and not piece.alone``) the innocent run is a dead 
 No timing assumptions: the two task functions wait for each other's files
 (tests/cluster_faults.py: shared_worker); the whole test is bounded by SIGALRM."""
 import functools
-import signal
 
 import dask
 import distributed
@@ -24,13 +23,9 @@ SPEC = {"base": "hvac-paper", "replicates": 2, "set": {"horizon": 600.0}}
 
 @pytest.fixture(autouse=True)
 def bounded():
-    def expire(signum, frame):
-        raise TimeoutError(f"test ran past {LIMIT} s")
-    old = signal.signal(signal.SIGALRM, expire)
-    signal.alarm(LIMIT)
-    yield
-    signal.alarm(0)
-    signal.signal(signal.SIGALRM, old)
+    """Fail a test that runs past LIMIT seconds (the sweep's own cleanup still runs)."""
+    with faults.alarm(LIMIT):
+        yield
 
 
 def test_an_innocent_run_sharing_a_dying_two_thread_worker_is_retried_alone(
