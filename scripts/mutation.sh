@@ -4,6 +4,7 @@
 #
 #   scripts/mutation.sh                      # the core modules ($ALL), one after another
 #   scripts/mutation.sh all                  # the core and the extra modules ($EXTRA)
+#   scripts/mutation.sh kernels sweep        # the HVAC kernel (no jit), the sweep layer
 #   scripts/mutation.sh observers metrics    # only these
 #   MUTATION_DIR=/tmp/mut JOBS=2 scripts/mutation.sh observers
 #
@@ -57,8 +58,61 @@ TESTS[kpis]="tests/test_kpis.py tests/test_kpi_edges.py"
 # tests/test_viz.py)
 declare -A SKIP
 SKIP[plants]="_register|_view"
+# the compiled kernels (mjdob/kernels): mutmut 3 mutates no decorated function and its
+# trampolines cannot run inside compiled code, so in the scratch copy the kernels'
+# `@numba.njit(...)` lines are deleted (NOJIT) and the run has NUMBA_DISABLE_JIT=1 (ENVS):
+# the kernels run as the plain Python source they are compiled from. Only the HVAC kernel
+# can: the MuJoCo kernels (ucat.py, amb.py) call mj_step through the numba intrinsics
+# `call2` / `as_ptr` of base.py, which raise NotImplementedError without jit, so ucat.py,
+# amb.py and those two intrinsic factories (SKIP) are not mutated (docs/TESTING.md).
+declare -A ENVS NOJIT
+FILES[kernels]="mjdob/kernels/hvac.py mjdob/kernels/driver.py mjdob/kernels/select.py
+mjdob/kernels/base.py mjdob/kernels/bindings.py"
+# the fast tests of the HVAC kernel (pure Python is ~50x slower than compiled: the paper
+# scenarios' kernel-vs-loop checks take 10-19 s each and are left out, as are the U-CAT and
+# AMB members of tests/test_batch.py, which need the intrinsics; test_kernel_amb.py and
+# test_kernel_ucat.py hold only the MuJoCo kernels)
+TESTS[kernels]="tests/test_kernel_bindings.py
+tests/test_kernel_hvac.py::test_bit_identical_when_the_generic_loop_sums_in_the_kernel_order
+tests/test_kernel_hvac.py::test_diverging_member_fails_at_the_generic_tick_and_the_others_finish
+tests/test_kernel_hvac.py::test_non_finite_input_fails_like_the_generic_loop
+tests/test_kernel_hvac.py::test_small_gain_guard_of_the_flatness_map_matches
+tests/test_kernel_hvac.py::test_two_kernel_runs_are_bit_identical
+tests/test_kernel_hvac.py::test_every_k_keeps_rows_0_k_2k_and_the_last
+tests/test_kernel_hvac.py::test_chunks_and_member_threads_give_the_same_bits
+tests/test_kernel_hvac.py::test_a_thread_whose_members_all_fail_leaves_the_others_running
+tests/test_kernel_hvac.py::test_supports_only_the_hvac_components
+tests/test_batch.py::test_batch_of_one_matches_run[hvac-discrete-60s]
+tests/test_batch.py::test_the_batch_path_is_bit_for_bit_deterministic[hvac-paper]
+tests/test_batch.py::test_bad_items_are_refused_with_one_line
+tests/test_batch.py::test_engine_numpy_runs_a_large_group_in_numpy_lockstep"
+SKIP[kernels]="_make_call2|_make_as_ptr"
+ENVS[kernels]="NUMBA_DISABLE_JIT=1"
+NOJIT[kernels]=1
+# the sweep layer: expansion, runs.csv, resume, the report, the margins. Deselected
+# (each a closed loop or a process paid by every surviving mutant it reaches): a sweep row
+# against a plain run (29 s), the one-or-two-processes bit check (10 s, spawned workers),
+# the SIGINT tests of test_sweep_interrupt.py (a child interpreter that imports the checkout,
+# not the mutants), the paper scenarios against their baseline (30 s) and the CLI's
+# moved-KPI exit (7 s); of test_robust.py only the tests without the 38 s quick-suite fixture
+FILES[sweep]="mjdob/sweep.py mjdob/margin.py"
+TESTS[sweep]="tests/test_sweep.py tests/test_margin.py tests/test_baselines.py tests/test_baseline_rules.py
+tests/test_report_statistics.py tests/test_failed_runs_excluded.py tests/test_thresholds_at_equality.py
+tests/test_kpis.py tests/test_robust.py::test_every_suite_file_loads_and_every_run_validates
+tests/test_robust.py::test_a_bad_plant_or_size_is_one_line tests/test_robust.py::test_the_requirement_on_rows
+--deselect=tests/test_sweep.py::test_a_sweep_row_equals_a_plain_run_of_the_same_settings
+--deselect=tests/test_sweep.py::test_runs_csv_is_the_same_bits_for_one_or_two_processes
+--deselect=tests/test_baselines.py::test_the_paper_scenarios_hold_their_baseline
+--deselect=tests/test_baselines.py::test_the_cli_exits_1_and_names_the_moved_kpis"
+# the stored baselines (baselines.py), apart: 740 mutants, and its check runs the paper
+# scenarios (test_a_planted_gain_change_is_caught_and_named: a mutant that runs every
+# registered scenario instead is killed only by mutmut's CPU limit, ~15 s each)
+FILES[baselines]="mjdob/baselines.py"
+TESTS[baselines]="tests/test_baselines.py tests/test_baseline_rules.py
+--deselect=tests/test_baselines.py::test_the_paper_scenarios_hold_their_baseline
+--deselect=tests/test_baselines.py::test_the_cli_exits_1_and_names_the_moved_kpis"
 ALL="observers metrics disturbances controllers plants sim"
-EXTRA="perturbations kpis"
+EXTRA="perturbations kpis kernels sweep baselines"
 
 command -v mutmut >/dev/null || { echo "mutation.sh: mutmut is not installed (pip install mutmut)" >&2; exit 2; }
 modules=${*:-$ALL}
@@ -71,6 +125,9 @@ for m in $modules; do
      | tar -cf - -T -) | tar -xf - -C "$work"
   if [[ -n "${SKIP[$m]:-}" ]]; then
     (cd "$work" && sed -i -E "s/^(def (${SKIP[$m]})\(.*\):)$/\1  # pragma: no mutate block/" ${FILES[$m]})
+  fi
+  if [[ -n "${NOJIT[$m]:-}" ]]; then
+    (cd "$work" && sed -i -E '/^@(numba\.)?njit(\(.*\))?$/d' ${FILES[$m]})
   fi
   {
     echo "[mutmut]"
@@ -85,7 +142,7 @@ for m in $modules; do
   # wall and CPU seconds (user + sys of mutmut and its workers): on a shared machine the
   # CPU time over 2 cores is what the run would take alone on 2 cores
   TIMEFORMAT="%R %U %S"
-  { time (cd "$work" && mutmut run --max-children "$jobs" > run.log 2>&1 || true) ; } 2> "$work/time.txt"
+  { time (cd "$work" && env ${ENVS[$m]:-} mutmut run --max-children "$jobs" > run.log 2>&1 || true) ; } 2> "$work/time.txt"
   read -r wall usr sys_ < "$work/time.txt"
   secs="${wall%.*} s wall, $(python3 -c "print(round($usr + $sys_))") s CPU"
   (cd "$work" && mutmut results --all true > results.txt 2>&1) || true
