@@ -166,6 +166,17 @@ def threads() -> int:
 _POOL: ThreadPoolExecutor | None = None
 
 
+def _forget_pool() -> None:
+    """In a child made by ``fork``: the pool's threads were not copied, so a task sent to
+    the inherited pool would never run (the child hangs); the child makes its own pool."""
+    global _POOL
+    _POOL = None
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
+
+
 def parallel_members(fn, B: int, *args, min_per_thread: int = 8) -> None:
     """Run ``fn(lo, hi, *args)`` over member ranges on one thread per core; ``fn`` must be
     a numba function compiled with ``nogil=True`` so the threads run at once."""
