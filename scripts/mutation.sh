@@ -72,7 +72,7 @@ mjdob/kernels/base.py mjdob/kernels/bindings.py"
 # scenarios' kernel-vs-loop checks take 10-19 s each and are left out, as are the U-CAT and
 # AMB members of tests/test_batch.py, which need the intrinsics; test_kernel_amb.py and
 # test_kernel_ucat.py hold only the MuJoCo kernels)
-TESTS[kernels]="tests/test_kernel_bindings.py
+TESTS[kernels]="tests/test_kernel_bindings.py tests/test_kernel_fork.py
 tests/test_kernel_hvac.py::test_bit_identical_when_the_generic_loop_sums_in_the_kernel_order
 tests/test_kernel_hvac.py::test_diverging_member_fails_at_the_generic_tick_and_the_others_finish
 tests/test_kernel_hvac.py::test_non_finite_input_fails_like_the_generic_loop
@@ -86,7 +86,8 @@ tests/test_batch.py::test_batch_of_one_matches_run[hvac-discrete-60s]
 tests/test_batch.py::test_the_batch_path_is_bit_for_bit_deterministic[hvac-paper]
 tests/test_batch.py::test_bad_items_are_refused_with_one_line
 tests/test_batch.py::test_engine_numpy_runs_a_large_group_in_numpy_lockstep"
-SKIP[kernels]="_make_call2|_make_as_ptr"
+# (and `_forget_pool`, base.py's at-fork hook: mutmut's own worker forks run it)
+SKIP[kernels]="_make_call2|_make_as_ptr|_forget_pool"
 ENVS[kernels]="NUMBA_DISABLE_JIT=1"
 NOJIT[kernels]=1
 # the sweep layer: expansion, runs.csv, resume, the report, the margins. Deselected
