@@ -90,21 +90,34 @@ tests/test_batch.py::test_engine_numpy_runs_a_large_group_in_numpy_lockstep"
 SKIP[kernels]="_make_call2|_make_as_ptr|_forget_pool"
 ENVS[kernels]="NUMBA_DISABLE_JIT=1"
 NOJIT[kernels]=1
-# the sweep layer: expansion, runs.csv, resume, the report, the margins. Deselected
-# (each a closed loop or a process paid by every surviving mutant it reaches): a sweep row
-# against a plain run (29 s), the one-or-two-processes bit check (10 s, spawned workers),
-# the SIGINT tests of test_sweep_interrupt.py (a child interpreter that imports the checkout,
-# not the mutants), the paper scenarios against their baseline (30 s) and the CLI's
-# moved-KPI exit (7 s); of test_robust.py only the tests without the 38 s quick-suite fixture
+# the sweep layer: expansion, runs.csv, the report, the margins. Only fast tests: under
+# mutmut's tracing the resume test took 47 s and the diverging-run test 15 s, paid by every
+# surviving mutant of the sweep's run path (tests/test_sweep_edges.py does both on a short
+# run); also left out: a sweep row against a plain run (29 s), the one-or-two-processes
+# bit check (10 s, spawned workers), the SIGINT tests of test_sweep_interrupt.py (a child
+# interpreter, which imports the checkout, not the mutants), the suite files' validation
+# of the default and full sizes (2-9 s each: the quick size stays), the paper scenarios
+# against their baseline (30 s), the CLI's moved-KPI exit (7 s) and test_robust.py's
+# tests on its 38 s quick-suite fixture. TIMEOUT: mutmut's CPU limit is 2 x this x
+# (the tests' time + 1 s); its default 15 made each mutant that never ends the margin's
+# bisection cost 63 s
 FILES[sweep]="mjdob/sweep.py mjdob/margin.py"
-TESTS[sweep]="tests/test_sweep.py tests/test_margin.py tests/test_baselines.py tests/test_baseline_rules.py
+TESTS[sweep]="tests/test_sweep.py tests/test_sweep_edges.py tests/test_margin.py tests/test_baselines.py tests/test_baseline_rules.py
 tests/test_report_statistics.py tests/test_failed_runs_excluded.py tests/test_thresholds_at_equality.py
-tests/test_kpis.py tests/test_robust.py::test_every_suite_file_loads_and_every_run_validates
-tests/test_robust.py::test_a_bad_plant_or_size_is_one_line tests/test_robust.py::test_the_requirement_on_rows
+tests/test_kpis.py tests/test_robust.py::test_a_bad_plant_or_size_is_one_line
+tests/test_robust.py::test_the_requirement_on_rows
+tests/test_robust.py::test_every_suite_file_loads_and_every_run_validates[hvac-quick]
+tests/test_robust.py::test_every_suite_file_loads_and_every_run_validates[ucat-quick]
+tests/test_robust.py::test_every_suite_file_loads_and_every_run_validates[amb-quick]
 --deselect=tests/test_sweep.py::test_a_sweep_row_equals_a_plain_run_of_the_same_settings
 --deselect=tests/test_sweep.py::test_runs_csv_is_the_same_bits_for_one_or_two_processes
+--deselect=tests/test_sweep.py::test_resume_runs_only_what_is_missing_and_gives_the_same_file
+--deselect=tests/test_sweep.py::test_a_diverging_run_is_a_failed_row_not_a_lost_sweep
 --deselect=tests/test_baselines.py::test_the_paper_scenarios_hold_their_baseline
---deselect=tests/test_baselines.py::test_the_cli_exits_1_and_names_the_moved_kpis"
+--deselect=tests/test_baselines.py::test_the_cli_exits_1_and_names_the_moved_kpis
+--deselect=tests/test_baselines.py::test_a_planted_gain_change_is_caught_and_named"
+declare -A TIMEOUT
+TIMEOUT[sweep]=5
 # the stored baselines (baselines.py), apart: 740 mutants, and its check runs the paper
 # scenarios (test_a_planted_gain_change_is_caught_and_named: a mutant that runs every
 # registered scenario instead is killed only by mutmut's CPU limit, ~15 s each)
@@ -136,6 +149,7 @@ for m in $modules; do
     echo "only_mutate ="
     for f in ${FILES[$m]}; do echo "    $f"; done
     printf "also_copy =\n    xml_models\n    scripts\n"
+    [[ -z "${TIMEOUT[$m]:-}" ]] || echo "timeout_multiplier = ${TIMEOUT[$m]}"
     echo "pytest_add_cli_args_test_selection ="
     for t in ${TESTS[$m]}; do echo "    $t"; done
   } > "$work/setup.cfg"
