@@ -72,7 +72,7 @@ mjdob/kernels/base.py mjdob/kernels/bindings.py"
 # scenarios' kernel-vs-loop checks take 10-19 s each and are left out, as are the U-CAT and
 # AMB members of tests/test_batch.py, which need the intrinsics; test_kernel_amb.py and
 # test_kernel_ucat.py hold only the MuJoCo kernels)
-TESTS[kernels]="tests/test_kernel_bindings.py tests/test_kernel_fork.py
+TESTS[kernels]="tests/test_kernel_bindings.py tests/test_kernel_fork.py tests/test_kernel_selection.py
 tests/test_kernel_hvac.py::test_bit_identical_when_the_generic_loop_sums_in_the_kernel_order
 tests/test_kernel_hvac.py::test_diverging_member_fails_at_the_generic_tick_and_the_others_finish
 tests/test_kernel_hvac.py::test_non_finite_input_fails_like_the_generic_loop
