@@ -203,3 +203,233 @@ def test_truncnormal_gives_up_after_ten_thousand_draws_word_for_word():
                               "normal(0.0, 0.001)")
     g = _Fixed([9.0] * 9999 + [5.5])
     assert sweep.draw(dist, g) == 5.5
+
+
+# ---- the run path's plumbing: parts, metadata, cluster and processes, kept results ----
+def test_runs_csv_gathers_every_part_and_sweep_json_lists_every_run(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep, "CHUNK", 1)
+    spec = sweep.spec_from_dict({**SPEC, "random": {
+        "mismatch.C1": {"dist": "uniform", "low": -0.01, "high": 0.01}}})
+    rows = sweep.read_runs(sweep.run_sweep(spec, tmp_path))
+    assert [r["run"] for r in rows] == [0, 1, 2, 3]  # all four parts, not the last one
+    meta = json.loads((tmp_path / "sweep.json").read_text())
+    plans = sweep.expand(spec)
+    assert meta["runs"] == [{"index": p.index, "replicate": p.replicate, "seed": p.seed,
+                             "factors": dict(p.factors)} for p in plans]
+    assert (tmp_path / "sweep.json").read_text().startswith('{\n "spec": {\n  "base"')
+    assert meta["spec"]["set"] == {"horizon": 600.0}
+    assert meta["spec"]["random"] == {"mismatch.C1": {"dist": "uniform", "low": -0.01,
+                                                      "high": 0.01}}
+    assert not (tmp_path / "results").exists()  # results are kept only when asked
+
+
+def test_spec_to_dict_names_every_field():
+    spec = sweep.spec_from_dict({**SPEC, "random": {
+        "mismatch.C1": {"dist": "normal", "mean": 0.0, "std": 0.1}}})
+    assert spec.to_dict() == {"base": "hvac-paper", "replicates": 2,
+                              "set": {"horizon": 600.0},
+                              "grid": {"disturbances.0.value": [30.0 / 3600, 50.0]},
+                              "random": {"mismatch.C1": {"dist": "normal", "mean": 0.0,
+                                                         "std": 0.1}}}
+
+
+def test_a_cluster_sweep_checks_the_address_and_hands_the_chunks_over(tmp_path, monkeypatch):
+    from mjdob import cluster
+    seen = {}
+    monkeypatch.setattr(cluster, "check", lambda text: seen.setdefault("check", text)
+                        and "TARGET")
+
+    def fake_chunks(target, chunks, tasks, rows, log):
+        seen.update(target=target, chunks=chunks, rows=rows, log=log)
+        for c, t in zip(chunks, tasks):
+            yield c, rows(*t)
+    monkeypatch.setattr(cluster, "run_chunks", fake_chunks)
+    log = [].append
+    spec = sweep.spec_from_dict({**SPEC, "replicates": 1})
+    rows = sweep.read_runs(sweep.run_sweep(spec, tmp_path, cluster="local:2", log=log))
+    assert seen == {"check": "local:2", "target": "TARGET", "chunks": [[0, 1]],
+                    "rows": sweep._rows, "log": log}
+    assert [r["status"] for r in rows] == ["ok", "failed"]
+
+
+def test_jobs_above_one_map_the_chunks_over_spawned_workers(tmp_path, monkeypatch):
+    from mjdob import procpool
+    seen = {}
+
+    class Pool:
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            return False
+    monkeypatch.setattr(procpool, "spawn_pool", lambda jobs: seen.setdefault("jobs", jobs)
+                        and Pool())
+
+    def fake_map(pool, fn, *iterables):
+        seen.update(pool=type(pool), fn=fn)
+        return map(fn, *iterables)
+    monkeypatch.setattr(procpool, "spawn_map", fake_map)
+    monkeypatch.setattr(sweep, "CHUNK", 2)
+    spec = sweep.spec_from_dict(SPEC)
+    serial = sweep.run_sweep(spec, tmp_path / "a", jobs=1).read_bytes()
+    assert seen == {}  # one process: no pool
+    assert sweep.run_sweep(spec, tmp_path / "b", jobs=2).read_bytes() == serial
+    assert seen == {"jobs": 2, "pool": Pool, "fn": sweep._rows}
+    seen.clear()
+    monkeypatch.setattr(sweep, "CHUNK", 4)  # one task: no pool even with jobs = 2
+    assert sweep.run_sweep(spec, tmp_path / "c", jobs=2).read_bytes() == serial
+    assert seen == {}
+
+
+def test_rows_keep_whole_records_only_when_results_are_kept(tmp_path, monkeypatch):
+    import mjdob.batch
+    asked = []
+    real = mjdob.batch.run_batch
+    monkeypatch.setattr(mjdob.batch, "run_batch", lambda scs, **kw: asked.append(kw)
+                        or real(scs, **kw))
+    spec = sweep.spec_from_dict({**SPEC, "replicates": 1})
+    sweep.run_sweep(spec, tmp_path / "a")
+    sweep.run_sweep(spec, tmp_path / "b", keep_results=True)
+    assert asked == [{"metrics_only": True}, {"metrics_only": False}]
+
+
+class _Res:
+    def __init__(self, metrics):
+        self.metrics, self.status, self.failure = metrics, "ok", ""
+
+
+def test_metric_columns_of_plain_lists_and_scalars_and_numpy_numbers_in_a_part(tmp_path):
+    cols = sweep.metric_columns(_Res({"a": [1, 2.5], "b": 3.25, "c": np.float64(0.5)}))
+    assert cols == {"a.0": 1.0, "a.1": 2.5, "b": 3.25, "c": 0.5}
+    assert [type(v) for v in cols.values()] == [float, float, float, np.float64]
+    sweep._write_part(tmp_path / "p.json", [{"run": 0, **cols, "n": np.int64(3)}])
+    assert json.loads((tmp_path / "p.json").read_text()) == [
+        {"run": 0, "a.0": 1.0, "a.1": 2.5, "b": 3.25, "c": 0.5, "n": 3}]
+
+
+def test_rows_missing_a_column_get_an_empty_cell_and_lines_end_in_newline(tmp_path):
+    plans = [sweep.RunPlan(0, 0, 1, {}, ()), sweep.RunPlan(1, 0, 1, {}, ())]
+    (tmp_path / "parts").mkdir()
+    sweep._write_part(tmp_path / "parts" / sweep._part_name([0]),
+                      [{"run": 0, "x [1]": 0.1}])
+    sweep._write_part(tmp_path / "parts" / sweep._part_name([1]),
+                      [{"run": 1, "y [1]": 2.0}])
+    text = sweep._assemble(tmp_path, plans, [[0], [1]]).read_bytes()
+    assert text == b"run,x [1],y [1]\n0,0.1,\n1,,2.0\n"
+
+
+# ---- loading a spec: the refusals word for word -----------------------------------------
+def test_a_missing_or_malformed_spec_file_is_refused_word_for_word(tmp_path):
+    with pytest.raises(mjdob.ConfigError) as err:
+        sweep.load_spec(tmp_path / "none.toml")
+    assert str(err.value) == (f"sweep spec {tmp_path / 'none.toml'}: cannot read "
+                              "(No such file or directory)")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("base = \n")
+    with pytest.raises(mjdob.ConfigError) as err:
+        sweep.load_spec(bad)
+    assert str(err.value).startswith(f"sweep spec {bad}: malformed TOML: ")
+
+
+# ---- margins: the bisection's probes, its tolerance, and the requirement's words --------
+class _Probe:
+    def __init__(self, rel):
+        self.rel, self.ok = rel, True
+
+
+def _bisect(monkeypatch, holds_below):
+    """margin._run replaced: a probe holds while its relative error is inside
+    ``holds_below`` (neg, pos); returns the list of probe lists asked."""
+    from mjdob import margin as M
+    asked = []
+
+    def fake_run(scenarios, param, rel):
+        asked.append([float(v) for v in rel])
+        return [_Probe(float(v)) for v in rel]
+    monkeypatch.setattr(M, "_run", fake_run)
+    neg, pos = holds_below
+    req = M.Requirement("x", "x1", bound=1.0)
+    monkeypatch.setattr(M.Requirement, "holds",
+                        lambda self, r: neg < r.rel < pos if r.rel else True)
+    monkeypatch.setattr(M, "_check_param", lambda sc, p: None)
+    return M, req, asked
+
+
+def test_the_margin_bisects_to_the_last_holding_error(monkeypatch):
+    M, req, asked = _bisect(monkeypatch, (-0.3, 0.42))
+    neg, pos = M.margin("SC", "C1", req, limit=0.8, tol=0.01, probes=3)
+    assert asked[0] == [0.0]
+    assert asked[1] == list(np.linspace(0.0, -0.8, 4)[1:])           # 0 .. -limit
+    lo = -0.8 / 3                                                      # holds; -0.533 not
+    assert asked[2] == list(np.linspace(lo, -1.6 / 3, 5)[1:-1])
+    assert neg == pytest.approx(-0.3, abs=0.01) and neg > -0.3
+    assert pos == pytest.approx(0.42, abs=0.01) and pos < 0.42
+    # every round's points lie strictly between the last holding and the first failing one
+    assert all(len(a) == 3 for a in asked[1:])
+
+
+def test_a_side_that_holds_up_to_the_limit_returns_the_limit(monkeypatch):
+    M, req, asked = _bisect(monkeypatch, (-2.0, 2.0))
+    assert M.margin("SC", "C1", req, limit=0.5, tol=0.01, probes=4) == (-0.5, 0.5)
+    assert asked == [[0.0], list(np.linspace(0.0, -0.5, 5)[1:]),
+                     list(np.linspace(0.0, 0.5, 5)[1:])]
+    M, req, asked = _bisect(monkeypatch, (-2.0, 2.0))
+    assert M.margin("SC", "C1", req, limit=1.5, probes=2)[0] == -0.999  # short of -1
+
+
+def test_the_default_probes_and_tolerance(monkeypatch):
+    M, req, asked = _bisect(monkeypatch, (-0.25, 2.0))
+    neg, pos = M.margin("SC", "C1", req)
+    assert asked[1] == list(np.linspace(0.0, -0.9, 9)[1:])          # 8 probes to -0.9
+    assert neg > -0.25 and neg + 0.25 <= 0.005 and pos == 0.9
+    assert len(asked[2]) == 8
+
+
+def test_the_bisection_stops_at_a_bracket_exactly_tol_wide(monkeypatch):
+    # probes at 0.25, 0.5, 0.75, 1.0 with tol 0.25: 0.25 holds, 0.5 fails: done
+    M, req, asked = _bisect(monkeypatch, (-9.0, 0.3))
+    assert M._edge("SC", "C1", req, 1.0, 0.25, 4) == 0.25
+    assert len(asked) == 1
+
+
+def test_a_first_probe_that_fails_brackets_from_zero(monkeypatch):
+    M, req, asked = _bisect(monkeypatch, (-9.0, 0.05))
+    got = M._edge("SC", "C1", req, 1.0, 0.01, 4)
+    assert asked[1] == list(np.linspace(0.0, 0.25, 6)[1:-1]) and 0.04 <= got < 0.05
+
+
+def test_a_nominal_run_that_fails_gives_no_margin(monkeypatch):
+    M, req, asked = _bisect(monkeypatch, (0.0, 0.0))
+    monkeypatch.setattr(M.Requirement, "holds", lambda self, r: False)
+    assert M.margin("SC", "C1", req) == (0.0, 0.0) and asked == [[0.0]]
+
+
+def test_requirement_window_edge_words_and_refusal():
+    from mjdob.margin import Requirement
+    from mjdob.results import Result
+    from mjdob.signals import Signals
+    t = np.array([0.0, 1.0, 2.0])
+    res = Result(arrays={"t": t, "x": np.array([[5.0], [1.0], [0.5]]),
+                         "y_ref": np.zeros((3, 1))},
+                 signals={"t": Signals(("t",), ("s",)), "x": Signals(("x1",), ("1",)),
+                          "y_ref": Signals(("x1",), ("1",))}, spec={}, status="ok")
+    assert Requirement("x", "x1", 1.0, target=0.0, t_from=1.0 + 1e-9).error(res) == 1.0
+    assert Requirement("x", "x1", 1.0, target=0.0, t_from=1.0 + 2e-9).error(res) == 0.5
+    assert Requirement("x", "x1", 1.0).error(res) == 5.0    # the reference column
+    with pytest.raises(mjdob.ConfigError) as err:
+        Requirement("x", "x1", 1.0, t_from=3.0).error(res)
+    assert str(err.value) == "requirement: no recorded row at t >= 3.0 s"
+    assert Requirement("x", "x1", 0.5, t_from=2.0).words() == \
+        "max |x1 - reference| over t >= 2 s exceeds 0.5"
+    assert Requirement("x", "x1", 0.5, target=20.0).words() == \
+        "max |x1 - 20| over t >= 0 s exceeds 0.5"
+
+
+def test_an_unknown_margin_parameter_is_refused_word_for_word():
+    from mjdob.margin import _check_param
+    sc = mjdob.get_scenario("hvac-paper")
+    with pytest.raises(mjdob.ConfigError) as err:
+        _check_param(sc, "nope")
+    assert str(err.value).startswith("--param: unknown parameter 'nope'; allowed: ")
+    allowed = str(err.value).split("allowed: ")[1].split(", ")
+    assert "C1" in allowed and "R" in allowed and all(" " not in a for a in allowed)
