@@ -433,3 +433,53 @@ def test_an_unknown_margin_parameter_is_refused_word_for_word():
     assert str(err.value).startswith("--param: unknown parameter 'nope'; allowed: ")
     allowed = str(err.value).split("allowed: ")[1].split(", ")
     assert "C1" in allowed and "R" in allowed and all(" " not in a for a in allowed)
+
+
+# ---- the report's words ----------------------------------------------------------------
+def _sweep_dir(tmp_path, random, rows, grid=None):
+    cols = list(rows[0])
+    (tmp_path / "runs.csv").write_text(
+        ",".join(cols) + "\n" + "".join(",".join(str(r[c]) for c in cols) + "\n"
+                                         for r in rows))
+    (tmp_path / "sweep.json").write_text(json.dumps({"spec": {
+        "base": "hvac-paper", "grid": grid if grid is not None else {"d": [1, 2]},
+        "replicates": 2, "random": random}}))
+    return tmp_path
+
+
+ROWS = [{"run": 0, "d": 1, "status": "ok", "failure": "", "e [K]": 1.0},
+        {"run": 1, "d": 1, "status": "failed", "failure": "x", "e [K]": 9.0},
+        {"run": 2, "d": 2, "status": "ok", "failure": "", "e [K]": 3.0},
+        {"run": 3, "d": 2, "status": "ok", "failure": "", "e [K]": 5.0}]
+
+
+def test_the_report_head_word_for_word(tmp_path, monkeypatch):
+    import mjdob.viz.plots_sweep as P
+    monkeypatch.setattr(P, "factor_figure", lambda *a: None)
+    text = sweep.write_report(_sweep_dir(tmp_path, {}, ROWS), alpha=0.5).read_text()
+    lo, hi = sweep.wilson_interval(1, 2)
+    assert text.splitlines()[:8] == [
+        "# Sweep report: hvac-paper", "",
+        "4 runs: 2 design(s) x 2 replicate(s); random factors: none (common random "
+        "numbers across designs).", "",
+        "| design | runs | failed | P(fail) [95 % Wilson] |", "|---|---|---|---|",
+        f"| d = 1 | 2 | 1 | 0.500 [{lo:.3f}, {hi:.3f}] |",
+        "| d = 2 | 2 | 0 | 0.000 [0.000, 0.658] |"]
+    # the failed run's 9.0 is left out of d = 1's statistics; CVaR at alpha 0.5
+    assert "| d = 1 | 1 | 1 | 1 | 1 | 1 |" in text
+    assert "| d = 2 | 4 | 3.1 | 4 | 4.9 | 5 |" in text
+    assert "| design | mean | 5 % | median | 95 % | CVaR 0.5 |" in text
+
+
+def test_the_report_names_the_random_factors(tmp_path, monkeypatch):
+    import mjdob.viz.plots_sweep as P
+    monkeypatch.setattr(P, "factor_figure", lambda *a: None)
+    rnd = {"mismatch.C1": {"dist": "normal", "mean": 0.0, "std": 0.1},
+           "mismatch.R": {"dist": "normal", "mean": 0.0, "std": 0.1}}
+    text = sweep.write_report(_sweep_dir(tmp_path, rnd, ROWS)).read_text()
+    assert "random factors: mismatch.C1, mismatch.R (common" in text
+
+
+def test_a_sweep_without_a_grid_is_one_design_of_all_runs(tmp_path):
+    text = sweep.write_report(_sweep_dir(tmp_path, {}, ROWS, grid={})).read_text()
+    assert "| (all runs) | 4 | 1 | 0.250 [" in text and "## Figures" not in text
