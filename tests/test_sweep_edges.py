@@ -483,3 +483,89 @@ def test_the_report_names_the_random_factors(tmp_path, monkeypatch):
 def test_a_sweep_without_a_grid_is_one_design_of_all_runs(tmp_path):
     text = sweep.write_report(_sweep_dir(tmp_path, {}, ROWS, grid={})).read_text()
     assert "| (all runs) | 4 | 1 | 0.250 [" in text and "## Figures" not in text
+
+
+def test_a_round_that_holds_everywhere_moves_the_bracket_to_its_last_point(monkeypatch):
+    M, req, asked = _bisect(monkeypatch, (-9.0, 0.95))
+    M._edge("SC", "C1", req, 1.0, 0.01, 3)
+    assert asked[0] == list(np.linspace(0.0, 1.0, 4)[1:])     # 1 fails: bracket (2/3, 1)
+    assert asked[1] == list(np.linspace(2 / 3, 1.0, 5)[1:-1])  # all hold
+    assert asked[2] == list(np.linspace(asked[1][-1], 1.0, 5)[1:-1])
+
+
+# ---- the spec's own refusals word for word ----------------------------------------------
+@pytest.mark.parametrize("data, words", [
+    ([1], "sweep: expected a table, got list"),
+    ({"base": "hvac-paper", "colour": 1, "axes": 2},
+     "sweep: unknown field(s) axes, colour; allowed: base, replicates, set, grid, random"),
+    ({"base": ""}, "sweep.base: expected a scenario name or .toml path, got ''"),
+    ({"base": 3}, "sweep.base: expected a scenario name or .toml path, got 3"),
+    ({"base": "hvac-paper", "set": [1]}, "sweep.set: expected a table of key = value, got [1]"),
+    ({"base": "hvac-paper", "grid": 2}, "sweep.grid: expected a table of key = value, got 2"),
+    ({"base": "hvac-paper", "random": "x"},
+     "sweep.random: expected a table of key = value, got 'x'"),
+    ({"base": "hvac-paper", "set": {"b": 1, "a": 1}, "grid": {"a": [1]},
+      "random": {"b": {"dist": "normal", "mean": 0, "std": 1}}},
+     "sweep: a, b set in more than one of set, grid and random"),
+    ({"base": "hvac-paper", "grid": {"a": [1]},
+      "random": {"a": {"dist": "normal", "mean": 0, "std": 1}}},
+     "sweep: a set in more than one of set, grid and random"),
+])
+def test_the_spec_refusals_word_for_word(data, words):
+    with pytest.raises(mjdob.ConfigError) as err:
+        sweep.spec_from_dict(data)
+    assert str(err.value) == words
+
+
+def test_one_replicate_by_default():
+    assert sweep.spec_from_dict({"base": "hvac-paper"}).replicates == 1
+
+
+# ---- the report's sections, figures and edge cases ---------------------------------------
+def test_the_report_metric_section_and_figures_word_for_word(tmp_path, monkeypatch):
+    import mjdob.viz.plots_sweep as P
+    drawn = []
+    monkeypatch.setattr(P, "factor_figure", lambda rows, design, metric, path:
+                        drawn.append(("factors", tuple(design), metric, path.name)))
+    monkeypatch.setattr(P, "map_figure", lambda rows, a, b, path:
+                        drawn.append(("map", a, b, path.name)))
+    rows = [dict(r, q=r["d"] * 10) for r in ROWS]
+    path = sweep.write_report(_sweep_dir(tmp_path, {}, rows, grid={"d": [1, 2], "q": [10, 20]}),
+                              alpha=0.5)
+    text = path.read_text()
+    assert text.endswith("](map.png)\n") and not text.endswith("\n\n")
+    lines = text.splitlines()
+    i = lines.index("## e [K]")
+    assert lines[i - 1:i + 4] == ["", "## e [K]", "",
+                                  "| design | mean | 5 % | median | 95 % | CVaR 0.5 |",
+                                  "|---|---|---|---|---|---|"]
+    assert lines[i + 4].startswith("| d = 1, q = 10 | 1 |")
+    assert lines[-6:] == ["", "## Figures", "", "![P(fail) and e [K] per factor](factors.png)",
+                          "", "![failure map over d and q](map.png)"]
+    assert drawn == [("factors", ("d", "q"), "e [K]", "factors.png"),
+                     ("map", "d", "q", "map.png")]
+
+
+def test_the_report_of_one_run_and_a_wrong_metric(tmp_path, monkeypatch):
+    import mjdob.viz.plots_sweep as P
+    monkeypatch.setattr(P, "factor_figure", lambda *a: None)
+    d = _sweep_dir(tmp_path, {}, ROWS[:1], grid={"d": [1]})
+    assert "![P(fail) and e [K] per factor](factors.png)" in sweep.write_report(d).read_text()
+    with pytest.raises(mjdob.ConfigError) as err:
+        sweep.write_report(d, metric="nope")
+    assert str(err.value) == "--metric: unknown column 'nope'; columns: e [K]"
+
+
+def test_a_report_without_metric_columns_draws_no_figure(tmp_path):
+    rows = [{"run": 0, "d": 1, "status": "ok", "failure": ""}]
+    text = sweep.write_report(_sweep_dir(tmp_path, {}, rows, grid={"d": [1]})).read_text()
+    assert "## Figures" not in text and "| d = 1 | 1 | 0 | 0.000 [" in text
+
+
+def test_summaries_of_no_rows_are_empty(tmp_path):
+    assert sweep.summarize([], ["d"]) == []
+    (tmp_path / "runs.csv").write_text("run,d,status,failure\n")
+    (tmp_path / "sweep.json").write_text(json.dumps({"spec": {
+        "base": "hvac-paper", "grid": {"d": [1]}, "replicates": 1, "random": {}}}))
+    assert sweep.write_report(tmp_path).read_text().startswith(
+        "# Sweep report: hvac-paper\n\n0 runs: 0 design(s) x 1 replicate(s)")
