@@ -569,3 +569,49 @@ def test_summaries_of_no_rows_are_empty(tmp_path):
         "base": "hvac-paper", "grid": {"d": [1]}, "replicates": 1, "random": {}}}))
     assert sweep.write_report(tmp_path).read_text().startswith(
         "# Sweep report: hvac-paper\n\n0 runs: 0 design(s) x 1 replicate(s)")
+
+
+def test_the_default_alpha_is_0_9():
+    v = np.arange(1.0, 21.0)
+    assert sweep.cvar(v) == 19.5                    # the worst 10 % of 20: two values
+    rows = [{"run": i, "status": "ok", "e [K]": x} for i, x in enumerate(v)]
+    assert sweep.summarize(rows, [])[0]["e [K]"]["cvar0.9"] == 19.5
+
+
+def test_the_report_tables_name_multi_factor_designs_and_all_runs(tmp_path, monkeypatch):
+    import mjdob.viz.plots_sweep as P
+    monkeypatch.setattr(P, "factor_figure", lambda *a: None)
+    monkeypatch.setattr(P, "map_figure", lambda *a: None)
+    rows = [dict(r, q=r["d"] * 10) for r in ROWS]
+    text = sweep.write_report(_sweep_dir(tmp_path, {}, rows,
+                                         grid={"d": [1, 2], "q": [10, 20]})).read_text()
+    assert "| d = 1, q = 10 | 2 | 1 | 0.500 [" in text and "CVaR 0.9 |" in text
+    text = sweep.write_report(_sweep_dir(tmp_path, {}, ROWS, grid={})).read_text()
+    assert "| (all runs) | 3 | 1.2 | 3 | 4.8 | 5 |" in text
+
+
+def test_a_base_scenario_file_with_the_set_overrides(tmp_path):
+    from mjdob.scenario import save_toml
+    path = tmp_path / "base.toml"
+    save_toml(mjdob.get_scenario("hvac-paper"), path)
+    spec = sweep.spec_from_dict({"base": str(path), "set": {"horizon": 60.0}})
+    sc = sweep.base_scenario(spec)
+    assert sc.horizon == 60.0 and sc.plant == "hvac"
+
+
+def test_a_run_that_does_not_validate_is_named_word_for_word():
+    spec = sweep.spec_from_dict({"base": "hvac-paper", "grid": {"mismatch.nope": [0.1]}})
+    with pytest.raises(mjdob.ConfigError) as err:
+        sweep.scenarios(spec, sweep.expand(spec))
+    seed = mjdob.get_scenario("hvac-paper").seed
+    assert str(err.value).startswith(f"sweep run 0 (mismatch.nope=0.1, seed={seed}): ")
+
+
+def test_set_values_go_to_toml_whole():
+    assert sweep._toml("a=b=c") == '"a=b=c"'
+
+
+def test_the_sweep_folder_holds_only_parts_sweep_json_and_runs_csv(tmp_path):
+    import os
+    sweep.run_sweep(sweep.spec_from_dict({**SPEC, "replicates": 1}), tmp_path)
+    assert sorted(os.listdir(tmp_path)) == ["parts", "runs.csv", "sweep.json"]
