@@ -549,11 +549,11 @@ def test_the_report_metric_section_and_figures_word_for_word(tmp_path, monkeypat
 def test_the_report_of_one_run_and_a_wrong_metric(tmp_path, monkeypatch):
     import mjdob.viz.plots_sweep as P
     monkeypatch.setattr(P, "factor_figure", lambda *a: None)
-    d = _sweep_dir(tmp_path, {}, ROWS[:1], grid={"d": [1]})
+    d = _sweep_dir(tmp_path, {}, [dict(ROWS[0], **{"f [1]": 2.0})], grid={"d": [1]})
     assert "![P(fail) and e [K] per factor](factors.png)" in sweep.write_report(d).read_text()
     with pytest.raises(mjdob.ConfigError) as err:
         sweep.write_report(d, metric="nope")
-    assert str(err.value) == "--metric: unknown column 'nope'; columns: e [K]"
+    assert str(err.value) == "--metric: unknown column 'nope'; columns: e [K], f [1]"
 
 
 def test_a_report_without_metric_columns_draws_no_figure(tmp_path):
