@@ -138,7 +138,7 @@ for m in $modules; do
   (cd "$repo" && git ls-files -co --exclude-standard -- mjdob tests xml_models scripts pyproject.toml \
      | tar -cf - -T -) | tar -xf - -C "$work"
   if [[ -n "${SKIP[$m]:-}" ]]; then
-    (cd "$work" && sed -i -E "s/^(def (${SKIP[$m]})\(.*\):)$/\1  # pragma: no mutate block/" ${FILES[$m]})
+    (cd "$work" && sed -i -E "s/^(def (${SKIP[$m]})\(.*:)$/\1  # pragma: no mutate block/" ${FILES[$m]})
   fi
   if [[ -n "${NOJIT[$m]:-}" ]]; then
     (cd "$work" && sed -i -E '/^@(numba\.)?njit(\(.*\))?$/d' ${FILES[$m]})
