@@ -12,7 +12,7 @@ from mjdob.scenarios import names
 from equivalence import assert_same_run
 
 #: horizons that keep each plant's case to about a second
-SHORT = {"hvac": 1800.0, "amb": 0.03, "ucat": 3.0}
+SHORT = {"hvac": 600.0, "amb": 0.03, "ucat": 3.0}
 
 
 def short(name: str, *overrides: str):

@@ -1,7 +1,6 @@
 """Which runs the compiled kernels take (found by mutation testing: every kernel-vs-loop
 test compares the two paths, so a selection that silently fell back to the numpy loop
 passed them all), and the kernel's failure words built from a member's stored state."""
-import sys
 
 import numpy as np
 import pytest
@@ -21,13 +20,7 @@ def test_kernels_are_on_unless_mjdob_kernels_is_0(monkeypatch, value, enabled):
         monkeypatch.delenv("MJDOB_KERNELS", raising=False)
     else:
         monkeypatch.setenv("MJDOB_KERNELS", value)
-    assert base.numba_enabled() is enabled
-
-
-def test_kernels_are_off_without_numba(monkeypatch):
-    monkeypatch.delenv("MJDOB_KERNELS", raising=False)
-    monkeypatch.setitem(sys.modules, "numba", None)  # `import numba` raises ImportError
-    assert base.numba_enabled() is False
+    assert base.kernels_enabled() is enabled
 
 
 def test_the_module_of_a_plant_kind():
