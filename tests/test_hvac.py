@@ -66,7 +66,9 @@ def test_upper_input_limit_clips_and_is_counted(short, engine):
     input sits exactly at the upper limit for a while, flagged saturated there and only
     there, and never above; the lower limit 0 holds too."""
     u_max = 800.0 / HOUR
-    sc = short("hvac-paper", 7200.0, f"params.u_max={u_max}",
+    # a 1-s control period (10 physics steps a tick): the clipping is per tick either way,
+    # and the numpy engine's two 2-h runs take a tenth of the time
+    sc = short("hvac-paper", 7200.0, f"params.u_max={u_max}", "dt_control=1.0",
                f'disturbances=[{{kind="constant", channel="w", value={300 / HOUR}}}]')
     res = run(sc, engine=engine)
     assert res.ok
@@ -78,7 +80,7 @@ def test_upper_input_limit_clips_and_is_counted(short, engine):
     assert HVACPlant(HVACParams(u_max=u_max), 0.1).input_high[0] == u_max
     assert HVACPlant(HVACParams(), 0.1).input_high[0] == 5000 / HOUR
     # the same run without the limit asks for more than u_max
-    free = run(short("hvac-paper", 7200.0,
+    free = run(short("hvac-paper", 7200.0, "dt_control=1.0",
                      f'disturbances=[{{kind="constant", channel="w", value={300 / HOUR}}}]'),
                engine=engine)
     assert np.max(free.u) > 1.2 * u_max
