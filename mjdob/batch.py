@@ -123,9 +123,12 @@ def _split(members: list[int], scs: list[Scenario]) -> list[list[int]]:
 def _run_group(scs: list[Scenario], engine: str, tick, max_memory=None) -> list[Result]:
     from .sim import build, finish, kernel_for, run_kernel, run_loop
     parts = []
-    try:
+
+    def build_all():   # into ``parts`` as they come, so the finally closes what was built
         for sc in scs:
             parts.append(build(sc, max_memory))
+    try:
+        build_all()
         modules = {kernel_for(p, sc) if engine == "auto" else None
                    for p, sc in zip(parts, scs)}
         module = modules.pop() if len(modules) == 1 else None
@@ -133,9 +136,8 @@ def _run_group(scs: list[Scenario], engine: str, tick, max_memory=None) -> list[
         if module is not None and results is None:   # not compiled: fresh parts, numpy
             for p in parts:
                 p.plant.close()
-            parts = []
-            for sc in scs:
-                parts.append(build(sc, max_memory))
+            parts.clear()
+            build_all()
         if results is not None:
             tick(sum(sc.n_ticks + 1 for sc in scs))
         elif len(scs) >= MIN_NUMPY_BATCH and _numpy_batchable(parts):

@@ -80,8 +80,7 @@ def _gain(A: np.ndarray, C: np.ndarray, p: np.ndarray) -> np.ndarray:
         # correction; Ackermann alone loses cond(O) u of L, which for a badly scaled
         # plant (HVAC: cond(O) ~ 1e13) is more than the placement check allows.
         a = np.real(np.poly(A))
-        T = np.tril(np.array([[a[i - j] if i >= j else 0.0 for j in range(n)]
-                              for i in range(n)]))
+        T = np.array([[a[i - j] if i >= j else 0.0 for j in range(n)] for i in range(n)])
         M = T @ O
         return L - np.linalg.solve(M, a[1:] + M @ L[:, 0] - coeffs[1:])[:, None]
     # imported here, not at the top: scipy.signal costs ~0.6 s, and only designs with
@@ -144,7 +143,7 @@ def check_placement(what: str, F: np.ndarray, want: np.ndarray, scale: np.ndarra
     its polynomial by more than PLACEMENT_TOL of ``scale``) or misplaced (its polynomial
     is not ``want``). Characteristic polynomials, not eigenvalues, are compared: repeated
     poles are legitimate but their computed eigenvalues scatter by eps^(1/multiplicity)."""
-    kappa = coefficient_condition(F, np.broadcast_to(scale, want.shape), want)
+    kappa = coefficient_condition(F, scale, want)
     if kappa * UNIT_ROUNDOFF > PLACEMENT_TOL:
         raise ConfigError(f"{what} is ill-conditioned (asked {pole_list(asked)}: its "
                           f"polynomial has condition number {kappa:.2g}, above "
