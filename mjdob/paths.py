@@ -1,6 +1,7 @@
 """Where the project's files are, in a checkout and in an installed package alike."""
 from __future__ import annotations
 
+from collections import OrderedDict
 from importlib import resources
 from pathlib import Path
 
@@ -22,17 +23,23 @@ def model_path(*parts: str) -> Path:
 
 
 #: compiled MjModels by key, shared read-only by every plant built with the same
-#: configuration (parsing and compiling dominated building a batch of hundreds of plants)
-_MODELS: dict = {}
+#: configuration (parsing and compiling dominated building a batch of hundreds of plants);
+#: least recently used first, so a sweep over more configurations than fit keeps the
+#: ones it is using
+_MODELS: OrderedDict = OrderedDict()
 _MAX_MODELS = 256
 
 
 def shared_model(key, make):
     """The MjModel that ``make()`` builds, built once per ``key`` and shared: callers must
-    not change it (everything a plant sets on its model belongs in ``key``)."""
+    not change it (everything a plant sets on its model belongs in ``key``). Past
+    ``_MAX_MODELS`` keys the least recently used one is dropped."""
     model = _MODELS.get(key)
     if model is None:
-        if len(_MODELS) >= _MAX_MODELS:
-            _MODELS.pop(next(iter(_MODELS)))
-        model = _MODELS[key] = make()
+        model = make()
+        _MODELS[key] = model
+        while len(_MODELS) > _MAX_MODELS:
+            _MODELS.popitem(last=False)
+    else:
+        _MODELS.move_to_end(key)
     return model

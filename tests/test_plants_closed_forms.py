@@ -15,6 +15,7 @@
 """
 import math
 import re
+from collections import OrderedDict
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -343,7 +344,7 @@ def test_the_compiled_amb_model_carries_the_true_parameters(monkeypatch):
     """Built twice: by ``_configure`` directly and by a plant, with an empty shared-model
     cache (an earlier build of the same key would hide the one under test)."""
     from mjdob import paths
-    monkeypatch.setattr(paths, "_MODELS", {})
+    monkeypatch.setattr(paths, "_MODELS", OrderedDict())
     p = replace(AP, m=2.37, unbalance_mass=0.031, unbalance_radius=0.038, clearance=1.7e-4)
     path = str(model_path("amb", "amb.xml"))
     z = mujoco.MjSpec.from_file(path).body("unbalance").pos[2]
@@ -513,7 +514,7 @@ def test_ucat_nominal_disturbance_rotates_the_wrench_into_the_body():
 
 def test_a_ucat_model_built_for_new_parameters_carries_them(monkeypatch):
     from mjdob import paths
-    monkeypatch.setattr(paths, "_MODELS", {})      # a cached model would hide the build
+    monkeypatch.setattr(paths, "_MODELS", OrderedDict())      # a cached model would hide the build
     p = replace(UP, m=18.5, Iz=0.52)
     for m in (ucat._load_model(str(model_path("ucat", "scene.xml")), p, 0.0025),
               ucat.UCATPlant(p, 0.0025).model):

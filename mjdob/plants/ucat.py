@@ -226,20 +226,39 @@ class UCATModel(NominalModel):
 
 
 def _load_model(path: str, p: UCATParams, dt: float):
-    """The MJCF hull with the true rigid-body mass and yaw inertia and the physics step."""
+    """The MJCF hull with the true rigid-body mass and yaw inertia and the physics step:
+    a copy of the configuration's one compiled model (:func:`_compile_headless`, shared),
+    with its own m and Iz."""
+    import copy
+
     import mujoco
-    m = mujoco.MjModel.from_xml_path(path)
+    from ..paths import shared_model
+    m = copy.copy(shared_model((path, dt), lambda: _compile_headless(path, dt)))
+    body = m.body("hull").id
+    m.body_mass[body] = p.m
+    m.body_inertia[body, 2] = p.Iz
+    # MuJoCo caches inertia-derived constants (e.g. dof_M0) at compile time: recompute
+    mujoco.mj_setConst(m, mujoco.MjData(m))
+    return m
+
+
+def _compile_headless(path: str, dt: float):
+    """The MJCF compiled without its textures (the scene's skybox and floor are 5 MB a
+    model, and 29 ms of the compile's 30; no simulation reads them: the viewers load the
+    full scene themselves), Euler at step ``dt``."""
+    import mujoco
+    spec = mujoco.MjSpec.from_file(path)
+    for mat in spec.materials:
+        mat.textures = [""] * len(mat.textures)
+    for tex in list(spec.textures):
+        spec.delete(tex)
+    m = spec.compile()
     if m.opt.density != 0 or m.opt.viscosity != 0:
         # its drag would double the damping and it has no added-mass acceleration term
         raise ConfigError(f"ucat MJCF {path}: MuJoCo's fluid model must stay off "
                           "(option density = viscosity = 0)")
     m.opt.timestep = dt
     m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
-    body = m.body("hull").id
-    m.body_mass[body] = p.m
-    m.body_inertia[body, 2] = p.Iz
-    # MuJoCo caches inertia-derived constants (e.g. dof_M0) at compile time: recompute
-    mujoco.mj_setConst(m, mujoco.MjData(m))
     return m
 
 
