@@ -65,7 +65,7 @@ def test_a_run_on_a_mujoco_the_kernels_cannot_drive_takes_the_numpy_loop(monkeyp
     from mjdob.kernels import jitcache
     forward = _address_of("mj_forward")
     monkeypatch.setattr(base, "_MJ_STEP", None)
-    monkeypatch.setattr(base, "_find_mj_step", lambda: forward)
+    monkeypatch.setattr(base, "_find_mj_step", lambda: (base._LIB, forward))
     monkeypatch.setattr(jitcache, "_TOLD", set())
     sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"), ["horizon=0.2"])
     res = mjdob.run(sc)

@@ -22,10 +22,12 @@ event at tick k adds 1 to ``event[b, rec.next_row[k]]``. The driver fills d and 
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import glob
 import os
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -77,6 +79,7 @@ class Recording:
 
 
 _MJ_STEP = None
+_LIB = None   # the loaded libmujoco (ctypes), found with mj_step
 
 
 def _library_names(version: str) -> tuple[list[str], list[str]]:
@@ -101,22 +104,23 @@ def mj_step_address() -> int:
     folder of the ``mujoco`` package; a file whose ``mj_versionString`` is not the
     bindings' version is skipped (a call into another version's mj_step would crash).
     Raises :class:`~.jitcache.KernelUnavailable` naming what was tried."""
-    global _MJ_STEP
+    global _MJ_STEP, _LIB
     if _MJ_STEP is None:
-        address = _find_mj_step()
+        lib, address = _find_mj_step()
         from . import bindings
         bindings.check(address)   # the kernels' use of the bindings holds for this release
-        _MJ_STEP = address
+        _MJ_STEP, _LIB = address, lib
     return _MJ_STEP
 
 
-def _find_mj_step() -> int:
+def _find_mj_step() -> tuple:
     import mujoco
 
     from .jitcache import KernelUnavailable
     version = mujoco.mj_versionString()
     try:
-        return _address(ctypes.CDLL(None), version)
+        lib = ctypes.CDLL(None)
+        return lib, _address(lib, version)
     except (OSError, TypeError, AttributeError):   # not global (or Windows: no CDLL(None))
         pass
     extension = getattr(getattr(mujoco, "_functions", None), "__file__", mujoco.__file__)
@@ -132,7 +136,8 @@ def _find_mj_step() -> int:
             if not os.path.isfile(path):
                 continue
             try:
-                return _address(ctypes.CDLL(path), version)
+                lib = ctypes.CDLL(path)
+                return lib, _address(lib, version)
             except (OSError, AttributeError) as err:
                 tried.append(f"{path} ({one_line(str(err))})")
     looked = ", ".join(tried) if tried else (f"{' / '.join(exact + patterns)} in "
@@ -148,6 +153,49 @@ def _address(lib, version: str) -> int:
     if found != version:
         raise AttributeError(f"MuJoCo {found}")
     return ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+
+
+_TIMER_LOCK = threading.Lock()
+_TIMER_USERS = 0
+_TIMER_SAVED = None
+
+
+@contextlib.contextmanager
+def timer_off():
+    """MuJoCo's stage timer off while compiled kernels step, restored afterwards.
+
+    ``import mujoco`` sets the C global ``mjcb_time`` (the bindings' clock), so every
+    ``mj_step`` reads the clock around each of its stages for ``MjData.timer``; nothing in
+    mjdob reads those timers. ``mujoco.get_mjcb_time()`` reports None and
+    ``set_mjcb_time(None)`` leaves the C global set (mujoco 4.2), so the global is cleared
+    through ctypes. Measured on U-CAT (scripts/bench.py): C ``mj_step`` 2.3 us with the
+    timer, 1.2 us without. Nested and concurrent uses (member threads, a threaded Dask
+    worker) share one count: the first clears, the last restores."""
+    global _TIMER_USERS, _TIMER_SAVED
+    from .jitcache import KernelUnavailable
+    try:
+        mj_step_address()
+    except KernelUnavailable:   # no MuJoCo library to call: nothing steps it from here
+        yield
+        return
+    cb = ctypes.c_void_p.in_dll(_LIB, "mjcb_time")
+    with _TIMER_LOCK:
+        if _TIMER_USERS == 0:
+            _TIMER_SAVED, cb.value = cb.value, None
+        _TIMER_USERS += 1
+    try:
+        yield
+    finally:
+        with _TIMER_LOCK:
+            _TIMER_USERS -= 1
+            if _TIMER_USERS == 0:
+                cb.value = _TIMER_SAVED
+
+
+def mjcb_time() -> int | None:
+    """The C global ``mjcb_time`` as an address (None when unset): what tests check."""
+    mj_step_address()
+    return ctypes.c_void_p.in_dll(_LIB, "mjcb_time").value
 
 
 def _make_call2():

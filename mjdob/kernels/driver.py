@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..results import Result, versions
-from .base import OK, Recording
+from .base import OK, Recording, timer_off
 
 #: bytes of disturbance block per chunk, all members together
 CHUNK_BYTES = 32 * 2**20
@@ -41,7 +41,8 @@ def run_group(module, parts: list, scenarios: list, every: int = 1, progress=Non
             k1 = min(n_ticks, k0 + chunk)
             D = np.stack([pt.disturbances.block(k0 * sub, (k1 - k0) * sub) for pt in parts])
             N = np.stack([_noise_block(pt, std, k1 - k0) for pt, std in zip(parts, stds)])
-            group.run(k0, k1, D, N, rec)
+            with timer_off():   # MuJoCo's stage timer: ~1 us of a 1.2-us mj_step
+                group.run(k0, k1, D, N, rec)
             _fill_d(rec, parts, D, k0, k1, sub, sc0.dt_control)
             if progress is not None:
                 progress(k1, n_ticks)
