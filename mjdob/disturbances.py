@@ -406,9 +406,15 @@ class Current:
 def _ou_recursion(white: np.ndarray, a: float, b: float) -> np.ndarray:
     """``out[0] = white[0]`` (the stationary start), ``out[k] = a out[k-1] + b white[k]``.
 
-    scipy's lfilter runs the same recursion in C with the same two products and one sum
-    per step (the same bits as the Python loop, 300x faster for a 30,000-step run)."""
-    from scipy.signal import lfilter  # only when an OU term exists: scipy.signal is slow
+    Compiled (:mod:`mjdob.kernels.filters`); where numba cannot run, scipy's lfilter does
+    the same recursion with the same two products and one sum per step (the same bits)."""
+    from .kernels.jitcache import KernelUnavailable
+    try:
+        from .kernels.filters import first_order
+        return first_order(white, a, b)
+    except (ImportError, KernelUnavailable):
+        pass
+    from scipy.signal import lfilter  # scipy.signal is slow to import (0.9 s)
     out = np.empty_like(white)
     out[0] = white[0]
     if len(white) > 1:

@@ -33,6 +33,8 @@ import threading
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import one_line
 
 #: per kernel module: the plant's name in notices, the first compile's seconds (CPU time
@@ -40,7 +42,8 @@ from ..errors import one_line
 #: up) and how many times slower the numpy loop runs the paper scenario (0.04 against
 #: 1.1 s of CPU for 20 s of U-CAT, 0.17 against 1.5 s for 0.5 s of AMB, 0.19 against
 #: 139 s for the 24 h of HVAC)
-KERNELS = {"ucat": ("U-CAT", 15, 30), "amb": ("AMB", 15, 10), "hvac": ("HVAC", 5, 700)}
+KERNELS = {"ucat": ("U-CAT", 15, 30), "amb": ("AMB", 15, 10), "hvac": ("HVAC", 5, 700),
+           "filters": ("OU noise filter", 2, 1)}
 #: a first dispatch still running after this long is compiling (a cache load of the
 #: largest kernel takes 0.2 s of CPU, 1 s on a busy machine); only then the notice shows
 NOTICE_AFTER = 2.0
@@ -160,16 +163,40 @@ def unavailable(kernel: str, err: BaseException | str) -> None:
              f"loop, about {slower}x slower for {label}")
 
 
+#: (function, argument kinds) already compiled or loaded: numba.typeof of a kernel's 60
+#: arguments costs 2 ms a call, a fifth of a 20-s U-CAT run's fixed cost
+_READY: set = set()
+
+
+def _kinds(args: tuple) -> tuple:
+    """What numba's typing of ``args`` depends on, cheaply: an array's dtype, rank,
+    layout and writeability; a scalar's type (an int's also whether it fits in int64)."""
+    out = []
+    for a in args:
+        if isinstance(a, np.ndarray):
+            layout = "C" if a.flags.c_contiguous else "F" if a.flags.f_contiguous else "A"
+            out.append((a.dtype.str, a.ndim, layout, a.flags.writeable, a.flags.aligned))
+        elif isinstance(a, int) and not isinstance(a, bool):
+            out.append((int, -2**63 <= a < 2**63))
+        else:
+            out.append(type(a) if not hasattr(a, "dtype") else (type(a), str(a.dtype)))
+    return tuple(out)
+
+
 def compiled(fn, args: tuple, kernel: str) -> None:
     """Compile ``fn`` (a :func:`jit` function) for ``args``, or load it from the cache,
     before it is called with them; say so first when that takes long (a compile, not a
     cache load). Raises :class:`KernelUnavailable` when numba cannot compile it."""
+    key = (fn, _kinds(args))
+    if key in _READY:
+        return
     import numba
     try:
         sig = tuple(numba.typeof(a) for a in args)   # the types a call dispatches on
     except Exception as err:   # an argument numba cannot type: a bug
         raise KernelUnavailable(f"{kernel} kernel: {why(err)}") from err
     if not hasattr(fn, "overloads") or sig in fn.overloads:   # NUMBA_DISABLE_JIT, or done
+        _READY.add(key)
         return
     label, seconds, _ = KERNELS.get(kernel, (kernel, 30, 0))
     if cache_choice()[0]:
@@ -187,3 +214,4 @@ def compiled(fn, args: tuple, kernel: str) -> None:
         raise KernelUnavailable(f"compiling the {label} kernel failed: {why(err)}") from err
     finally:
         timer.cancel()
+    _READY.add(key)
