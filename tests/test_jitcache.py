@@ -220,3 +220,21 @@ class _NoGlobals:
         if name is None:
             raise OSError("no global mj_step here")
         return self.cdll(name, *a, **k)
+
+
+def test_compiled_remembers_kinds_and_compiles_for_new_ones():
+    """``compiled`` skips typing for argument kinds it has seen (cheap), and still
+    compiles for a new dtype, rank, layout or writeability."""
+    import numba
+    fn = numba.njit(lambda a: a.sum())
+    c = np.zeros(4)
+    jitcache.compiled(fn, (c,), "filters")
+    assert len(fn.overloads) == 1
+    jitcache.compiled(fn, (np.ones(4),), "filters")            # the same kinds: nothing
+    assert len(fn.overloads) == 1
+    readonly = np.zeros(4)
+    readonly.flags.writeable = False
+    for other in (np.zeros(4, np.float32), np.zeros((2, 2)), np.zeros(8)[::2], readonly):
+        before = len(fn.overloads)
+        jitcache.compiled(fn, (other,), "filters")
+        assert len(fn.overloads) == before + 1, other
