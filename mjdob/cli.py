@@ -332,7 +332,8 @@ def cmd_sweep(args) -> int:
     if args.cluster is not None and args.jobs is not None:
         raise ConfigError("--jobs: not with --cluster (the cluster's workers are the "
                           "processes)")
-    path = run_sweep(spec, args.out, jobs=_check_jobs(args.jobs), resume=args.resume,
+    jobs = None if args.jobs is None else _check_jobs(args.jobs)   # None: auto_jobs
+    path = run_sweep(spec, args.out, jobs=jobs, resume=args.resume,
                      progress=None if args.quiet else ProgressLine("sweep"),
                      cluster=args.cluster, keep_results=args.keep_results,
                      log=None if args.quiet else _note)
@@ -677,7 +678,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      "factors (TOML spec); writes runs.csv and sweep.json")
     s.add_argument("spec", help="sweep spec (.toml): base, replicates, [set], [grid], [random]")
     s.add_argument("--out", required=True, help="output folder")
-    s.add_argument("--jobs", type=int, help="processes (default: one per core)")
+    s.add_argument("--jobs", type=int, help="processes (default: 1 when the runs take "
+                   "compiled kernels, which then use a thread per core; else one per core)")
     s.add_argument("--resume", action="store_true", help="continue a stopped sweep in --out")
     s.add_argument("--quiet", action="store_true", help="no progress output")
     s.add_argument("--cluster", metavar="ADDRESS|local:N",

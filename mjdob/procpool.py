@@ -12,17 +12,50 @@ into SystemExit, so that a save in progress removes its temporary files.
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import threading
 from typing import Callable, Iterable, Iterator
 
+from .kernels.base import THREADS_ENV
+
 
 def spawn_pool(jobs: int):
-    """A ProcessPoolExecutor of ``jobs`` spawned workers set up as the module says."""
+    """A ProcessPoolExecutor of ``jobs`` spawned workers set up as the module says, each
+    with ``cores // jobs`` kernel threads (one per core in all: a kernel thread per core
+    in every worker oversubscribed the cores, and --jobs 2 ran slower than --jobs 1)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
+
+    from .kernels.base import cores
     return ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=worker_init)
+                               initializer=worker_init,
+                               initargs=(max(1, cores() // jobs),))
+
+
+def auto_jobs(scenarios, sample: int = 16) -> int:
+    """Processes for a sweep whose ``--jobs`` is not given: 1 when its runs take compiled
+    kernels (that process runs a kernel thread per core over each chunk's members), else
+    one per core (the generic loop is Python, one core a process).
+
+    Measured (scripts/bench.py sweep, 64 20-s U-CAT runs on 2 cores): one process 27
+    runs/s, two 9 runs/s, whose start (spawn, imports, kernel cache loads) outweighs the
+    work. Up to ``sample`` runs, spread over the sweep, are built to see which loop takes
+    them."""
+    from .kernels.base import cores
+    from .sim import build, kernel_for
+    scenarios = list(scenarios)
+    if not scenarios or cores() == 1:
+        return 1
+    step = max(1, len(scenarios) // sample)
+    for sc in scenarios[::step][:sample]:
+        parts = build(sc)
+        try:
+            if kernel_for(parts, sc) is None:
+                return cores()
+        finally:
+            parts.plant.close()
+    return 1
 
 
 def spawn_map(pool, fn: Callable, *iterables: Iterable) -> Iterator:
@@ -34,9 +67,12 @@ def spawn_map(pool, fn: Callable, *iterables: Iterable) -> Iterator:
         return pool.map(fn, *iterables)
 
 
-def worker_init() -> None:
+def worker_init(threads: int = 0) -> None:
+    """SIGINT ignored, SIGTERM as SystemExit; ``threads`` (> 0) kernel threads."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _raise_exit)
+    if threads > 0:
+        os.environ[THREADS_ENV] = str(threads)
 
 
 def _raise_exit(signum, frame):

@@ -217,7 +217,7 @@ def _toml(value: Any) -> str:
 
 
 # ---- running -----------------------------------------------------------------------------
-def run_sweep(spec: SweepSpec, out: str | Path, jobs: int = 1, resume: bool = False,
+def run_sweep(spec: SweepSpec, out: str | Path, jobs: int | None = 1, resume: bool = False,
               progress: Callable[[int, int], None] | None = None, *,
               cluster: str | None = None, keep_results: bool = False,
               log: Callable[[str], None] | None = None) -> Path:
@@ -226,13 +226,17 @@ def run_sweep(spec: SweepSpec, out: str | Path, jobs: int = 1, resume: bool = Fa
     ``cluster``: a Dask scheduler address or ``local:N`` instead of ``jobs`` processes
     (:mod:`mjdob.cluster`, which reports through ``log``); ``keep_results``: also write
     every run's result folder to ``out/results/run_NNNNNNN`` (on a cluster, written by
-    the workers: ``out`` must be shared storage)."""
+    the workers: ``out`` must be shared storage). ``jobs=None``: the faster choice for
+    these runs (:func:`mjdob.procpool.auto_jobs`)."""
     if cluster is not None:
         from .cluster import check
         cluster = check(cluster)  # a bad --cluster or no Dask: one line, before any work
     out = Path(out)
     plans = expand(spec)
     scs = scenarios(spec, plans)
+    if jobs is None:
+        from .procpool import auto_jobs
+        jobs = 1 if cluster is not None else auto_jobs(scs)
     _prepare(out, spec, plans, resume)
     parts = out / "parts"
     keep = str((out / "results").resolve()) if keep_results else None

@@ -20,9 +20,11 @@ from pathlib import Path
 import numpy as np
 
 TARGETS = {
-    "ucat_single": 6.0, "ucat_batch": 1.5, "amb_single": 3.0, "amb_batch": 2.0,
+    # issue 24: CPU time (every thread, the build included) over C mj_step's per step
+    "ucat_single": 1.5, "amb_single": 1.5, "ucat_masses": 1.5, "ucat_shared": 1.5,
+    "ucat_masses_rss_gib": 1.5, "ucat_perturbed": 1.3, "user_observer": 1.3,
     "hvac_single": 2.0, "hvac_batch_us": 0.2, "import_s": 0.3, "reproduce_s": 30.0,
-    "hvac_save_s": 0.5, "hvac_save_mb": 5.0,
+    "hvac_save_s": 0.5, "hvac_save_mb": 5.0, "jobs_default": 0.95, "warm_start_s": 1.5,
 }
 
 
@@ -32,80 +34,185 @@ def timed(fn) -> float:
     return time.perf_counter() - t0
 
 
+def cpu_timed(fn) -> float:
+    """CPU time of every thread of this process (the kernels' member threads too)."""
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
+
+
 def stats(values: list[float]) -> tuple[float, float]:
     return min(values), statistics.median(values)
 
 
-def line(label: str, values: list[float], unit: str, target: str | None = None) -> None:
+def line(label: str, values: list[float], unit: str, target: str | None = None,
+         at_least: bool = False) -> None:
     lo, med = stats(values)
     goal = ""
     if target is not None:
-        ok = "ok" if lo <= TARGETS[target] else "MISSED"
-        goal = f"   target <= {TARGETS[target]:g} ({ok} at min)"
-    print(f"  {label:48s} min {lo:9.3f}  median {med:9.3f} {unit}{goal}")
+        best = max(values) if at_least else lo
+        ok = "ok" if (best >= TARGETS[target] if at_least else best <= TARGETS[target]) \
+            else "MISSED"
+        goal = f"   target {'>=' if at_least else '<='} {TARGETS[target]:g} ({ok} at " \
+               f"{'max' if at_least else 'min'})"
+    print(f"  {label:58s} min {lo:9.3f}  median {med:9.3f} {unit}{goal}", flush=True)
 
 
-def raw_mj_step_us(model, n: int = 20000) -> float:
-    """One raw mj_step from a Python loop on ``model``, us (best of 3)."""
+def c_mj_step_us(model, n: int = 100000) -> float:
+    """The limit: one ``mujoco.mj_step(m, d, nstep=n)`` call (C, no Python per step) with
+    MuJoCo's stage timer off as the kernels run it, CPU us per step (best of 3)."""
     import mujoco
+
+    from mjdob.kernels import base
     data = mujoco.MjData(model)
     best = np.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        for _ in range(n):
-            mujoco.mj_step(model, data)
-        best = min(best, (time.perf_counter() - t0) / n)
+    with base.timer_off():
+        for _ in range(3):
+            mujoco.mj_resetData(model, data)
+            best = min(best, cpu_timed(lambda: mujoco.mj_step(model, data, nstep=n)) / n)
     return 1e6 * best
 
 
-def _members(name: str, horizon: float, B: int) -> list:
-    """B members of scenario ``name``: different seeds and a +-10 % spread of the
-    mismatch of its first float parameter."""
+def _members(name: str, horizon: float, B: int, sets=()) -> list:
+    """B members of scenario ``name``: different seeds and 256 distinct true masses (a
+    +-10 % spread of the mismatch of its first float parameter, U-CAT's and AMB's m)."""
     import dataclasses
 
     import mjdob
-    sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={horizon}"])
+    sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={horizon}", *sets])
     par = next(f.name for f in dataclasses.fields(sc.params)
                if isinstance(getattr(sc.params, f.name), float))
     return [mjdob.apply_overrides(sc, [f"seed={i}", f"mismatch.{par}={0.2 * i / B - 0.1}"])
             for i in range(B)]
 
 
-def bench_mujoco(name: str, model_of, single_h: float, batch_h: float, B: int,
+#: the perturbed batch of issue 24: a 10-ms sensor delay, an actuator rate limit and a
+#: ramp of the sway added mass a22
+PERTURBED = ["sensor.delay=0.01", "actuator.rate=[1e4, 1e4, 1e3]", "drift.0.param=a22",
+             "drift.0.shape=ramp", "drift.0.start=2.0", "drift.0.duration=5.0",
+             "drift.0.amount=0.2"]
+
+
+def _per_step(fn, scenarios, limit_us: float) -> float:
+    """CPU time of ``fn()`` over the scenarios' physics steps, over the limit's."""
+    steps = sum(sc.n_ticks * sc.substeps for sc in scenarios)
+    return 1e6 * cpu_timed(fn) / steps / limit_us
+
+
+def bench_mujoco(name: str, model_of, single_h: float, B: int, batch_h: float,
                  repeat: int, key: str) -> None:
-    """Closed-loop cost per scenario-physics-step over raw mj_step on the same model."""
+    """A single run and a batch of members with distinct masses, CPU time (the build
+    included) per physics step over C mj_step on the same model, measured side by side."""
     import mjdob
     sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={single_h}"])
-    mjdob.run(mjdob.apply_overrides(sc, [f"horizon={4 * sc.dt_control}"]))  # compile
-    steps = sc.n_ticks * sc.substeps
-    single, generic, batch, raw = [], [], [], []
     members = _members(name, batch_h, B)
-    b_steps = B * members[0].n_ticks * members[0].substeps
+    shared = [mjdob.apply_overrides(members[0], [f"seed={i}"]) for i in range(B)]
+    mjdob.run(mjdob.apply_overrides(sc, [f"horizon={4 * sc.dt_control}"]))  # compile
+    mjdob.run_batch(members[:16])
+    limit, single, batch, same = [], [], [], []
     for _ in range(repeat):
-        r = raw_mj_step_us(model_of(sc))
-        raw.append(r)
-        single.append(1e6 * timed(lambda: mjdob.run(sc)) / steps / r)
-        batch.append(1e6 * timed(lambda: mjdob.run_batch(members)) / b_steps / r)
-    g_sc = mjdob.apply_overrides(sc, [f"horizon={single_h / 4}"])
-    g_steps = g_sc.n_ticks * g_sc.substeps
-    generic = [1e6 * timed(lambda: mjdob.run(g_sc, engine="numpy")) / g_steps / raw[0]]
+        r = c_mj_step_us(model_of(sc))
+        limit.append(r)
+        single.append(_per_step(lambda: mjdob.run(sc), [sc], r))
+        batch.append(_per_step(lambda: mjdob.run_batch(members, metrics_only=True),
+                               members, r))
+        same.append(_per_step(lambda: mjdob.run_batch(shared, metrics_only=True), shared, r))
     print(f"{name}: dt_control {sc.dt_control} s, {sc.substeps} physics steps per tick")
-    line("raw mj_step (Python loop), us", raw, "us")
-    line(f"single run / raw mj_step ({steps} steps)", single, "x", f"{key}_single")
-    line(f"batch B={B} per member-step / raw mj_step", batch, "x", f"{key}_batch")
-    line("generic numpy loop / raw mj_step (reference)", generic, "x")
+    line("the limit: C mj_step(m, d, nstep), timer off, us/step", limit, "us")
+    line(f"single {single_h:g}-s run / limit", single, "x", f"{key}_single")
+    line(f"B={B} of {batch_h:g} s, {B} distinct masses, per member-step / limit", batch,
+         "x", f"{key}_masses" if f"{key}_masses" in TARGETS else None)
+    line(f"B={B} of {batch_h:g} s, one shared model, per member-step / limit", same, "x",
+         f"{key}_shared" if f"{key}_shared" in TARGETS else None)
 
 
 def bench_ucat(repeat: int) -> None:
     from mjdob.plants.ucat import UCATPlant
     bench_mujoco("ucat-paper", lambda sc: UCATPlant(sc.params, sc.dt_physics).model,
-                 60.0, 10.0, 256, repeat, "ucat")
+                 20.0, 256, 15.0, repeat, "ucat")
 
 
 def bench_amb(repeat: int) -> None:
     from mjdob.plants.amb import load_model
     bench_mujoco("amb-paper", lambda sc: load_model(sc.true_params(), sc.dt_physics),
-                 2.0, 0.05, 256, repeat, "amb")
+                 2.0, 64, 0.2, repeat, "amb")
+
+
+_RSS_CODE = """
+import resource, sys, mjdob
+sys.path.insert(0, {scripts!r})
+from bench import _members
+mjdob.run_batch(_members("ucat-paper", 15.0, {B}), metrics_only=True)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20)
+"""
+
+
+def bench_memory(repeat: int) -> None:
+    """Peak RSS of a fresh process that runs U-CAT B = 1024 members with distinct masses
+    (Linux: ru_maxrss in KiB)."""
+    code = _RSS_CODE.format(scripts=str(Path(__file__).parent), B=1024)
+    vals = [float(subprocess.run([sys.executable, "-c", code], check=True,
+                                 capture_output=True, text=True).stdout.split()[-1])
+            for _ in range(repeat)]
+    print("ucat-paper, B = 1024 of 15 s, 1024 distinct masses, metrics only")
+    line("peak RSS of the process, GiB", vals, "GiB", "ucat_masses_rss_gib")
+
+
+def bench_perturbed(repeat: int) -> None:
+    """The same 64 U-CAT members of 5 s with and without a sensor delay of 10 ms, an
+    actuator rate limit and an a22 drift ramp; CPU time per member-step over the limit."""
+    import mjdob
+    from mjdob.plants.ucat import UCATPlant
+    plain = _members("ucat-paper", 5.0, 64)
+    perturbed = _members("ucat-paper", 5.0, 64, PERTURBED)
+    mjdob.run_batch(perturbed[:2])
+    engines = sorted({r.engine for r in mjdob.run_batch(perturbed[:2])})
+    a, b, limit = [], [], []
+    for _ in range(repeat):
+        r = c_mj_step_us(UCATPlant(plain[0].params, plain[0].dt_physics).model)
+        limit.append(r)
+        a.append(_per_step(lambda: mjdob.run_batch(plain, metrics_only=True), plain, r))
+        b.append(_per_step(lambda: mjdob.run_batch(perturbed, metrics_only=True),
+                           perturbed, r))
+    print(f"ucat-paper, 64 members of 5 s; perturbed runs on engine {', '.join(engines)}")
+    line("unperturbed per member-step / limit", a, "x")
+    line("perturbed (delay, rate, drift) per member-step / limit", b, "x")
+    line("  perturbed / unperturbed", [y / x for x, y in zip(a, b)], "x", "ucat_perturbed")
+
+
+def bench_user(repeat: int) -> None:
+    """scripts/custom_observer.py's observer (registered from the script) against the
+    paper's BDO on the same 10-s U-CAT run, CPU time of each."""
+    import importlib.util
+
+    import mjdob
+    path = Path(__file__).parent / "custom_observer.py"
+    spec = importlib.util.spec_from_file_location("custom_observer", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)   # registers its observer
+    base = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"), ["horizon=10"])
+    user = mjdob.apply_overrides(base, [f"observer.type={mod.NAME}",
+                                        f"observer.poles=[{mod.POLE}]", "observer.order=1"])
+    engine = mjdob.run(user).engine
+    bdo, own = [], []
+    for _ in range(repeat):
+        bdo.append(cpu_timed(lambda: mjdob.run(base)))
+        own.append(cpu_timed(lambda: mjdob.run(user)))
+    print(f"ucat-paper 10 s: a user-registered observer (engine {engine}) vs the BDO")
+    line("user observer / built-in BDO, CPU time", [o / b for o, b in zip(own, bdo)], "x",
+         "user_observer")
+
+
+_WARM_CODE = ("import mjdob; mjdob.run(mjdob.apply_overrides(mjdob.get_scenario("
+              "'ucat-paper'), ['horizon=0.1']))")
+
+
+def bench_warm(repeat: int) -> None:
+    """A fresh process with a warm kernel cache to the end of a 0.1-s U-CAT run, wall."""
+    subprocess.run([sys.executable, "-c", _WARM_CODE], check=True)   # warm the cache
+    vals = [_subprocess_s([sys.executable, "-c", _WARM_CODE]) for _ in range(repeat)]
+    print("fresh process, warm cache: import, build, a 0.1-s U-CAT run")
+    line("wall time, s", vals, "s", "warm_start_s")
 
 
 def _hvac_continuous_loop(sc):
@@ -289,10 +396,20 @@ def bench_sweep(repeat: int) -> None:
     line("running cluster / serial, wall (20-s runs)",
          [c / s for c, s in zip(walls[20.0, "running LocalCluster(2)"],
                                 walls[20.0, "serial"])], "x")
+    from mjdob.procpool import auto_jobs
+    jobs = auto_jobs(sweep.scenarios(spec(20.0), sweep.expand(spec(20.0))))
+    default = "serial" if jobs == 1 else f"--jobs {jobs}"
+    if default in backends:
+        best = [min(walls[20.0, "serial"][i], walls[20.0, "--jobs 2"][i])
+                for i in range(repeat)]
+        line(f"--jobs default ({default}) / best of serial, --jobs 2, runs/s",
+             [b / d for b, d in zip(best, walls[20.0, default])], "x", "jobs_default",
+             at_least=True)
 
 
-SECTIONS = {"import": bench_import, "hvac": bench_hvac, "ucat": bench_ucat,
-            "amb": bench_amb, "reproduce": bench_reproduce, "sensors": bench_sensors,
+SECTIONS = {"import": bench_import, "warm": bench_warm, "hvac": bench_hvac,
+            "ucat": bench_ucat, "amb": bench_amb, "memory": bench_memory,
+            "perturbed": bench_perturbed, "user": bench_user, "reproduce": bench_reproduce, "sensors": bench_sensors,
             "sweep": bench_sweep}
 
 

@@ -262,9 +262,32 @@ def call2():
     return _CALL2
 
 
+#: kernel threads of this process (set in each ``--jobs`` worker: cores // jobs)
+THREADS_ENV = "MJDOB_KERNEL_THREADS"
+
+
+def cores() -> int:
+    """The cores this process may run on (its CPU affinity where the OS tells it)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
 def threads() -> int:
-    """Worker threads for member-parallel kernels: one per core."""
-    return max(1, os.cpu_count() or 1)
+    """Threads for member-parallel kernels: ``MJDOB_KERNEL_THREADS`` if set (a whole
+    number >= 1), else one per core."""
+    value = os.environ.get(THREADS_ENV, "").strip()
+    if value:
+        try:
+            n = int(value)
+        except ValueError:
+            n = 0
+        if n < 1:
+            from ..errors import ConfigError
+            raise ConfigError(f"{THREADS_ENV}: expected a whole number >= 1, got {value!r}")
+        return n
+    return cores()
 
 
 _POOL: ThreadPoolExecutor | None = None
