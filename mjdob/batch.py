@@ -26,6 +26,9 @@ from .scenario import Scenario
 
 #: record arrays of one kernel call, all members together: larger groups are split
 MAX_RECORD_BYTES = 2 * 2**30
+#: the same with ``metrics_only``, whose calls keep nothing of their records: smaller
+#: calls bound the peak (B = 1024 U-CAT members of 15 s: 1.5 GiB in one call)
+MAX_METRICS_RECORD_BYTES = 256 * 2**20
 #: below this many members the numpy lockstep loop costs more than member-by-member runs
 MIN_NUMPY_BATCH = 8
 
@@ -88,7 +91,8 @@ def run_batch(scenarios: Iterable[Scenario], *, engine: str = "auto",
             progress(done[0], total)
 
     for members in groups.values():
-        for chunk in _split(members, scs):
+        for chunk in _split(members, scs, MAX_METRICS_RECORD_BYTES if metrics_only
+                            else MAX_RECORD_BYTES):
             for i, res in zip(chunk, _run_group([scs[i] for i in chunk], engine, tick,
                                                 max_memory)):
                 out[i] = _strip(res) if metrics_only else res
@@ -111,12 +115,12 @@ def _prepared(scenarios, record_every) -> list[Scenario]:
     return scs
 
 
-def _split(members: list[int], scs: list[Scenario]) -> list[list[int]]:
-    """Members of one group in calls whose record arrays stay under MAX_RECORD_BYTES."""
+def _split(members: list[int], scs: list[Scenario], limit: int) -> list[list[int]]:
+    """Members of one group in calls whose record arrays stay under ``limit`` bytes."""
     sc = scs[members[0]]
     rows = (sc.n_ticks + 1) // sc.record_every + 2
     per_member = rows * 8 * 64  # generous column count
-    n = max(1, int(MAX_RECORD_BYTES // per_member))
+    n = max(1, int(limit // per_member))
     return [members[i:i + n] for i in range(0, len(members), n)]
 
 
