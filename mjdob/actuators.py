@@ -31,6 +31,7 @@ input is limited: at the plant's limits (as before), or where range or rate limi
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
@@ -89,58 +90,95 @@ def checked(data, dt_physics: float, where: str = "actuator") -> ActuatorSpec:
     return sensors.checked(data, dt_physics, where, ActuatorSpec)
 
 
+# ---- the actuator's tick, written once ------------------------------------------------
+# A plain function over arrays in the subset of Python that numba compiles: the Actuator
+# class below calls it as it is (the generic loop), the compiled kernels its jitted
+# version, so both loops run the same operations in the same order.
+class ActuatorArrays(NamedTuple):
+    """An actuator's numbers and state as arrays (per member, stacked, in a kernel).
+
+    low, high: (m,) the range, the plant's own limits included; step: (m,) rate x
+    dt_control (inf: no rate limit); back: (substeps, m) int64, ticks back that substep
+    j of input i reads; hist: (H, m) the last H rate-limited commands; r: (m,) this
+    tick's; applied: (substeps, m) what the plant gets at each substep; saturated: (m,)
+    bool; delayed: (1,) bool."""
+
+    low: np.ndarray
+    high: np.ndarray
+    step: np.ndarray
+    back: np.ndarray
+    hist: np.ndarray
+    r: np.ndarray
+    applied: np.ndarray
+    saturated: np.ndarray
+    delayed: np.ndarray
+
+
+def actuator_command(low, high, step, back, hist, r, applied, saturated, delayed, k, c):
+    """Tick ``k``'s command ``c`` through range, rate (from the previous r; at k = 0 the
+    actuator starts at the command) and delay, into ``r``, ``applied``, ``saturated``."""
+    m = c.shape[0]
+    for i in range(m):
+        v = min(max(c[i], low[i]), high[i])
+        if k > 0 and step[i] < np.inf:   # (no rate limit: v as it is, not r + (v - r))
+            v = r[i] + min(max(v - r[i], -step[i]), step[i])
+        saturated[i] = (v != c[i]) or (v <= low[i]) or (v >= high[i])
+        r[i] = v
+    H = hist.shape[0]
+    for i in range(m):
+        hist[k % H, i] = r[i]
+    for j in range(applied.shape[0]):
+        for i in range(m):
+            # before t = delay (a tick before 0): the first command
+            applied[j, i] = hist[max(k - back[j, i], 0) % H, i] if delayed[0] else r[i]
+
+
 class Actuator:
     """The actuator of one run (see the module docstring). Built by :func:`build_actuator`.
 
     The loop calls ``actuator.command(k, c_k)`` once per tick with the command, then
     ``actuator.applied(j)`` for the input of substep j; ``actuator.saturated`` flags the
-    inputs limited at this tick.
+    inputs limited at this tick. The arithmetic is :func:`actuator_command`; its numbers
+    and state are :attr:`arrays`.
     """
 
     def __init__(self, spec: ActuatorSpec, labels, plant_low, plant_high, dt_physics: float,
                  dt_control: float, substeps: int):
         f = "actuator."
-        inf = np.full(len(labels), np.inf)
+        m = len(labels)
+        inf = np.full(m, np.inf)
         low = per_channel(spec.low, labels, f + "low") if spec.low else -inf
         high = per_channel(spec.high, labels, f + "high") if spec.high else inf
-        self.low = np.maximum(low, plant_low)
-        self.high = np.minimum(high, plant_high)
-        bad = np.flatnonzero(self.low > self.high)
+        low, high = np.maximum(low, plant_low), np.minimum(high, plant_high)
+        bad = np.flatnonzero(low > high)
         if bad.size:
             i = int(bad[0])
             raise ConfigError(f"{f}low: the range of input {labels[i]} is empty once the "
                               f"plant's own limits [{plant_low[i]:.6g}, {plant_high[i]:.6g}] "
-                              f"apply (low {self.low[i]:.6g} > high {self.high[i]:.6g})")
-        self.step = (per_channel(spec.rate, labels, f + "rate") * dt_control
-                     if spec.rate else None)
+                              f"apply (low {low[i]:.6g} > high {high[i]:.6g})")
+        step = per_channel(spec.rate, labels, f + "rate") * dt_control if spec.rate else inf
         delays = per_channel(spec.delay, labels, f + "delay", "delays")
         steps = np.asarray(delay_steps(f + "delay", delays, dt_physics), dtype=np.int64)
-        self.delayed = bool(steps.any())
         # ticks back that substep j of input i reads: n - m = k sub + j - m lies in tick
         # k + floor((j - m) / sub), a constant for each (j, i)
-        self._back = -((np.arange(substeps)[:, None] - steps[None, :]) // substeps)
-        self._hist = np.zeros((int(self._back.max()) + 1, len(labels)))
-        self._cols = np.arange(len(labels))
-        self.r: np.ndarray | None = None
-        self.saturated = np.zeros(len(labels), dtype=bool)
-        self._U: np.ndarray | None = None
+        back = -((np.arange(substeps)[:, None] - steps[None, :]) // substeps)
+        self.arrays = ActuatorArrays(
+            low, high, np.array(step, dtype=float), back.astype(np.int64),
+            np.zeros((int(back.max()) + 1, m)), np.zeros(m), np.zeros((substeps, m)),
+            np.zeros(m, dtype=bool), np.array([steps.any()]))
+        self.low, self.high = low, high
+
+    @property
+    def saturated(self) -> np.ndarray:
+        return self.arrays.saturated
 
     def command(self, k: int, c: np.ndarray) -> None:
         """Tick k's command ``c`` through range, rate and delay."""
-        r = np.minimum(np.maximum(c, self.low), self.high)
-        if self.step is not None and self.r is not None:
-            r = self.r + np.clip(r - self.r, -self.step, self.step)
-        self.saturated = (r != c) | (r <= self.low) | (r >= self.high)
-        self.r = r
-        if self.delayed:
-            H = len(self._hist)
-            self._hist[k % H] = r
-            # before t = delay (a tick before 0): the first command
-            self._U = self._hist[np.maximum(k - self._back, 0) % H, self._cols]
+        actuator_command(*self.arrays, k, np.asarray(c, dtype=float))
 
     def applied(self, j: int) -> np.ndarray:
         """The input the plant gets at substep j of this tick."""
-        return self._U[j] if self.delayed else self.r
+        return self.arrays.applied[j]
 
 
 def build_actuator(spec: ActuatorSpec, plant, dt_physics: float, dt_control: float,

@@ -41,6 +41,7 @@ spikes a superset of the samples.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
@@ -132,69 +133,136 @@ def checked(data, dt_physics: float, where: str = "sensor", cls: type = SensorSp
     return spec
 
 
+# ---- the sensor's tick, written once --------------------------------------------------
+# Plain functions over arrays in the subset of Python that numba compiles: the Sensor
+# class below calls them as they are (the generic loop), the compiled kernels call their
+# jitted versions (mjdob/kernels), so both loops run the same operations in the same order.
+class SensorArrays(NamedTuple):
+    """A sensor's numbers and state as arrays (per member, stacked, in a kernel).
+
+    buf: (size, p) true outputs of the last ``size`` physics steps (size 0: no delay);
+    steps: (p,) int64 delay in physics steps; want: (substeps,) bool, the physics steps
+    within a tick whose output a delayed channel reads; last: (p,) the last delivered
+    sample; flags: (4,) bool, whether bias, outliers, quantization, dropout are on."""
+
+    bias: np.ndarray
+    quantum: np.ndarray
+    dropout: np.ndarray
+    outlier_prob: np.ndarray
+    outlier_size: np.ndarray
+    steps: np.ndarray
+    buf: np.ndarray
+    want: np.ndarray
+    last: np.ndarray
+    flags: np.ndarray
+
+
+#: SensorArrays.flags columns
+HAS_BIAS, HAS_OUTLIER, HAS_QUANTUM, HAS_DROPOUT = 0, 1, 2, 3
+
+
+def sensor_store(buf, n, y_true):
+    """Keep the true output of physics step ``n`` (a ring of the last ``size`` steps)."""
+    row = n % buf.shape[0]
+    for i in range(buf.shape[1]):
+        buf[row, i] = y_true[i]
+
+
+def sensor_wants(want, buf, n):
+    """Whether the true output after physics step ``n`` must be stored."""
+    return buf.shape[0] > 0 and want[n % want.shape[0]]
+
+
+def sensor_delay_bias(steps, buf, bias, flags, n, y_true, y):
+    """``y = y_true(n - steps_i) + bias_i`` at tick step ``n`` (before t = delay: y(0))."""
+    size = buf.shape[0]
+    if size:
+        sensor_store(buf, n, y_true)
+        for i in range(y.shape[0]):
+            y[i] = buf[max(n - steps[i], 0) % size, i]
+    else:
+        for i in range(y.shape[0]):
+            y[i] = y_true[i]
+    if flags[HAS_BIAS]:
+        for i in range(y.shape[0]):
+            y[i] = y[i] + bias[i]
+
+
+def sensor_sample(outlier_prob, outlier_size, quantum, dropout, flags, last, draws, k, y):
+    """Outliers, quantization and the dropout hold of tick ``k``'s sample ``y`` (in
+    place); ``draws`` (3, p): the tick's uniforms (dropout, outlier, sign)."""
+    for i in range(y.shape[0]):
+        if flags[HAS_OUTLIER]:
+            spike = -outlier_size[i] if draws[2, i] < 0.5 else outlier_size[i]
+            y[i] = y[i] + (spike if draws[1, i] < outlier_prob[i] else 0.0)
+        if flags[HAS_QUANTUM] and quantum[i] > 0:
+            y[i] = quantum[i] * np.rint(y[i] / quantum[i])
+        if flags[HAS_DROPOUT] and k > 0 and draws[0, i] < dropout[i]:
+            y[i] = last[i]
+        last[i] = y[i]
+
+
 class Sensor:
     """The sensor of one run (see the module docstring). Built by :func:`build_sensor`.
 
     The loop calls, at tick k with physics step n = k * substeps:
     ``y = sensor.before_noise(n, plant.measure())``, adds the noise, then
     ``y = sensor.after_noise(k, y)``; and after each physics step n that
-    ``sensor.wants(n)``, ``sensor.store(n, plant.measure())``.
+    ``sensor.wants(n)``, ``sensor.store(n, plant.measure())``. The arithmetic is the
+    module's tick functions (:func:`sensor_delay_bias`, :func:`sensor_sample`); its
+    numbers and state are :attr:`arrays`.
     """
 
     def __init__(self, spec: SensorSpec, labels, dt_physics: float, substeps: int,
                  rng: np.random.Generator):
         f = "sensor."
-        self.bias = per_channel(spec.bias, labels, f + "bias")
-        self.quantum = per_channel(spec.quantum, labels, f + "quantum")
-        self.dropout = per_channel(spec.dropout, labels, f + "dropout", "probabilities")
-        self.outlier_prob = per_channel(spec.outlier_prob, labels, f + "outlier_prob",
-                                        "probabilities")
-        self.outlier_size = per_channel(spec.outlier_size, labels, f + "outlier_size")
+        bias = per_channel(spec.bias, labels, f + "bias")
+        quantum = per_channel(spec.quantum, labels, f + "quantum")
+        dropout = per_channel(spec.dropout, labels, f + "dropout", "probabilities")
+        outlier_prob = per_channel(spec.outlier_prob, labels, f + "outlier_prob",
+                                   "probabilities")
+        outlier_size = per_channel(spec.outlier_size, labels, f + "outlier_size")
         delays = per_channel(spec.delay, labels, f + "delay", "delays")
-        self.steps = np.asarray(delay_steps(f + "delay", delays, dt_physics), dtype=np.int64)
+        steps = np.asarray(delay_steps(f + "delay", delays, dt_physics), dtype=np.int64)
         self.rng, self.p, self.sub = rng, len(labels), substeps
-        self.random = bool(self.dropout.any() or self.outlier_prob.any())
-        self._size = int(self.steps.max()) + 1 if self.steps.any() else 0
-        self._buf = np.zeros((self._size, self.p)) if self._size else None
-        self._cols = np.arange(self.p)
+        #: whether a tick draws its three uniforms per channel (see the module docstring)
+        self.random = bool(dropout.any() or outlier_prob.any())
+        size = int(steps.max()) + 1 if steps.any() else 0
         # offsets within a tick of the physics steps a delayed channel reads (0: the tick)
-        self._want = np.zeros(substeps, dtype=bool)
-        if self._size:
-            self._want[np.unique((-self.steps) % substeps)] = True
-        self._want[0] = False   # stored by before_noise
+        want = np.zeros(substeps, dtype=bool)
+        if size:
+            want[np.unique((-steps) % substeps)] = True
+        want[0] = False   # stored by before_noise
+        flags = np.array([bias.any(), self.random and outlier_prob.any(), quantum.any(),
+                          self.random and dropout.any()])
+        self.arrays = SensorArrays(bias, quantum, dropout, outlier_prob, outlier_size, steps,
+                                   np.zeros((size, self.p)), want, np.zeros(self.p), flags)
+        self._no_draws = np.zeros((3, self.p))
         self.last: np.ndarray | None = None
 
     def wants(self, n: int) -> bool:
         """Whether the true output after physics step n must be stored."""
-        return self._size > 0 and bool(self._want[n % self.sub])
+        a = self.arrays
+        return bool(sensor_wants(a.want, a.buf, n))
 
     def store(self, n: int, y_true: np.ndarray) -> None:
-        self._buf[n % self._size] = y_true
+        sensor_store(self.arrays.buf, n, y_true)
 
     def before_noise(self, n: int, y_true: np.ndarray) -> np.ndarray:
         """Delay and bias of the output at physics step n (a tick)."""
-        y = y_true
-        if self._size:
-            self.store(n, y_true)
-            src = np.maximum(n - self.steps, 0) % self._size  # before t = delay: step 0
-            y = self._buf[src, self._cols]
-        if self.bias.any():
-            y = y + self.bias
+        a, y = self.arrays, np.empty(self.p)
+        sensor_delay_bias(a.steps, a.buf, a.bias, a.flags, n, np.asarray(y_true, float), y)
         return y
 
     def after_noise(self, k: int, y: np.ndarray) -> np.ndarray:
         """Outliers, quantization and the dropout hold of tick k's sample."""
-        r = self.rng.random((3, self.p)) if self.random else None
-        if r is not None and self.outlier_prob.any():
-            spike = np.where(r[2] < 0.5, -self.outlier_size, self.outlier_size)
-            y = y + np.where(r[1] < self.outlier_prob, spike, 0.0)
-        if self.quantum.any():
-            q = self.quantum
-            y = np.where(q > 0, q * np.round(y / np.where(q > 0, q, 1.0)), y)
-        if r is not None and k > 0 and self.dropout.any():
-            y = np.where(r[0] < self.dropout, self.last, y)
-        self.last = np.array(y, dtype=float)
-        return self.last
+        a = self.arrays
+        draws = self.rng.random((3, self.p)) if self.random else self._no_draws
+        y = np.array(y, dtype=float)
+        sensor_sample(a.outlier_prob, a.outlier_size, a.quantum, a.dropout, a.flags, a.last,
+                      draws, k, y)
+        self.last = y
+        return y
 
 
 def build_sensor(spec: SensorSpec, plant, dt_physics: float, substeps: int,

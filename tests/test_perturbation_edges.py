@@ -487,12 +487,12 @@ def test_rate_limit_exactly_at_the_limit_and_the_first_command():
     for k, (c, r, sat) in enumerate(seq):
         act.command(k, np.array([c]))
         assert act.applied(0).tolist() == [r] and act.saturated.tolist() == [sat], k
-    assert act.step.tolist() == [0.5]
+    assert act.arrays.step.tolist() == [0.5]
     per = actuator(ActuatorSpec(rate=(2.0, 8.0)), 2)
     per.command(0, np.zeros(2))
     per.command(1, np.array([5.0, 5.0]))
     assert per.applied(0).tolist() == [0.5, 2.0]
-    assert actuator(ActuatorSpec(low=(0.0,))).step is None
+    assert np.isinf(actuator(ActuatorSpec(low=(0.0,))).arrays.step).all()   # no rate limit
 
 
 def test_rate_limit_after_the_range_limit():
@@ -530,12 +530,12 @@ def test_input_delay_at_exact_physics_and_tick_multiples(steps, sub):
     for n in range(ticks * sub):
         for i, m in enumerate(steps):
             assert U[n, i] == cmds[max(n - m, 0) // sub][i], (n, i)
-    assert act.delayed is any(steps)
+    assert bool(act.arrays.delayed[0]) is any(steps)
 
 
 def test_zero_delays_alone_use_the_limited_command():
     act = actuator(ActuatorSpec(delay=(0.0,), rate=(1.0,)), 1, sub=4)
-    assert act.delayed is False
+    assert not act.arrays.delayed[0]
     U = applied_inputs(act, [[0.0], [1.0]], 4)
     assert U[:, 0].tolist() == [0.0] * 4 + [0.25] * 4
 
@@ -546,7 +546,7 @@ def test_build_actuator_passes_the_plant_limits_and_is_none_when_ideal():
     assert build_actuator(ActuatorSpec(delay=(0.0,)), plant, DT, 0.25, 4) is None
     act = build_actuator(ActuatorSpec(rate=(1.0,)), plant, DT, 0.25, 4)
     assert (act.low.tolist(), act.high.tolist()) == ([-2.0], [2.0])
-    assert act.step.tolist() == [0.25]
+    assert act.arrays.step.tolist() == [0.25]
     act = build_actuator(ActuatorSpec(delay=(3 * DT,)), plant, DT, 0.25, 4)
     assert applied_inputs(act, [[1.0], [2.0]], 4)[:, 0].tolist() == [1.0] * 7 + [2.0]
 
