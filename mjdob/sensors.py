@@ -177,7 +177,8 @@ def sensor_delay_bias(steps, buf, bias, flags, n, y_true, y):
     """``y = y_true(n - steps_i) + bias_i`` at tick step ``n`` (before t = delay: y(0))."""
     size = buf.shape[0]
     if size:
-        sensor_store(buf, n, y_true)
+        for i in range(y.shape[0]):          # sensor_store, inline (a plain function
+            buf[n % size, i] = y_true[i]     # cannot call another one once jitted)
         for i in range(y.shape[0]):
             y[i] = buf[max(n - steps[i], 0) % size, i]
     else:

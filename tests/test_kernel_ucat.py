@@ -206,3 +206,45 @@ def test_supports_only_what_the_kernel_implements():
     hvac = mjdob.get_scenario("hvac-paper")
     assert not kernel.supports(build(hvac), hvac)
     assert kernel.group_key(sc) == ()
+
+
+#: sensor and actuator models (mjdob/sensors, actuators) in the compiled loop: every
+#: field, per-channel values, both controllers, with an estimate and without
+PERTURBED = {
+    "every sensor field": ("ucat-paper", "sensor.delay=0.046", "sensor.bias=0.001",
+                           "sensor.quantum=0.001", "sensor.dropout=0.05",
+                           "sensor.outlier_prob=0.02", "sensor.outlier_size=0.1",
+                           "noise=0.001"),
+    "per-channel delays and range": ("ucat-paper-events", "sensor.delay=[0.01, 0, 0.02, 0, 0,"
+                                     " 0.004]", "actuator.low=[-30, -30, -3]",
+                                     "actuator.high=[30, 30, 3]"),
+    "actuator rate and delay": ("ucat-paper-nodob", "actuator.rate=[200, 200, 20]",
+                                "actuator.delay=[0.004, 0.01, 0.002]"),
+    "feedback linearization, both": ("ucat-flatness", "sensor.delay=0.01",
+                                     "sensor.dropout=0.1", "actuator.rate=1e3"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(PERTURBED))
+def test_sensor_and_actuator_models_match_the_generic_loop(case):
+    name, *sets = PERTURBED[case]
+    sc = scenario(name, 4.0, *sets)
+    k, = run_kernel([sc])
+    g = mjdob.run(sc)
+    assert g.ok and k.engine == "kernel"
+    assert_matches(k, g, sc, case)
+    if sc.actuator.active:
+        assert "u_cmd" in k.arrays and not np.array_equal(k.arrays["u_cmd"], k.u)
+
+
+def test_a_batch_of_members_with_different_sensors_and_actuators():
+    """Delay rings of different lengths in one group (padded to the longest), members
+    with and without random draws, one with every channel ideal."""
+    sets = [("sensor.delay=0.004", "actuator.rate=1e4"),
+            ("sensor.delay=0.03", "sensor.dropout=0.2", "actuator.delay=0.01", "seed=4"),
+            ("sensor.bias=[0.01, 0, 0, 0, 0, 0]", "actuator.high=[20, 20, 2]", "seed=9",
+             "mismatch.m=0.1"),
+            ("sensor.quantum=0.0", "sensor.bias=0.0001", "actuator.low=-1e9", "seed=2")]
+    scs = [scenario("ucat-paper", 3.0, *s) for s in sets]
+    for k, sc in zip(run_kernel(scs), scs):
+        assert_matches(k, mjdob.run(sc), sc, str(sc.sensor))

@@ -320,23 +320,25 @@ def test_observer_and_controller_see_only_the_measured_and_the_commanded():
 
 
 # ---- engines ------------------------------------------------------------------------------
-@pytest.mark.parametrize("name,sets", [
-    ("hvac-paper", ["sensor.quantum=0.1"]),
-    ("amb-paper", ["sensor.delay=0.0001"]),
-    ("ucat-paper", ["actuator.rate=[50, 50, 5]"]),
-    ("ucat-limited", []),
+@pytest.mark.parametrize("name,sets,kernel", [
+    ("hvac-paper", ["sensor.quantum=0.1"], False),
+    ("amb-paper", ["sensor.delay=0.0001"], False),
+    ("ucat-paper", ["actuator.rate=[50, 50, 5]"], True),   # the U-CAT kernel has both
+    ("ucat-limited", [], True),
 ])
-def test_kernels_refuse_sensor_and_actuator_specs(name, sets):
+def test_which_kernels_take_sensor_and_actuator_specs(name, sets, kernel):
+    """The U-CAT kernel runs sensor and actuator models (issue 24); the AMB and HVAC
+    kernels and the numpy lockstep loop leave them to the generic loop."""
     from mjdob.batch_loop import supports_batch
     from mjdob.kernels.select import module_for
     base = mjdob.get_scenario(name)
     sc = mjdob.apply_overrides(base, sets)
-    for scen, want in ((sc, False), (mjdob.apply_overrides(base, [
-            "sensor={}", "actuator={}"]), True)):
+    for scen, want, batch in ((sc, kernel, False), (mjdob.apply_overrides(base, [
+            "sensor={}", "actuator={}"]), True, True)):
         parts = sim.build(scen)
         try:
             assert module_for(scen.plant).supports(parts, scen) is want
-            assert supports_batch([parts] * 8) is want
+            assert supports_batch([parts] * 8) is batch
         finally:
             parts.plant.close()
 

@@ -30,12 +30,14 @@ import math
 import numba
 import numpy as np
 
-from . import base
+from . import base, perturb
 from .base import NOT_FINITE_INPUT, NOT_FINITE_STATE, OK, PLANT_FAILURE, STATE_BOUND
 from .jitcache import jit
 
 _call2 = base.call2()
 _as_ptr = base.as_ptr()
+_delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
+_store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
 
 # ---- packed per-member numbers: column indices ----------------------------------------
 # eq. (28) parameters (true ones for the plant, nominal ones for observer and controller)
@@ -351,11 +353,13 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 L, g2, w0, Rf, dc, K, powK, comb, fact, eps, use, q,
                 z, w_hat, x_prev, u_app, u_prev, latched, coeffs, t_e, n_phys,
                 status, ticks, fail_kind, fail_t, fail_v,
-                r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref, r_event, r_plan, r_dev):
+                r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref, r_event, r_plan, r_dev,
+                has_sens, S, SD, has_act, A, r_ucmd):
     """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim.run_loop).
 
     buf[b] holds the addresses of member b's qpos, qvel, ctrl, qfrc_applied, xfrc_applied
-    and its number of bodies."""
+    and its number of bodies. ``S``, ``A``: the members' SensorArrays and ActuatorArrays
+    (mjdob/sensors, actuators), ``SD`` the sensor's uniforms of the chunk's ticks."""
     n, rho = 6, 3
     k_obs = L.shape[1]
     x = np.empty(n)
@@ -370,6 +374,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
     pd, e, dp = np.empty(3), np.empty(3), np.empty(3)
     yr = np.empty((3, 3))
     pdev = np.empty(4)
+    xs = np.empty(n)
     for b in range(lo, hi):
         if status[b] != OK:
             continue
@@ -386,12 +391,21 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
         useb, epsb, bodyb, mb, db = use[b], eps[b], body[b], m_addr[b], d_addr[b]
         lo_b, hi_b, bound_b = u_lo[b], u_hi[b], bound[b]
         w_obs = whb[0] if has_obs else wz
+        s_buf, s_want, s_flags, s_last = S.buf[b], S.want[b], S.flags[b], S.last[b]
+        a_r, a_app, a_sat, a_hist = A.r[b], A.applied[b], A.saturated[b], A.hist[b]
         for k in range(k0, k1):
             j = k - k0
             t = k * T
             ucat_state(qpos, qvel, x)                    # measure the full state
-            for i in range(n):
-                y[i] = x[i] + Nb[j, i]                   # sensor noise
+            if has_sens:                                 # delay, bias; noise; the rest
+                _delay_bias(S.steps[b], s_buf, S.bias[b], s_flags, k * sub, x, y)
+                for i in range(n):
+                    y[i] = y[i] + Nb[j, i]
+                _sample(S.outlier_prob[b], S.outlier_size[b], S.quantum[b], S.dropout[b],
+                        s_flags, s_last, SD[b, j], k, y)
+            else:
+                for i in range(n):
+                    y[i] = x[i] + Nb[j, i]               # sensor noise
             if has_obs:                                  # BDO (4): reset / update
                 if k == 0:
                     bdo_reset(Lb, w0b, y, zb, whb, xpb)
@@ -417,6 +431,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 break
             for a in range(3):                           # actuator limits
                 u[a] = min(max(u_cmd[a], lo_b[a]), hi_b[a])
+            if has_act:                                  # range, rate, delay
+                _command(A.low[b], A.high[b], A.step[b], A.back[b], a_hist, a_r, a_app,
+                         a_sat, A.delayed[b], k, u)
             acc = 0.0                                    # x: the state measured above
             out = False
             for i in range(n):
@@ -435,9 +452,11 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                     r_x[b, r, i] = x[i]
                     r_y[b, r, i] = y[i]
                 for a in range(3):
-                    r_u[b, r, a] = u[a]
+                    r_u[b, r, a] = a_app[0, a] if has_act else u[a]
                     r_sat[b, r, a] = (u[a] != u_cmd[a]) or (u[a] <= lo_b[a]) or \
-                        (u[a] >= hi_b[a])
+                        (u[a] >= hi_b[a]) or (has_act and a_sat[a])
+                    if has_act:                          # u: applied; u_cmd: the command
+                        r_ucmd[b, r, a] = u[a]
                 nominal_disturbance(Hp, qpos[2], Db[j * sub], w)  # d of the 1st step
                 for a in range(3):
                     r_w[b, r, a] = w[a]
@@ -462,7 +481,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
             failed = 0
             for s in range(sub):                         # physics, u held, eq. (28)
                 i = j * sub + s
-                failed = plant_step(Hp, Gb, bodyb, qpos, qvel, ctrl, qfrc, xfrc, u,
+                failed = plant_step(Hp, Gb, bodyb, qpos, qvel, ctrl, qfrc, xfrc,
+                                    a_app[s] if has_act else u,
                                     Db[i, 0], Db[i, 1], Db[i, 2], mj_step, mb, db)
                 if failed == FAIL_VELOCITY:
                     n_phys[b] += 1
@@ -473,6 +493,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                         fail_v[b, a] = qvel[a]
                     break
                 n_phys[b] += 1
+                if has_sens and _wants(s_want, s_buf, k * sub + s + 1):
+                    ucat_state(qpos, qvel, xs)           # a delayed channel's step
+                    _store(s_buf, k * sub + s + 1, xs)
             if failed:
                 break
 
@@ -493,9 +516,8 @@ def _identity_state(ctrl) -> bool:
 
 def supports(parts, scenario) -> bool:
     """UCATPlant + UCATModel, BDO (any order) or no observer, EventFlatness (any estimate
-    use) or FeedbackLinearization (18), circle reference (old or new class name)."""
-    if parts.sensor is not None or parts.actuator is not None:
-        return False  # sensor and actuator models (mjdob/sensors, actuators): the loop
+    use) or FeedbackLinearization (18), circle reference (old or new class name); any
+    sensor and actuator model (mjdob/sensors, actuators)."""
     plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
                                       parts.controller, parts.reference)
     if getattr(parts, "live", None) is not None:
@@ -643,6 +665,10 @@ class Group:
         self.fail_t = np.zeros(B)
         self.fail_v = np.zeros((B, 6))
         self._no_plan = np.zeros((B, 1, 0))   # plan, deviation: event-based control only
+        # sensor and actuator models: their own records, stacked (mjdob/kernels/perturb)
+        self.has_sens, self.S = perturb.stacked_sensors(parts_list, 6, self.sub)
+        self.has_act, self.A = perturb.stacked_actuators(parts_list, 3, self.sub)
+        self._no_ucmd = np.zeros((B, 1, 3))   # u_cmd: recorded with an actuator model only
 
     def run(self, k0, k1, D, N, rec):
         D = np.ascontiguousarray(D, dtype=float)
@@ -658,7 +684,9 @@ class Group:
             self.coeffs, self.t_e, self.n_phys, self.status, self.ticks, self.fail_kind,
             self.fail_t, self.fail_v, a["t"], a["x"], a["y"], a["u"], a["saturated"],
             a["w"], a["w_hat"], a["z"], a["y_ref"], a["event"],
-            a.get("plan", self._no_plan), a.get("deviation", self._no_plan), min_per_thread=1)
+            a.get("plan", self._no_plan), a.get("deviation", self._no_plan),
+            self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, 6), self.has_act,
+            self.A, a.get("u_cmd", self._no_ucmd), min_per_thread=1)
         for pt, n in zip(self.parts, self.n_phys):  # the plants' own step counters
             pt.plant.k = int(n)
             pt.plant.t = pt.plant.k * pt.plant.dt
