@@ -203,3 +203,36 @@ def test_guard_under_its_new_name(monkeypatch):
     got, = kernel([sc], parts=[parts_with_new_guard()])
     assert ref.status == "failed" and "singularity" in ref.failure
     assert_matches(got, ref)
+
+
+#: sensor and actuator models (mjdob/sensors, actuators) in the compiled loop, both engines
+PERTURBED = {
+    "every sensor field": ("sensor.delay=0.0001", "sensor.bias=1e-7", "sensor.quantum=1e-7",
+                           "sensor.dropout=0.05", "sensor.outlier_prob=0.02",
+                           "sensor.outlier_size=1e-6", "noise=1e-7"),
+    "per-channel delays, range": ("sensor.delay=[0.00003, 0, 0.0001, 0]",
+                                  "actuator.low=[-5, -5]", "actuator.high=[5, 5]"),
+    "rate and delay, ode": ("params.engine=ode", "actuator.rate=1000",
+                            "actuator.delay=0.00002", "sensor.delay=0.00005"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(PERTURBED))
+def test_sensor_and_actuator_models_match_the_generic_loop(generic, case):
+    sc = scenario("amb-paper", 0.05, *PERTURBED[case])
+    got, = kernel([sc])
+    ref = generic(sc)
+    assert ref.ok and got.engine == "kernel"
+    assert_matches(got, ref, sc, case)
+    if any(sc.actuator.rate) or any(sc.actuator.delay):   # (the range does not bind)
+        assert "u_cmd" in got.arrays and not np.array_equal(got.arrays["u_cmd"], got.u)
+
+
+def test_a_batch_of_members_with_different_sensor_delays(generic):
+    scs = [scenario("amb-paper", 0.03, "sensor.delay=0.00002", "actuator.rate=500"),
+           scenario("amb-paper", 0.03, "sensor.delay=0.0002", "sensor.dropout=0.2",
+                    "actuator.delay=0.0001", "seed=3"),
+           scenario("amb-paper", 0.03, "sensor.bias=[1e-6, 0, 0, 0]", "mismatch.m=0.05",
+                    "actuator.high=[8, 8]")]
+    for got, sc in zip(kernel(scs), scs):
+        assert_matches(got, generic(sc), sc, str(sc.sensor))

@@ -322,13 +322,13 @@ def test_observer_and_controller_see_only_the_measured_and_the_commanded():
 # ---- engines ------------------------------------------------------------------------------
 @pytest.mark.parametrize("name,sets,kernel", [
     ("hvac-paper", ["sensor.quantum=0.1"], False),
-    ("amb-paper", ["sensor.delay=0.0001"], False),
-    ("ucat-paper", ["actuator.rate=[50, 50, 5]"], True),   # the U-CAT kernel has both
+    ("amb-paper", ["sensor.delay=0.0001"], True),
+    ("ucat-paper", ["actuator.rate=[50, 50, 5]"], True),
     ("ucat-limited", [], True),
 ])
 def test_which_kernels_take_sensor_and_actuator_specs(name, sets, kernel):
-    """The U-CAT kernel runs sensor and actuator models (issue 24); the AMB and HVAC
-    kernels and the numpy lockstep loop leave them to the generic loop."""
+    """The U-CAT and AMB kernels run sensor and actuator models (issue 24); the HVAC
+    kernel and the numpy lockstep loop leave them to the generic loop."""
     from mjdob.batch_loop import supports_batch
     from mjdob.kernels.select import module_for
     base = mjdob.get_scenario(name)

@@ -21,11 +21,13 @@ import numba
 import numpy as np
 
 from ..plants.amb import SPIN_ANGLE0  # the ODE plant's constant spin angle
-from . import base
+from . import base, perturb
 from .jitcache import jit
 
 _call2 = base.call2()
 _as_ptr = base.as_ptr()
+_delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
+_store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
 
 # ---- packed columns ----------------------------------------------------------------------
 # true plant (both engines; unused columns stay 0)
@@ -270,13 +272,15 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                 jidx, pp, fs, ist, xode, L, g2, w0, has_obs, nom_obs, nom_ctrl, cp, lim_lo,
                 lim_hi, bound, yref, z, w_hat, x_prev, fail_pre, y0, status, ticks, fail_x,
                 fail_y, fail_u, rec_t, rec_x, rec_y, rec_u, rec_sat, rec_w, rec_w_hat, rec_z,
-                rec_yref, rec_extra):
+                rec_yref, rec_extra, has_sens, S, SD, has_act, A, rec_ucmd):
     """Ticks k0 <= k < k1 of the running members lo_b <= b < hi_b (sim._loop per member):
     measure, observe, control, check, record, then ``sub`` physics steps with the chunk's
     disturbance rows ``D[b, (k - k0) * sub + j]``. ``ode``: eq. (24) plant instead of
     MuJoCo. ``fail_pre`` keeps the observer state before each update and the previous
-    input, for the failure text."""
+    input, for the failure text. ``S``, ``A``: the members' SensorArrays and
+    ActuatorArrays (mjdob/sensors, actuators), ``SD`` the sensor's uniforms."""
     x = np.empty(4)
+    xs = np.empty(4)
     y = np.empty(4)
     u = np.empty(2)
     sat = np.zeros(2, dtype=np.uint8)
@@ -298,6 +302,8 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
         qx, vx, qs, vs = jidx[b, J_QX], jidx[b, J_VX], jidx[b, J_QS], jidx[b, J_VS]
         xfrc_x = 6 * jidx[b, J_ROTOR]
         pb, fsb, istb = pp[b], fs[b], ist[b]
+        s_buf, s_want, s_flags, s_last = S.buf[b], S.want[b], S.flags[b], S.last[b]
+        a_app, a_sat = A.applied[b], A.saturated[b]
         done = False
         for k in range(k0, k1):
             t = k * T
@@ -310,8 +316,15 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                 x[1] = qvel[vx]
                 x[2] = fsb[S_PHI1] + fsb[S_PHI2]
                 x[3] = fsb[S_PHI1] - fsb[S_PHI2]
-            for i in range(4):
-                y[i] = x[i] + N[b, k - k0, i] if noisy[b] else x[i]
+            if has_sens:                                 # delay, bias; noise; the rest
+                _delay_bias(S.steps[b], s_buf, S.bias[b], s_flags, k * sub, x, y)
+                for i in range(4):
+                    y[i] = y[i] + N[b, k - k0, i] if noisy[b] else y[i]
+                _sample(S.outlier_prob[b], S.outlier_size[b], S.quantum[b], S.dropout[b],
+                        s_flags, s_last, SD[b, k - k0], k, y)
+            else:
+                for i in range(4):
+                    y[i] = x[i] + N[b, k - k0, i] if noisy[b] else x[i]
             if k == 0:
                 y0[b, :] = y
             for i in range(nobs):
@@ -329,6 +342,9 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                 done = True
                 break
             d0 = D[b, j0, 0]  # held over the tick's first physics step
+            if has_act:                                  # range, rate, delay
+                _command(A.low[b], A.high[b], A.step[b], A.back[b], A.hist[b], A.r[b], a_app,
+                         a_sat, A.delayed[b], k, u)
             r = row_of[k]
             if r >= 0:
                 if ode:
@@ -344,20 +360,35 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                 extra[E_CONTACT] = float(istb[I_IN_CONTACT])
                 extra[E_TOUCHDOWNS] = float(istb[I_TOUCHDOWNS])
                 extra[E_TOUCHDOWN_TIME] = istb[I_CONTACT_STEPS] * pb[P_H]
-                record_row(r, b, t, x, y, u, sat, w, w_hat[b], x, yref[b], extra, rec_t,
-                           rec_x, rec_y, rec_u, rec_sat, rec_w, rec_w_hat, rec_z, rec_yref,
-                           rec_extra)
+                record_row(r, b, t, x, y, a_app[0] if has_act else u, sat, w, w_hat[b], x,
+                           yref[b], extra, rec_t, rec_x, rec_y, rec_u, rec_sat, rec_w,
+                           rec_w_hat, rec_z, rec_yref, rec_extra)
+                if has_act:                              # u: applied; u_cmd: the command
+                    for i in range(2):
+                        rec_sat[b, r, i] = rec_sat[b, r, i] | a_sat[i]
+                        rec_ucmd[b, r, i] = u[i]
             if k == n_last:
                 ticks[b] = n_last + 1
                 done = True
                 break
             u1, u2 = u[0], u[1]
             for j in range(sub):
+                p1, p2 = (a_app[j, 0], a_app[j, 1]) if has_act else (u1, u2)
                 if ode:
-                    ode_physics_step(xode[b], pb, istb, u1, u2, D[b, j0 + j, 0])
+                    ode_physics_step(xode[b], pb, istb, p1, p2, D[b, j0 + j, 0])
                 else:
                     mujoco_physics_step(step_fn, model, data, qpos, qfrc, xfrc, qx, vx,
-                                        xfrc_x, pb, fsb, istb, u1, u2, D[b, j0 + j, 0])
+                                        xfrc_x, pb, fsb, istb, p1, p2, D[b, j0 + j, 0])
+                if has_sens and _wants(s_want, s_buf, k * sub + j + 1):
+                    if ode:                              # a delayed channel's step
+                        for i in range(4):
+                            xs[i] = xode[b, i]
+                    else:
+                        xs[0] = qpos[qx]
+                        xs[1] = qvel[vx]
+                        xs[2] = fsb[S_PHI1] + fsb[S_PHI2]
+                        xs[3] = fsb[S_PHI1] - fsb[S_PHI2]
+                    _store(s_buf, k * sub + j + 1, xs)
             fsb[S_U1] = u1
             fsb[S_U2] = u2
         if not done:
@@ -408,9 +439,8 @@ def _is_amb_flatness(inner) -> bool:
 
 def supports(parts, scenario) -> bool:
     """AMBPlant / AMBODEPlant, no observer or a BDO on the AMB model, the (guarded)
-    feedback linearization (25)-(26) and the setpoint reference."""
-    if parts.sensor is not None or parts.actuator is not None:
-        return False  # sensor and actuator models (mjdob/sensors, actuators): the loop
+    feedback linearization (25)-(26) and the setpoint reference; any sensor and actuator
+    model (mjdob/sensors, actuators)."""
     from ..observers.bdo import BDO
     from ..plants.amb import AMBModel, AMBODEPlant, AMBPlant
     plant, obs = parts.plant, parts.observer
@@ -546,6 +576,10 @@ class Group:
             self.yref[b] = pt.reference(0.0)
             self.noisy[b] = np.asarray(sc.noise, dtype=float).size > 0
         self.step_fn = 0 if self.ode else base.mj_step_address()
+        # sensor and actuator models: their own records, stacked (mjdob/kernels/perturb)
+        self.has_sens, self.S = perturb.stacked_sensors(parts_list, 4, self.sub)
+        self.has_act, self.A = perturb.stacked_actuators(parts_list, 2, self.sub)
+        self._no_ucmd = np.zeros((self.B, 1, 2))   # u_cmd: with an actuator model only
 
     def run(self, k0, k1, D, N, rec):
         D = np.ascontiguousarray(D, dtype=float)
@@ -558,7 +592,9 @@ class Group:
             self.nom_obs, self.nom_ctrl, self.cp, self.lim_lo, self.lim_hi, self.bound,
             self.yref, self.z, self.w_hat, self.x_prev, self.fail_pre, self.y0, self.status,
             self.ticks, self.fail_x, self.fail_y, self.fail_u, a["t"], a["x"], a["y"],
-            a["u"], a["saturated"], a["w"], a["w_hat"], a["z"], a["y_ref"], a["extra"])
+            a["u"], a["saturated"], a["w"], a["w_hat"], a["z"], a["y_ref"], a["extra"],
+            self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, 4), self.has_act,
+            self.A, a.get("u_cmd", self._no_ucmd))
         self._write_back()
 
     def _write_back(self) -> None:
