@@ -11,7 +11,8 @@ The chain from the controller to the plant, each input i::
     r_k   = r_{k-1} + clip(a_k - r_{k-1}, -rate_i T, rate_i T)   rate, T = dt_control
                                                              (k = 0: r_0 = a_0, the
                                                              actuator starts at the first
-                                                             command)
+                                                             command; within the rate
+                                                             r_k = a_k exactly)
     u(n)  = r at physics step n - delay_i / dt_physics       delay (physics-step
                                                              resolution; before t =
                                                              delay_i: r_0)
@@ -120,8 +121,12 @@ def actuator_command(low, high, step, back, hist, r, applied, saturated, delayed
     m = c.shape[0]
     for i in range(m):
         v = min(max(c[i], low[i]), high[i])
-        if k > 0 and step[i] < np.inf:   # (no rate limit: v as it is, not r + (v - r))
-            v = r[i] + min(max(v - r[i], -step[i]), step[i])
+        if k > 0:   # the rate limit; within it the command passes as it is (r + (v - r)
+            dv = v - r[i]   # would differ from v in the last bit and flag it saturated)
+            if dv > step[i]:
+                v = r[i] + step[i]
+            elif dv < -step[i]:
+                v = r[i] - step[i]
         saturated[i] = (v != c[i]) or (v <= low[i]) or (v >= high[i])
         r[i] = v
     H = hist.shape[0]

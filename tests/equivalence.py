@@ -10,8 +10,11 @@ measured, not written down:
   physics step, and in the worst case they add up over the run's N physics steps: a
   persistent relative error of at most ``delta = max(1e-12, N u)`` in the dynamics;
 * a persistent relative error of that size is what the reference loop sees when every
-  true parameter is off by +-delta (alternating signs): its spread from the reference,
-  per recorded column, is the run's own sensitivity to rounding of that size;
+  parameter is off by +-delta (alternating signs), on the plant's side (the true
+  parameters) and on the belief side (the nominal ones the observer and controller are
+  designed from and run on; with a delayed or rate-limited loop the belief side's
+  rounding is what shows): its spread from the reference, per recorded column, is the
+  run's own sensitivity to rounding of that size;
 * the tolerance is MARGIN times that spread (one nudged run understates a spread), plus
   a floor of FLOOR times the column's scale for a column the nudge does not reach.
 
@@ -40,13 +43,16 @@ def nudge_size(sc) -> float:
 
 
 def nudged(sc, delta: float):
-    """``sc`` with every nonzero float true parameter off by +-delta relative (in turn)."""
+    """``sc`` with every nonzero float parameter off by +-delta relative (in turn): the
+    nominal one by (1 + s delta), the true one by (1 - s delta), s = +-1 alternating."""
     sets, sign = [], 1.0
     for f in dataclasses.fields(sc.params):
         v = getattr(sc.params, f.name)
         if isinstance(v, float) and v != 0.0:
             m = sc.mismatch.get(f.name, 0.0)
-            sets.append(f"mismatch.{f.name}={(1.0 + m) * (1.0 + sign * delta) - 1.0!r}")
+            nominal = 1.0 + sign * delta
+            sets.append(f"params.{f.name}={v * nominal!r}")
+            sets.append(f"mismatch.{f.name}={(1.0 + m) * (1.0 - sign * delta) / nominal - 1.0!r}")
             sign = -sign
     return mjdob.apply_overrides(sc, sets)
 

@@ -238,3 +238,21 @@ def test_compiled_remembers_kinds_and_compiles_for_new_ones():
         before = len(fn.overloads)
         jitcache.compiled(fn, (other,), "filters")
         assert len(fn.overloads) == before + 1, other
+
+
+def test_a_cached_kernel_is_recompiled_when_a_dependency_changes(monkeypatch, tmp_path):
+    """numba alone keys a cached function on its own file: a kernel calling a tick
+    function of mjdob/sensors.py kept the old compiled call after an edit of that file.
+    The dependency stamp (every file of jitcache.DEPENDENCIES) is in the cache's key."""
+    monkeypatch.setattr(jitcache, "_CHOICE", (True, str(tmp_path)))
+    stamp = jitcache.dependency_stamp()
+    assert any(name == "sensors.py" for name, *_ in stamp)
+    assert any(name == "kernels/ucat.py" for name, *_ in stamp)
+    first = jitcache.jit(_add)
+    assert first(1, 2) == 3 and first.stats.cache_misses   # compiled and saved
+    again = jitcache.jit(_add)
+    assert again(1, 2) == 3 and again.stats.cache_hits    # loaded: nothing changed
+    edited = stamp[:-1] + ((stamp[-1][0], stamp[-1][1] + 1.0, stamp[-1][2]),)
+    monkeypatch.setattr(jitcache, "dependency_stamp", lambda: edited)
+    after = jitcache.jit(_add)
+    assert after(1, 2) == 3 and not after.stats.cache_hits and after.stats.cache_misses

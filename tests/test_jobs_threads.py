@@ -42,11 +42,12 @@ def _scenarios(*sets):
 def test_auto_jobs_one_process_for_kernel_runs_one_per_core_for_the_generic_loop(monkeypatch):
     monkeypatch.setattr(base, "cores", lambda: 4)
     assert procpool.auto_jobs(_scenarios()) == 1
-    assert procpool.auto_jobs(_scenarios("sensor.delay=0.01")) == 4
-    mixed = _scenarios() + _scenarios("actuator.rate=[1e4, 1e4, 1e3]")
+    drift = ("drift.0.param=a22", "drift.0.amount=0.2", "drift.0.start=0.1")
+    assert procpool.auto_jobs(_scenarios(*drift)) == 4        # drift: the generic loop
+    mixed = _scenarios() + _scenarios(*drift)
     assert procpool.auto_jobs(mixed, sample=16) == 4
     assert procpool.auto_jobs([]) == 1
     monkeypatch.setenv("MJDOB_KERNELS", "0")          # kernels off: the generic loop
     assert procpool.auto_jobs(_scenarios()) == 4
     monkeypatch.setattr(base, "cores", lambda: 1)
-    assert procpool.auto_jobs(_scenarios("sensor.delay=0.01")) == 1
+    assert procpool.auto_jobs(_scenarios(*drift)) == 1

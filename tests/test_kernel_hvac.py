@@ -274,3 +274,33 @@ def test_supports_only_the_hvac_components():
     from toy_plant import toy_spec
     toy = from_spec(toy_spec())
     assert not K.supports(build(toy), toy)
+
+
+#: sensor and actuator models (mjdob/sensors, actuators) in the compiled loop
+PERTURBED = {
+    "every sensor field, rate and delay": (
+        "sensor.delay=60", "sensor.bias=0.05", "sensor.quantum=0.1", "sensor.dropout=0.1",
+        "sensor.outlier_prob=0.02", "sensor.outlier_size=0.5", "actuator.rate=0.01",
+        "actuator.delay=30", "noise=0.02"),
+    "range, a one-step delay": ("actuator.high=[2.5]", "sensor.delay=1"),
+    "order 2, rate": ("observer.order=2", "observer.poles=[-0.01, -0.012, -0.014, -0.016]",
+                      "observer.x0=[20, 20, 0, 0]", "actuator.rate=0.001"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(PERTURBED))
+def test_sensor_and_actuator_models_match_the_generic_loop(case):
+    sc = short("hvac-paper", 7200.0, *PERTURBED[case])
+    (got,), (want,) = assert_matches_generic([sc])
+    assert got.engine == "kernel" and want.ok
+    if any(sc.actuator.rate) or any(sc.actuator.delay):
+        assert not np.array_equal(got.arrays["u_cmd"], got.u)
+
+
+def test_a_batch_with_different_sensor_delays_and_actuators():
+    scs = [short("hvac-paper", 3600.0, "sensor.delay=2", "actuator.rate=0.02"),
+           short("hvac-paper", 3600.0, "sensor.delay=120", "sensor.dropout=0.3",
+                 "actuator.delay=10", "seed=5"),
+           short("hvac-paper", 3600.0, "sensor.quantum=0.05", "mismatch.Ro=0.1",
+                 "actuator.high=[3.0]")]
+    assert_matches_generic(scs)

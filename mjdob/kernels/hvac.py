@@ -30,8 +30,11 @@ import math
 
 import numpy as np
 
-from . import base
+from . import base, perturb
 from .jitcache import jit
+
+_delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
+_store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
 
 # ---- packed per-member numbers: column indices ----------------------------------------
 # true plant (21), combined as plants.hvac.rhs / HVACPlant.step combine them; limits; bound
@@ -165,7 +168,8 @@ def flatness_input(M, b, r0, r1, r2, y1, x2_hat, w_hat):
 def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                 P, M, Rf, Phi, Gamma, L, xh0,
                 x, xh, y_prev, u_prev, status, ticks, fail_t, fail_v,
-                r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_xhat, r_z, r_yref):
+                r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_xhat, r_z, r_yref,
+                has_sens, S, SD, has_act, A, r_ucmd):
     """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim._loop).
 
     The running members go BLOCK at a time, tick by tick: first each member's
@@ -173,8 +177,12 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
     member's tick is one long chain of dependent operations (RK4's divisions above all);
     side by side, the processor overlaps the chains of a block's members (about twice
     the throughput of one member at a time). Each member's operations are those of its
-    own run, whatever the block."""
+    own run, whatever the block. ``S``, ``A``: the members' SensorArrays and
+    ActuatorArrays (mjdob/sensors, actuators), ``SD`` the sensor's uniforms."""
     N = xh.shape[1]
+    x1s = np.empty((BLOCK, 1))                   # sensor: true output, sample, per member
+    ys = np.empty((BLOCK, 1))
+    uc = np.empty((BLOCK, 1))                    # actuator: the command
     vec = np.empty((BLOCK, N))
     xn = np.empty((BLOCK, N))                    # the new estimate, per member of a block
     run = np.array([b for b in range(lo, hi) if status[b] == OK], dtype=np.int64)
@@ -190,7 +198,16 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                     continue
                 b = block[m]
                 u, yp = u_prev[b], y_prev[b]         # input held since the last tick, y_{k-1}
-                y = x[b, 0] + Nz[b, j, 0]            # measure x1, add sensor noise
+                if has_sens:                         # delay, bias; noise; the rest
+                    x1s[m, 0] = x[b, 0]
+                    _delay_bias(S.steps[b], S.buf[b], S.bias[b], S.flags[b], k * sub, x1s[m],
+                                ys[m])
+                    ys[m, 0] = ys[m, 0] + Nz[b, j, 0]
+                    _sample(S.outlier_prob[b], S.outlier_size[b], S.quantum[b], S.dropout[b],
+                            S.flags[b], S.last[b], SD[b, j], k, ys[m])
+                    y = ys[m, 0]
+                else:
+                    y = x[b, 0] + Nz[b, j, 0]        # measure x1, add sensor noise
                 # observer (23): reset at k = 0, else one step with the last applied input;
                 # the new estimate xn[m] replaces x_hat once the input is known to be finite
                 if k == 0:
@@ -216,7 +233,11 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                 y_prev[b] = y
                 lo_u, hi_u = P[b, P_LO], P[b, P_HI]
                 u = min(max(u_cmd, lo_u), hi_u)
-                u_prev[b] = u
+                u_prev[b] = u                        # the command: what the observer gets
+                if has_act:                          # range, rate, delay
+                    uc[m, 0] = u
+                    _command(A.low[b], A.high[b], A.step[b], A.back[b], A.hist[b], A.r[b],
+                             A.applied[b], A.saturated[b], A.delayed[b], k, uc[m])
                 x1, x2 = x[b, 0], x[b, 1]
                 code = OK                            # the state check of sim._check_state
                 if not math.isfinite(x1 + x2):
@@ -234,8 +255,11 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                     r_t[b, r] = t
                     r_x[b, r, 0], r_x[b, r, 1] = x1, x2
                     r_y[b, r, 0] = y
-                    r_u[b, r, 0] = u
-                    r_sat[b, r, 0] = (u != u_cmd) or (u <= lo_u) or (u >= hi_u)
+                    r_u[b, r, 0] = A.applied[b, 0, 0] if has_act else u
+                    r_sat[b, r, 0] = (u != u_cmd) or (u <= lo_u) or (u >= hi_u) or \
+                        (has_act and A.saturated[b, 0])
+                    if has_act:                      # u: applied; u_cmd: the command
+                        r_ucmd[b, r, 0] = u
                     r_w[b, r, 0] = D[b, j * sub, 0]  # load over the tick's first step
                     for i in range(N - 2):
                         r_what[b, r, i] = xn[m, 2 + i]
@@ -250,7 +274,11 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                     b = block[m]
                     x1, x2, u = x[b, 0], x[b, 1], u_prev[b]
                     for s in range(sub):
-                        x1, x2 = plant_rk4_step(P, b, x1, x2, u, D[b, j * sub + s, 0])
+                        us = A.applied[b, s, 0] if has_act else u
+                        x1, x2 = plant_rk4_step(P, b, x1, x2, us, D[b, j * sub + s, 0])
+                        if has_sens and _wants(S.want[b], S.buf[b], k * sub + s + 1):
+                            x1s[m, 0] = x1               # a delayed channel's step
+                            _store(S.buf[b], k * sub + s + 1, x1s[m])
                     x[b, 0], x[b, 1] = x1, x2
             if n_alive == 0:
                 break
@@ -266,9 +294,8 @@ def _components():
 
 
 def supports(parts, scenario) -> bool:
-    """HVACPlant + HVACModel + ESO (any order) + the HVAC flatness controller + Quintic."""
-    if parts.sensor is not None or parts.actuator is not None:
-        return False  # sensor and actuator models (mjdob/sensors, actuators): the loop
+    """HVACPlant + HVACModel + ESO (any order) + the HVAC flatness controller + Quintic;
+    any sensor and actuator model (mjdob/sensors, actuators)."""
     hvac, ESO, FL, Quintic = _components()
     obs, ctrl = parts.observer, parts.controller
     if getattr(parts, "live", None) is not None:
@@ -361,6 +388,10 @@ class Group:
         self.ticks = np.zeros(B, dtype=np.int64)
         self.fail_t = np.zeros(B)
         self.fail_v = np.zeros((B, 2))
+        # sensor and actuator models: their own records, stacked (mjdob/kernels/perturb)
+        self.has_sens, self.S = perturb.stacked_sensors(parts_list, 1, self.sub)
+        self.has_act, self.A = perturb.stacked_actuators(parts_list, 1, self.sub)
+        self._no_ucmd = np.zeros((B, 1, 1))   # u_cmd: recorded with an actuator model only
 
     def run(self, k0, k1, D, N, rec):
         D = np.ascontiguousarray(D, dtype=float)
@@ -371,7 +402,9 @@ class Group:
             rec.row_of, self.P, self.M, self.R, self.Phi, self.Gamma, self.L, self.xh0,
             self.x, self.xh, self.y_prev, self.u_prev, self.status, self.ticks,
             self.fail_t, self.fail_v, a["t"], a["x"], a["y"], a["u"], a["saturated"],
-            a["w"], a["w_hat"], a["x_hat"], a["z"], a["y_ref"])
+            a["w"], a["w_hat"], a["x_hat"], a["z"], a["y_ref"],
+            self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, 1), self.has_act,
+            self.A, a.get("u_cmd", self._no_ucmd))
 
     def failure_text(self, b) -> str:
         code, t = int(self.status[b]), float(self.fail_t[b])

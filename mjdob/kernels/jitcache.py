@@ -116,17 +116,52 @@ def _cache_dir(folder: str | None):
         config.CACHE_DIR = before
 
 
+#: the sources compiled kernels are made of: the kernels and the component modules whose
+#: tick functions they call (mjdob/sensors, actuators)
+DEPENDENCIES = ("kernels/*.py", "sensors.py", "actuators.py")
+
+
+def dependency_stamp() -> tuple:
+    """(file, mtime, size) of every source in :data:`DEPENDENCIES`.
+
+    numba keys a cached function on its own file's stamp only: a kernel that calls a tick
+    function of mjdob/sensors.py would keep the old compiled call after an edit of that
+    file. Each cached kernel function's stamp is therefore its own and this one."""
+    root = Path(__file__).resolve().parent.parent
+    out = []
+    for pattern in DEPENDENCIES:
+        for path in sorted(root.glob(pattern)):
+            st = path.stat()
+            out.append((path.relative_to(root).as_posix(), st.st_mtime, st.st_size))
+    return tuple(out)
+
+
+def _stamp_dependencies(dispatcher) -> bool:
+    """Make ``dispatcher``'s cache index carry :func:`dependency_stamp` (numba's
+    IndexDataCacheFile keeps the stamp it compares on load); False where this numba
+    keeps it elsewhere (the caller then compiles without a cache)."""
+    try:
+        cache_file = dispatcher._cache._cache_file
+        cache_file._source_stamp = (cache_file._source_stamp, dependency_stamp())
+        return True
+    except (AttributeError, OSError):
+        return False
+
+
 def jit(fn):
     """``numba.njit(cache=..., nogil=True)`` with the cache of :func:`cache_choice`: what
-    every kernel function is compiled with (nogil: member threads run at once)."""
+    every kernel function is compiled with (nogil: member threads run at once); a cached
+    function is recompiled when any of :data:`DEPENDENCIES` changes."""
     import numba
     cache, folder = cache_choice()
     if cache:
         with _cache_dir(folder):
             try:
-                return numba.njit(cache=True, nogil=True)(fn)
+                dispatcher = numba.njit(cache=True, nogil=True)(fn)
             except RuntimeError:   # "no locator available": the choice was wrong after all
-                pass
+                dispatcher = None
+        if dispatcher is not None and _stamp_dependencies(dispatcher):
+            return dispatcher
     return numba.njit(cache=False, nogil=True)(fn)
 
 
