@@ -351,11 +351,11 @@ def cmd_report(args) -> int:
     """report.md of a finished sweep folder."""
     from .sweep import write_report
     folder = Path(args.dir)
-    if not ((folder / "runs.csv").is_file() and (folder / "sweep.json").is_file()):
-        raise ConfigError(f"report: {folder} holds no runs.csv and sweep.json (a folder "
-                          "written by 'mjdob sweep')")
     if not 0 < args.alpha < 1:
         raise ConfigError(f"--alpha: must be in (0, 1), got {args.alpha}")
+    if not ((folder / "runs.csv").exists() and (folder / "sweep.json").exists()):
+        raise ConfigError(f"report: {folder} holds no runs.csv and sweep.json (a folder "
+                          "written by 'mjdob sweep')")
     print(f"wrote {write_report(folder, args.alpha, args.metric)}")
     return 0
 

@@ -108,10 +108,15 @@ def spec_from_dict(data: Mapping[str, Any]) -> SweepSpec:
     fixed = _table("sweep.set", data.get("set", {}))
     grid = {}
     for key, values in _table("sweep.grid", data.get("grid", {})).items():
-        if not isinstance(values, list) or not values:
+        if not isinstance(values, (list, tuple)) or not values:
             raise ConfigError(f"sweep.grid.{key}: expected a non-empty list of values, "
                               f"got {values!r}")
         grid[key] = tuple(values)
+    for where, table in (("grid", grid), ("random", data.get("random", {}))):
+        if isinstance(table, Mapping) and "seed" in table:
+            raise ConfigError(f"sweep.{where}.seed: the seed is not a factor; use "
+                              "replicates = N (runs with seeds base seed + 0 .. N - 1), and "
+                              "set the base seed in [set] or the base scenario")
     rand = {k: _dist(f"sweep.random.{k}", v)
             for k, v in _table("sweep.random", data.get("random", {})).items()}
     both = (set(grid) & set(rand)) | (set(fixed) & (set(grid) | set(rand)))
@@ -154,7 +159,7 @@ def _dist(where: str, value: Any) -> dict:
 
 
 # ---- expansion ---------------------------------------------------------------------------
-def draw(dist: Mapping[str, Any], rng: np.random.Generator) -> float:
+def draw(dist: Mapping[str, Any], rng: np.random.Generator, where: str = "truncnormal") -> float:
     """One value of a random factor."""
     kind = dist["dist"]
     if kind == "uniform":
@@ -167,7 +172,7 @@ def draw(dist: Mapping[str, Any], rng: np.random.Generator) -> float:
         v = float(rng.normal(dist["mean"], dist["std"]))
         if dist["low"] <= v <= dist["high"]:
             return v
-    raise ConfigError(f"truncnormal: [{dist['low']}, {dist['high']}] holds almost none of "
+    raise ConfigError(f"{where}: [{dist['low']}, {dist['high']}] holds almost none of "
                       f"normal({dist['mean']}, {dist['std']})")
 
 
@@ -181,12 +186,14 @@ def base_scenario(spec: SweepSpec):
 
 def expand(spec: SweepSpec) -> list[RunPlan]:
     """Grid points (in the spec's order, the last key fastest) times replicates."""
+    from .sweep_files import check_size
+    check_size(spec)
     base = base_scenario(spec)
     keys = list(spec.grid)
     draws = []
     for r in range(spec.replicates):
         rng = np.random.default_rng([base.seed, r, _DRAW_KEY])
-        draws.append({k: draw(spec.random[k], rng) for k in spec.random})
+        draws.append({k: draw(spec.random[k], rng, f"sweep.random.{k}") for k in spec.random})
     plans = []
     for point in itertools.product(*(spec.grid[k] for k in keys)):
         for r in range(spec.replicates):
@@ -197,12 +204,15 @@ def expand(spec: SweepSpec) -> list[RunPlan]:
     return plans
 
 
-def scenarios(spec: SweepSpec, plans: list[RunPlan]) -> list:
-    """Every run's scenario, validated before anything runs (the error names the run)."""
+def scenarios(spec: SweepSpec, plans: list[RunPlan], note=None) -> list:
+    """Every run's scenario, validated before anything runs (the error names the run);
+    ``note(done, total, what)`` is told the progress of a long check."""
     from .scenario import apply_overrides
     base = base_scenario(spec)
     out = []
     for p in plans:
+        if note is not None and p.index % 256 == 0:
+            note(p.index, len(plans), "sweep: checking every run's scenario")
         try:
             out.append(apply_overrides(base, list(p.overrides)))
         except ConfigError as err:
@@ -228,48 +238,93 @@ def run_sweep(spec: SweepSpec, out: str | Path, jobs: int | None = 1, resume: bo
     every run's result folder to ``out/results/run_NNNNNNN`` (on a cluster, written by
     the workers: ``out`` must be shared storage). ``jobs=None``: the faster choice for
     these runs (:func:`mjdob.procpool.auto_jobs`)."""
+    from . import sweep_files as sf
+    jobs = sf.check_arguments(jobs, resume, progress, keep_results, log)
+    if not isinstance(spec, SweepSpec):
+        spec = spec_from_dict(spec)
     if cluster is not None:
         from .cluster import check
         cluster = check(cluster)  # a bad --cluster or no Dask: one line, before any work
-    out = Path(out)
-    plans = expand(spec)
-    scs = scenarios(spec, plans)
+    # every check before anything is written: the folder, the size, every run's scenario,
+    # the files of a sweep to resume, memory and disk (a refused sweep leaves no file)
+    out = sf.check_out_dir(out, resume)
+    plans = expand(spec)   # refused above the size limit before any run is planned
+    scs = scenarios(spec, plans, sf.note_every(log))
     if jobs is None:
         from .procpool import auto_jobs
         jobs = 1 if cluster is not None else auto_jobs(scs)
-    _prepare(out, spec, plans, resume)
+    meta = _meta(spec, plans)
+    chunks = [list(range(i, min(i + CHUNK, len(plans)))) for i in range(0, len(plans), CHUNK)]
+    kept = _finished(out, meta, chunks) if resume else {}
+    todo = [c for c in chunks if c[0] not in kept]
+    if keep_results:
+        sf.check_keep_results(out, [c for c in chunks if c[0] in kept])
+        sf.check_disk(out, scs, sum(len(c) for c in todo))
+    _check_memory([scs[c[0]] for c in todo])
     parts = out / "parts"
     keep = str((out / "results").resolve()) if keep_results else None
-    chunks = [list(range(i, min(i + CHUNK, len(plans)))) for i in range(0, len(plans), CHUNK)]
-    todo = [c for c in chunks if not (parts / _part_name(c)).is_file()]
     done = len(plans) - sum(len(c) for c in todo)
     if progress is not None:
         progress(done, len(plans))
+    started = False
     with contextlib.closing(_run_chunks(todo, scs, plans, jobs, keep, cluster, log)) as runs:
         for chunk, rows in runs:
+            if not started:   # sweep.json once the first runs are in
+                started = _prepare(out, meta)
             _write_part(parts / _part_name(chunk), rows)
+            kept[chunk[0]] = rows
             done += len(chunk)
             if progress is not None:
                 progress(done, len(plans))
-    return _assemble(out, plans, chunks)
+    if not started:
+        _prepare(out, meta)
+    return _assemble(out, [kept[c[0]] for c in chunks])
 
 
-def _prepare(out: Path, spec: SweepSpec, plans: list[RunPlan], resume: bool) -> None:
-    from .results import atomic_write_bytes, versions
-    meta = {"spec": spec.to_dict(), "runs": [{"index": p.index, "replicate": p.replicate,
-                                              "seed": p.seed, "factors": dict(p.factors)}
-                                             for p in plans]}
+def _meta(spec: SweepSpec, plans: list[RunPlan]) -> dict:
+    return json.loads(json.dumps(
+        {"spec": spec.to_dict(), "runs": [{"index": p.index, "replicate": p.replicate,
+                                           "seed": p.seed, "factors": dict(p.factors)}
+                                          for p in plans]}))
+
+
+def _finished(out: Path, meta: dict, chunks: list[list[int]]) -> dict[int, list[dict]]:
+    """--resume: the rows of every finished chunk in ``out`` (first run -> rows), each part
+    checked; sweep.json must describe this sweep."""
+    from . import sweep_files as sf
     path = out / "sweep.json"
-    if path.is_file() and resume:
-        old = json.loads(path.read_text())
-        if {k: old.get(k) for k in meta} != json.loads(json.dumps(meta)):
-            raise ConfigError(f"--resume: {path} describes another sweep (spec or runs "
-                              "differ); use a new --out folder")
-    elif (out / "parts").is_dir() and any((out / "parts").iterdir()) and not resume:
-        raise ConfigError(f"--out: {out} holds runs of a sweep; pass --resume to continue "
-                          "it, or choose an empty folder")
+    if not path.exists():
+        return {}
+    if not sf.same(meta, sf.read_meta(path)):
+        raise ConfigError(f"--resume: {path} describes another sweep (spec or runs "
+                          "differ); use a new --out folder")
+    found = {}
+    for c in chunks:
+        part = out / "parts" / _part_name(c)
+        if part.exists():
+            found[c[0]] = sf.read_part(part, meta["runs"][c[0]:c[-1] + 1])
+    return found
+
+
+def _check_memory(scs: list) -> None:
+    """The memory pre-flight of a run, once per lockstep group (the runs of a group share
+    the horizon, periods and recording), before anything is written."""
+    from .batch import group_key
+    from .sim import build
+    seen = set()
+    for sc in scs:
+        key = group_key(sc)
+        if key not in seen:
+            seen.add(key)
+            build(sc).plant.close()
+
+
+def _prepare(out: Path, meta: dict) -> bool:
+    from .results import atomic_write_bytes, versions
     (out / "parts").mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(path, json.dumps({**meta, "versions": versions()}, indent=1).encode())
+    atomic_write_bytes(out / "sweep.json",
+                       json.dumps({**meta, "versions": versions()}, indent=1).encode())
+    return True
 
 
 def _part_name(chunk: list[int]) -> str:
@@ -346,14 +401,10 @@ def _plain(v):
     return v.item() if isinstance(v, np.generic) else str(v)
 
 
-def _assemble(out: Path, plans: list[RunPlan], chunks: list[list[int]]) -> Path:
-    """runs.csv from every finished part, in run order (floats written exactly)."""
+def _assemble(out: Path, parts: list[list[dict]]) -> Path:
+    """runs.csv from every chunk's rows, in run order (floats written exactly)."""
     from .results import atomic_write_bytes
-    rows = []
-    for c in chunks:
-        path = out / "parts" / _part_name(c)
-        if path.is_file():
-            rows += json.loads(path.read_text())
+    rows = [r for rs in parts for r in rs]
     rows.sort(key=lambda r: r["run"])
     keys: list[str] = []
     for r in rows:
@@ -443,9 +494,10 @@ def write_report(out: str | Path, alpha: float = 0.9, metric: str | None = None)
     ``factors.png`` (P(fail) and ``metric`` — default the first tracking-error column —
     against each grid factor) and ``map.png`` (P(fail) over the first two factors)."""
     from .results import atomic_write_bytes
+    from .sweep_files import check_metric, read_sweep
     out = Path(out)
-    meta = json.loads((out / "sweep.json").read_text())
-    rows = read_runs(out / "runs.csv")
+    meta, rows = read_sweep(out)   # both files checked: one row per run of sweep.json
+    check_metric(metric, rows)
     design = list(meta["spec"]["grid"])
     summary = summarize(rows, design, alpha)
     lines = [f"# Sweep report: {meta['spec']['base']}", "",
@@ -476,9 +528,6 @@ def write_report(out: str | Path, alpha: float = 0.9, metric: str | None = None)
 def _figures(out: Path, rows: list[dict], design: list[str], metric: str | None) -> list[str]:
     if not design or not rows or metric is None:
         return []
-    if metric not in rows[0]:
-        raise ConfigError(f"--metric: unknown column {metric!r}; columns: "
-                          f"{', '.join(k for k in rows[0] if '[' in k)}")
     from .viz.plots_sweep import factor_figure, map_figure
     factor_figure(rows, design, metric, out / "factors.png")
     lines = ["", "## Figures", "", f"![P(fail) and {metric} per factor](factors.png)"]

@@ -102,13 +102,18 @@ def test_summarize_statistics_per_design_against_numpy(alpha):
 
 def test_the_report_prints_those_statistics(tmp_path):
     import json
-    rows = rows_table()
+    # a consistent folder: runs 0 .. 13 in order, sweep.json listing each (as checked on load)
+    rows = [{"run": i, "replicate": i % 7, "seed": i % 7,
+             **{k: v for k, v in r.items() if k != "run"}} for i, r in enumerate(rows_table())]
     cols = list(rows[0])
     (tmp_path / "runs.csv").write_text(
         ",".join(cols) + "\n" + "".join(",".join(str(r[c]) for c in cols) + "\n"
                                          for r in rows))
+    runs = [{"index": r["run"], "replicate": r["replicate"], "seed": r["seed"],
+             "factors": {"d": r["d"]}} for r in rows]
     (tmp_path / "sweep.json").write_text(json.dumps({"spec": {
-        "base": "hvac-paper", "grid": {"d": [1, 2]}, "replicates": 7, "random": {}}}))
+        "base": "hvac-paper", "grid": {"d": [1, 2]}, "replicates": 7, "random": {}},
+        "runs": runs}))
     text = sweep.write_report(tmp_path, alpha=0.9).read_text()
     for d, v in ((1, A), (2, B)):
         s = stats_by_numpy(v, 0.9)

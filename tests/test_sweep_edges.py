@@ -308,13 +308,9 @@ def test_metric_columns_of_plain_lists_and_scalars_and_numpy_numbers_in_a_part(t
 
 
 def test_rows_missing_a_column_get_an_empty_cell_and_lines_end_in_newline(tmp_path):
-    plans = [sweep.RunPlan(0, 0, 1, {}, ()), sweep.RunPlan(1, 0, 1, {}, ())]
-    (tmp_path / "parts").mkdir()
-    sweep._write_part(tmp_path / "parts" / sweep._part_name([0]),
-                      [{"run": 0, "x [1]": 0.1}])
-    sweep._write_part(tmp_path / "parts" / sweep._part_name([1]),
-                      [{"run": 1, "y [1]": 2.0}])
-    text = sweep._assemble(tmp_path, plans, [[0], [1]]).read_bytes()
+    # the chunks' rows as the parts hold them (checked on load by mjdob.sweep_files)
+    text = sweep._assemble(tmp_path, [[{"run": 0, "x [1]": 0.1}],
+                                      [{"run": 1, "y [1]": 2.0}]]).read_bytes()
     assert text == b"run,x [1],y [1]\n0,0.1,\n1,,2.0\n"
 
 
@@ -437,13 +433,20 @@ def test_an_unknown_margin_parameter_is_refused_word_for_word():
 
 # ---- the report's words ----------------------------------------------------------------
 def _sweep_dir(tmp_path, random, rows, grid=None):
+    grid = grid if grid is not None else {"d": [1, 2]}
+    # a consistent folder (sweep.json's runs match the rows, as mjdob.sweep_files checks)
+    rows = [{"run": r["run"], "replicate": r["run"] % 2, "seed": r["run"] % 2,
+             **{k: 0.0 for k in random},
+             **{k: v for k, v in r.items() if k != "run"}} for r in rows]
     cols = list(rows[0])
     (tmp_path / "runs.csv").write_text(
         ",".join(cols) + "\n" + "".join(",".join(str(r[c]) for c in cols) + "\n"
                                          for r in rows))
+    runs = [{"index": r["run"], "replicate": r["replicate"], "seed": r["seed"],
+             "factors": {k: r[k] for k in [*grid, *random]}} for r in rows]
     (tmp_path / "sweep.json").write_text(json.dumps({"spec": {
-        "base": "hvac-paper", "grid": grid if grid is not None else {"d": [1, 2]},
-        "replicates": 2, "random": random}}))
+        "base": "hvac-paper", "grid": grid, "replicates": 2, "random": random},
+        "runs": runs}))
     return tmp_path
 
 
@@ -562,13 +565,16 @@ def test_a_report_without_metric_columns_draws_no_figure(tmp_path):
     assert "## Figures" not in text and "| d = 1 | 1 | 0 | 0.000 [" in text
 
 
-def test_summaries_of_no_rows_are_empty(tmp_path):
+def test_summaries_of_no_rows_are_empty_and_a_header_only_runs_csv_is_refused(tmp_path):
     assert sweep.summarize([], ["d"]) == []
-    (tmp_path / "runs.csv").write_text("run,d,status,failure\n")
+    (tmp_path / "runs.csv").write_text("run,replicate,seed,d,status,failure\n")
     (tmp_path / "sweep.json").write_text(json.dumps({"spec": {
-        "base": "hvac-paper", "grid": {"d": [1]}, "replicates": 1, "random": {}}}))
-    assert sweep.write_report(tmp_path).read_text().startswith(
-        "# Sweep report: hvac-paper\n\n0 runs: 0 design(s) x 1 replicate(s)")
+        "base": "hvac-paper", "grid": {"d": [1]}, "replicates": 1, "random": {}},
+        "runs": [{"index": 0, "replicate": 0, "seed": 0, "factors": {"d": 1}}]}))
+    # issue 19 A: not "0 runs" with exit 0, but a damaged file named
+    with pytest.raises(mjdob.ResultError, match=r"runs.csv: 0 row\(s\), but sweep.json "
+                                                r"lists 1 runs"):
+        sweep.write_report(tmp_path)
 
 
 def test_the_default_alpha_is_0_9():
