@@ -75,7 +75,8 @@ def load(name: str, folder: Path = DIR) -> dict:
     if not path.is_file():
         have = ", ".join(names(folder)) or "none"
         raise ConfigError(f"check: no baseline {name!r} in {folder} (baselines: {have})")
-    return json.loads(path.read_text())
+    from .baseline_files import read
+    return read(path, name)   # checked against the schema before any run
 
 
 # ---- scenario baselines ----------------------------------------------------------------

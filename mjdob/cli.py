@@ -397,8 +397,12 @@ def cmd_check(args) -> int:
         overrides.setdefault(scen, []).append(rest)
     if args.update:
         return _update_baselines(bl, names, folder, args)
+    for name in names:   # every file checked before the first run
+        bl.load(name, folder)
     moved_any = False
     for name in names:
+        print(f"check: {name}: rerunning its scenarios (this takes a while)",
+              file=sys.stderr, flush=True)
         rows = bl.check(name, folder, overrides or None)
         moved = [r for r in rows if r["moved"]]
         moved_any |= bool(moved)

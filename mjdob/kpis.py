@@ -144,6 +144,8 @@ def _amb(res) -> dict:
 
 #: plant kind -> function(result) -> {KPI name: labelled value}
 KPIS = {"hvac": _hvac, "amb": _amb}
+#: every KPI name those functions return (a baseline naming another is refused on load)
+NAMES = ("tdis_tot", "ener_tot", "touchdowns", "touchdown_time")
 
 
 def compute(res) -> dict:
