@@ -442,14 +442,17 @@ def cmd_margin(args) -> int:
     """How far one true parameter may be off before a requirement is lost."""
     from .margin import Requirement, margin
     sc = load_scenario(args.scenario, args.set)
-    if args.array not in ("x", "y", "z", "u", "w", "w_hat", "x_hat"):
-        raise ConfigError(f"--array: allowed: x, y, z, u, w, w_hat, x_hat; got {args.array!r}")
-    if not args.bound > 0:
-        raise ConfigError(f"--bound: must be > 0, got {args.bound}")
-    if not (0 < args.tol < args.limit):
-        raise ConfigError(f"--tol: must be in (0, --limit = {args.limit}), got {args.tol}")
+    _check_margin_options(sc, args)
     req = Requirement(args.array, args.label, args.bound, args.target, args.t_from)
+    print(f"margin: {sc.name}: {args.param}, a nominal run, then rounds of 8 runs per side "
+          "until the bracket is narrower than --tol", file=sys.stderr, flush=True)
     neg, pos = margin(sc, args.param, req, limit=args.limit, tol=args.tol)
+    if neg == pos == 0.0:   # margin's answer when the nominal run may already fail
+        from .sim import run
+        if not req.holds(run(sc)):
+            print(f"{sc.name}: fails at nominal: {req.words()} with {args.param} at its "
+                  "nominal value (no mismatch); there is no margin to search")
+            return 1
     edge = lambda v: "beyond the searched limit" if abs(v) >= args.limit - 1e-12 else ""
     print(f"{sc.name}: {args.param} may be off by {100 * neg:+.1f} % ... {100 * pos:+.1f} % "
           f"before {req.words()} (searched +-{100 * args.limit:g} % in steps of "
@@ -458,20 +461,59 @@ def cmd_margin(args) -> int:
     return 0
 
 
+def _check_margin_options(sc, args) -> None:
+    """Every option of 'margin' before any run: ranges, and the array and label against
+    the scenario's recorded signals."""
+    from .margin import _check_param
+    from .sim import build, signals_of
+    arrays = ("x", "y", "z", "u", "w", "w_hat", "x_hat")
+    if args.array not in arrays:
+        raise ConfigError(f"--array: allowed: {', '.join(arrays)}; got {args.array!r}")
+    for flag, v in (("--bound", args.bound), ("--limit", args.limit), ("--tol", args.tol),
+                    ("--t-from", args.t_from), ("--target", args.target)):
+        if v is not None and not math.isfinite(v):
+            raise ConfigError(f"{flag}: expected a finite number, got {v}")
+    if not args.bound > 0:
+        raise ConfigError(f"--bound: must be > 0, got {args.bound}")
+    if not 0 < args.limit < 1:
+        raise ConfigError(f"--limit: the largest relative error searched, must be in (0, 1) "
+                          f"(1 would make the parameter 0 or double it), got {args.limit}")
+    if not (0 < args.tol < args.limit):
+        raise ConfigError(f"--tol: must be in (0, --limit = {args.limit}), got {args.tol}")
+    if not 0 <= args.t_from < sc.horizon:
+        raise ConfigError(f"--t-from: must be in [0, horizon = {sc.horizon:g} s), got "
+                          f"{args.t_from}")
+    _check_param(sc, args.param)
+    parts = build(sc)
+    parts.plant.close()
+    sig = signals_of(parts, sc)
+    labels = sig[args.array].labels
+    if args.label not in labels:
+        raise ConfigError(f"--label: {args.array} has no column {args.label!r}; allowed: "
+                          f"{', '.join(labels)}")
+    if args.target is None and args.label not in sig["y_ref"].labels:
+        raise ConfigError(f"--label: {args.label!r} has no reference (y_ref: "
+                          f"{', '.join(sig['y_ref'].labels)}); give --target")
+
+
 def cmd_period(args) -> int:
     """Critical sample period h*, measured and predicted, per observer form
     (see :mod:`mjdob.sampling`)."""
     from .preflight import check_output_file
-    from .sampling import markdown, period_table, spec_of
+    from .sampling import check_options, markdown, period_table, spec_of
     sc = load_scenario(args.scenario, args.set)
+    forms = tuple(args.forms.split(","))
+    check_options(sc, forms, args.k_min, args.k_max)   # every option before any work
     for flag in ("out", "plot", "statespace"):
         if getattr(args, flag):
             check_output_file(f"--{flag}", getattr(args, flag))
+    if args.plot:
+        _check_figure_name("--plot", args.plot)
     log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     if args.statespace:   # the linearization at the scenario's own period (python-control)
         from .statespace import all_systems, save_npz
         save_npz(args.statespace, all_systems(sc))
-    rows = period_table(sc, forms=tuple(args.forms.split(",")), k_max=args.k_max, log=log,
+    rows = period_table(sc, forms=forms, k_max=args.k_max, log=log,
                         k_min=args.k_min)
     text = markdown(sc, rows)
     print(text, end="")
@@ -481,6 +523,16 @@ def cmd_period(args) -> int:
         from .viz.plots_sampling import h_star_figure
         h_star_figure(sc.name or sc.plant, spec_of(sc.plant), rows, Path(args.plot))
     return 0
+
+
+def _check_figure_name(flag: str, path: str) -> None:
+    """A figure's file name ends in a format matplotlib writes (.png, .pdf, .svg, ...)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+    kinds = sorted(FigureCanvasBase.get_supported_filetypes())
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in kinds:
+        raise ConfigError(f"{flag}: {path!r} does not end in a figure format; allowed: "
+                          f"{', '.join('.' + k for k in kinds)}")
 
 
 def cmd_compare_observers(args) -> int:

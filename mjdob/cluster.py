@@ -83,7 +83,7 @@ def parse(text: str) -> Target:
     text = text.strip()
     if text.startswith("local:"):
         n = text[len("local:"):]
-        if not n.isdigit() or int(n) < 1:
+        if not (n.isascii() and n.isdigit()) or int(n) < 1:   # not '²': ASCII digits only
             raise ConfigError(f"--cluster: local:N needs a whole number N >= 1, got {text!r}")
         return Target(workers=int(n))
     scheme, _, rest = text.rpartition("://")
@@ -91,9 +91,26 @@ def parse(text: str) -> Target:
         raise ConfigError(f"--cluster: unknown protocol {scheme!r} in {text!r}; allowed: "
                           f"{', '.join(SCHEMES)}")
     host, _, port = rest.rpartition(":")
-    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+    if not host or not (port.isascii() and port.isdigit()) or not 0 < int(port) < 65536:
         raise ConfigError(f"--cluster: {want}, got {text!r}")
+    if not _host(host):
+        raise ConfigError(f"--cluster: {host!r} is not a host name or an IP address (an IPv6 "
+                          f"address goes in brackets: tcp://[::1]:8786); {want}, got {text!r}")
     return Target(address=text)
+
+
+def _host(host: str) -> bool:
+    """A host name, an IPv4 address or a bracketed IPv6 address."""
+    import ipaddress
+    import re
+    if host.startswith("[") or host.endswith("]"):
+        try:
+            return host.startswith("[") and host.endswith("]") and \
+                ipaddress.ip_address(host[1:-1]).version == 6
+        except ValueError:
+            return False
+    return bool(re.fullmatch(r"[A-Za-z0-9](?:[A-Za-z0-9._-]{0,252})", host)) and \
+        host.isascii()
 
 
 def _distributed():

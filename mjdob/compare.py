@@ -248,6 +248,10 @@ def compare(scenario, sigma: float | None = None, noise_on: str | None = None,
     from .validation import check_choice
     if sigma is not None and not sigma > 0:
         raise ConfigError(f"compare-observers --noise: must be > 0, got {sigma}")
+    if t_from is not None and not 0 <= t_from < scenario.horizon - scenario.dt_control:
+        raise ConfigError(f"compare-observers --t-from: the measured window would hold no "
+                          f"row; allowed: 0 <= t_from < horizon - dt_control = "
+                          f"{scenario.horizon - scenario.dt_control:g} s, got {t_from:g}")
     clean = _with(scenario, noise=[])
     parts = build(clean)
     parts.plant.close()

@@ -88,7 +88,31 @@ def estimate(scenario, columns: int, flags: int, d_columns: int,
         "noise": 3.0 * 8 * steps * noise_columns,
         # the disturbance block of one chunk (at least one tick) and the noise block
         "block": 3.0 * max(per_tick, min(per_tick * n_ticks, _CHUNK)),
+        # the sensor's and the actuator's delay lines (one row per delayed physics step)
+        "delay": delay_bytes(scenario, columns, columns),
     }
+
+
+def delay_bytes(scenario, outputs: int, inputs: int) -> float:
+    """Bytes of the delay lines of ``scenario``'s sensor (``outputs`` channels) and
+    actuator (``inputs`` channels)."""
+    total = 0.0
+    for spec, width in ((scenario.sensor, outputs), (scenario.actuator, inputs)):
+        steps = max((d / scenario.dt_physics for d in spec.delay), default=0.0)
+        if steps > 0:
+            total += 8.0 * (steps + 2) * max(width, 1)
+    return total
+
+
+def check_delays(scenario, outputs: int, inputs: int, max_memory: Any = None) -> None:
+    """Refuse delay lines above the memory limit before they are made."""
+    limit = memory_limit(max_memory)
+    need = delay_bytes(scenario, outputs, inputs)
+    if need > limit:
+        raise ConfigError(f"sensor.delay / actuator.delay: the delay lines would need about "
+                          f"{human(need)} of memory, above the limit of {human(limit)}; "
+                          f"shorten the delays or raise dt_physics, or raise the limit "
+                          f"(--max-memory, or {ENV}=16G)")
 
 
 _CAUSE = {
@@ -101,6 +125,8 @@ _CAUSE = {
     "block": ("dt_physics", "{k:.3g} physics steps per controller tick "
                             "(dt_control / dt_physics)",
               "raise dt_physics or lower dt_control"),
+    "delay": ("sensor.delay / actuator.delay", "the delay lines",
+              "shorten the delays or raise dt_physics"),
 }
 
 

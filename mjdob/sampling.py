@@ -361,10 +361,38 @@ def operating_disturbance(scenario, k: int = 1) -> np.ndarray:
     return np.asarray(res.w[-1], float)
 
 
+def check_options(scenario, forms, k_min: int, k_max: int) -> None:
+    """The options of :func:`period_table` (``mjdob period``), before any work: whole
+    ``1 <= k_min <= k_max`` with ``k_max dt_physics`` within the horizon, and forms that
+    the scenario's observer takes."""
+    from .scenario import apply_overrides
+    for name, k in (("--k-min", k_min), ("--k-max", k_max)):
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ConfigError(f"period {name}: expected a whole number of physics steps "
+                              f">= 1, got {k!r}")
+    if k_max < k_min:
+        raise ConfigError(f"period --k-max: must be >= --k-min ({k_min}), got {k_max}")
+    if k_max * scenario.dt_physics > scenario.horizon:
+        raise ConfigError(f"period --k-max: {k_max} physics steps = "
+                          f"{k_max * scenario.dt_physics:g} s, longer than the horizon "
+                          f"({scenario.horizon:g} s); allowed: k_max <= "
+                          f"{int(scenario.horizon / scenario.dt_physics)}")
+    if isinstance(forms, str) or not forms:
+        raise ConfigError(f"period --forms: expected FORM[:HOLD], comma-separated, got "
+                          f"{forms!r}")
+    for entry in forms:
+        form, _, hold = str(entry).partition(":")
+        try:
+            apply_overrides(scenario, [f"observer.form={form!r}", f"observer.hold={hold!r}"])
+        except ConfigError as err:
+            raise ConfigError(f"period --forms: {entry!r}: {err}") from None
+
+
 def period_table(scenario, forms=("predictive", "current:zoh", "current:foh"), k_max: int = 60,
                  log=None, k_min: int = 1) -> list[dict]:
     """One row per observer form: measured and predicted h* (s) with their brackets."""
     from .scenario import apply_overrides
+    check_options(scenario, forms, k_min, k_max)
     spec = spec_of(scenario.plant)
     w = operating_disturbance(scenario, k_min)
     rows = []

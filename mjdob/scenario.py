@@ -210,13 +210,22 @@ def _validated(sc: Scenario) -> dict[str, Any]:
                           f"controller tick (dt_control / dt_physics), more than "
                           f"{MAX_SUBSTEPS:.0e}; raise dt_physics or lower dt_control")
     for i, term in enumerate(out["disturbances"]):
-        f = getattr(term, "frequency", None)
-        if f is not None and f * dt_p >= 0.5:  # sampled per physics step: it would alias
-            raise ConfigError(f"disturbances[{i}].frequency: {f} Hz is at or above the "
-                              f"physics step's Nyquist frequency 1 / (2 dt_physics) = "
-                              f"{0.5 / dt_p:.6g} Hz; the signal would alias")
+        # sampled per physics step: a sine's frequency or a chirp's f0 / f1 would alias
+        for name in ("frequency", "f0", "f1"):
+            f = getattr(term, name, None)
+            if f is not None and f * dt_p >= 0.5:
+                raise ConfigError(f"disturbances[{i}].{name}: {f} Hz is at or above the "
+                                  f"physics step's Nyquist frequency 1 / (2 dt_physics) = "
+                                  f"{0.5 / dt_p:.6g} Hz; the signal would alias")
     out["sensor"] = sensors.checked(sc.sensor, dt_p)
     out["actuator"] = actuators.checked(sc.actuator, dt_p)
+    for sec in ("sensor", "actuator"):   # a delay of the whole run: nothing ever arrives
+        for i, d in enumerate(out[sec].delay):
+            if d >= horizon:
+                raise ConfigError(f"{sec}.delay[{i}]: {d} s is not shorter than the run "
+                                  f"(horizon = {horizon} s): the "
+                                  f"{'controller would never see a measurement' if sec == 'sensor' else 'plant would never receive a command'}"
+                                  "; allowed: 0 <= delay < horizon")
     out["drift"] = drift_terms(sc.drift, kind, params, _apply(params, mismatch), dt_p)
     out["seed"] = check_int("seed", sc.seed, 0, MAX_SEED)
     rec = out["record_period"] = check_real("record_period", sc.record_period)

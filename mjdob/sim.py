@@ -77,6 +77,9 @@ def build(scenario: Scenario, max_memory=None) -> Parts:
     # more children, same first two: the disturbance and noise streams keep their bits
     dist_seed, noise_seed, sensor_seed = np.random.SeedSequence(scenario.seed).spawn(3)
     try:
+        from .preflight import check_delays
+        check_delays(scenario, len(plant.output_signals.labels),
+                     len(plant.input_signals.labels), max_memory)
         sensor, actuator = _perturbations(scenario, plant, sensor_seed)   # small arrays only
         _preflight(scenario, Parts(plant, nominal, observer, controller, reference, None,
                                    None, sensor=sensor, actuator=actuator), max_memory)
