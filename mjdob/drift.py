@@ -140,7 +140,17 @@ def _check_extremes(terms, kind, true_params) -> None:
         ranges[name] = (lo, hi)
     for corner in itertools.product(*(ranges[n] for n in names)):
         values = {n: getattr(true_params, n) * f for n, f in zip(names, corner)}
-        from_dict(kind.params, dataclasses.replace(true_params, **values), "drift")
+        try:
+            from_dict(kind.params, dataclasses.replace(true_params, **values), "params")
+        except ConfigError as err:
+            # the drift made the parameters invalid: name the drift terms, not the field
+            # that the plant's own check reports (e.g. clearance against a drifting s0)
+            amounts = ", ".join(f"drift[{i}].amount" for i, t in enumerate(terms)
+                                if t.param in names)
+            at = ", ".join(f"{n} = {v:.6g} ({f:.6g} x its true value)"
+                           for (n, v), f in zip(values.items(), corner))
+            raise ConfigError(f"{amounts}: at the drift's extreme {at} the plant is "
+                              f"invalid ({err}); drift less") from None
 
 
 class Schedule:

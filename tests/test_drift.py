@@ -379,10 +379,14 @@ def test_bad_hvac_drift_gets_one_line(drift, message):
 @pytest.mark.parametrize("name, drift, message", [
     ("amb-paper", [{"param": "clearance", "amount": 0.1}], "clearance of plant 'amb' cannot change"),
     ("amb-paper", [{"param": "unbalance_mass", "amount": 0.1}], "unbalance_mass is 0 in the true plant"),
-    ("amb-paper", [{"param": "s0", "amount": -0.6}], "drift.clearance: the touchdown clearance must be smaller than the air gap"),
-    ("amb-unbalance", [{"param": "unbalance_mass", "amount": 100.0}], "drift.unbalance_mass: must be in [0, m = 2.5) kg"),
+    ("amb-paper", [{"param": "s0", "amount": -0.6}], "drift[0].amount: at the drift's extreme s0 = "),   # issue 19 J: the drift is named
+    ("amb-paper", [{"param": "s0", "amount": -0.6}], "(params.clearance: the touchdown clearance must be smaller than the air gap"),
+    ("amb-unbalance", [{"param": "unbalance_mass", "amount": 100.0}], "drift[0].amount: at the drift's extreme unbalance_mass = "),
+    ("amb-unbalance", [{"param": "unbalance_mass", "amount": 100.0}], "(params.unbalance_mass: must be in [0, m = 2.5) kg"),
     ("amb-unbalance", [{"param": "unbalance_mass", "amount": 10.0},
-                       {"param": "m", "shape": "sine", "amount": 0.9, "period": 1.0}], "drift.unbalance_mass: must be in [0, m = 0.2"),
+                       {"param": "m", "shape": "sine", "amount": 0.9, "period": 1.0}], "drift[0].amount, drift[1].amount: at the drift's extreme"),
+    ("amb-unbalance", [{"param": "unbalance_mass", "amount": 10.0},
+                       {"param": "m", "shape": "sine", "amount": 0.9, "period": 1.0}], "(params.unbalance_mass: must be in [0, m = 0.2"),
     ("ucat-paper", [{"param": "x0", "amount": 0.1}], "drift[0].param: unknown value 'x0'; allowed: Iz, Nrr, Xuu, Yvv, a11, a22, a33, m"),
 ])
 def test_bad_drift_of_mujoco_plants_gets_one_line(name, drift, message):
