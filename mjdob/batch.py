@@ -100,6 +100,10 @@ def run_batch(scenarios: Iterable[Scenario], *, engine: str = "auto",
 
 
 def _prepared(scenarios, record_every) -> list[Scenario]:
+    if isinstance(scenarios, (Scenario, str, bytes)) or not hasattr(scenarios, "__iter__"):
+        raise ConfigError(f"run_batch: expected a list of Scenarios, got a "
+                          f"{type(scenarios).__name__} (one scenario: run_batch([scenario]) "
+                          "or mjdob.run)")
     scs = list(scenarios)
     for i, sc in enumerate(scs):
         if not isinstance(sc, Scenario):

@@ -94,9 +94,16 @@ def cmd_run(args) -> int:
     from .preflight import check_output_dir
     sc = load_scenario(args.scenario, args.set)
     out = check_output_dir("--out", Path(args.out) if args.out else Path("out") / sc.name)
+    found = [n for n in ("summary.json", "result.npz") if (out / n).exists()]
+    if found and not args.force:
+        where = "" if args.out else " (out/NAME is the default, also of a run with --set)"
+        raise ConfigError(f"--out: {out} already holds a result ({found[0]}){where}; give "
+                          "another --out, or --force to replace it")
     res = run_one(sc, out, args.quiet, args.max_memory)
-    print(f"{sc.name}: {res.status}{' (' + res.failure + ')' if res.failure else ''}; "
-          f"wrote {out / 'result.npz'} and {out / 'summary.json'}")
+    line = (f"{sc.name}: {res.status}{' (' + res.failure + ')' if res.failure else ''}; "
+            f"wrote {out / 'result.npz'} and {out / 'summary.json'}")
+    # a failed run says so on stderr (the metrics of what was recorded stay on stdout)
+    print(line, file=sys.stdout if res.ok else sys.stderr, flush=True)
     _print_metrics(res)
     return 0 if res.ok else 1
 
@@ -707,6 +714,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("run", help="run one scenario; writes result.npz and summary.json")
     scenario_args(s)
     s.add_argument("--out", help="output folder (default out/NAME)")
+    s.add_argument("--force", action="store_true",
+                   help="replace a result already in the output folder")
     s.add_argument("--quiet", action="store_true", help="no progress output")
     memory_arg(s)
     s.set_defaults(fn=cmd_run)

@@ -52,4 +52,4 @@ def test_failed_run_exits_1_and_keeps_files(tmp_path, capsys):
                  "--set", "dt_physics=60", "--out", str(out), "--quiet"])
     assert code == 1
     assert json.loads((out / "summary.json").read_text())["status"] == "failed"
-    assert "failed" in capsys.readouterr().out
+    assert "failed" in capsys.readouterr().err   # issue 19: a failure goes to stderr
