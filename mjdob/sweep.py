@@ -106,17 +106,18 @@ def spec_from_dict(data: Mapping[str, Any]) -> SweepSpec:
     if isinstance(reps, bool) or not isinstance(reps, int) or reps < 1:
         raise ConfigError(f"sweep.replicates: expected a whole number >= 1, got {reps!r}")
     fixed = _table("sweep.set", data.get("set", {}))
+    for where in ("grid", "random"):
+        table = data.get(where, {})
+        if isinstance(table, Mapping) and "seed" in table:
+            raise ConfigError(f"sweep.{where}.seed: the seed is not a factor; use "
+                              "replicates = N (runs with seeds base seed + 0 .. N - 1), and "
+                              "set the base seed in [set] or the base scenario")
     grid = {}
     for key, values in _table("sweep.grid", data.get("grid", {})).items():
         if not isinstance(values, (list, tuple)) or not values:
             raise ConfigError(f"sweep.grid.{key}: expected a non-empty list of values, "
                               f"got {values!r}")
         grid[key] = tuple(values)
-    for where, table in (("grid", grid), ("random", data.get("random", {}))):
-        if isinstance(table, Mapping) and "seed" in table:
-            raise ConfigError(f"sweep.{where}.seed: the seed is not a factor; use "
-                              "replicates = N (runs with seeds base seed + 0 .. N - 1), and "
-                              "set the base seed in [set] or the base scenario")
     rand = {k: _dist(f"sweep.random.{k}", v)
             for k, v in _table("sweep.random", data.get("random", {})).items()}
     both = (set(grid) & set(rand)) | (set(fixed) & (set(grid) | set(rand)))
