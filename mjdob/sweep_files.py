@@ -25,6 +25,9 @@ RUNS_ENV = "MJDOB_MAX_RUNS"
 #: the columns every row of runs.csv has, before the factors
 ROW_KEYS = ("run", "replicate", "seed")
 STATUSES = ("ok", "failed")
+#: memory a sweep holds per run while it runs: its plan, its validated scenario (about
+#: 3.5 KiB measured for ucat-paper) and its row, generously
+RUN_BYTES = 8 * 2**10
 
 
 # ---- arguments ---------------------------------------------------------------------------
@@ -69,6 +72,13 @@ def check_size(spec) -> int:
                           f"x {spec.replicates:,} replicates), more than the limit of "
                           f"{limit:,}; lower replicates or the grid, split the sweep, or "
                           f"raise the limit ({RUNS_ENV}={n})")
+    from .preflight import ENV, human, memory_limit
+    need, mem = n * RUN_BYTES, memory_limit()
+    if need > mem:
+        raise ConfigError(f"sweep.replicates: the plan of the sweep's {n:,} runs (their "
+                          f"scenarios and rows, kept while it runs) would need about "
+                          f"{human(need)} of memory, above the limit of {human(mem)}; split "
+                          f"the sweep, or raise the limit ({ENV}=16G)")
     return n
 
 
@@ -89,6 +99,10 @@ def check_out_dir(out: Any, resume: bool) -> Path:
         if found:
             raise ConfigError(f"--out: {path} is the result folder of a run ({found[0]}), "
                               "not a sweep folder; choose another folder")
+        for name in ("sweep.json", "runs.csv"):   # files a sweep writes: not folders
+            if (path / name).is_dir():
+                raise ResultError(f"{path / name}: expected a file of the sweep, found a "
+                                  "folder; remove it or choose another --out")
         parts = path / "parts"
         if parts.exists() and not parts.is_dir():
             raise ResultError(f"{parts}: expected the folder of a sweep's finished runs, "
@@ -100,7 +114,11 @@ def check_out_dir(out: Any, resume: bool) -> Path:
 
 
 def check_keep_results(out: Path, done: list[list[int]]) -> None:
-    """``--resume --keep-results``: every finished run must have its result folder."""
+    """``--keep-results``: ``out/results`` is a folder (or absent), and on ``--resume``
+    every finished run has its result folder."""
+    if (out / "results").exists() and not (out / "results").is_dir():
+        raise ConfigError(f"--keep-results: {out / 'results'} is a file, not the folder of "
+                          "the runs' results")
     lost = [i for c in done for i in c
             if not (out / "results" / f"run_{i:07d}" / "summary.json").is_file()]
     if lost:

@@ -419,3 +419,193 @@ def test_accepted_scenarios_build_or_refuse_with_one_line(tmp_path, monkeypatch,
         assert one_line(err), repr(str(err))
         return
     parts.plant.close()
+
+
+# ---- the sweep layer: specs, damaged sweep folders, baseline files (issue 19) --------------
+from mjdob import sweep  # noqa: E402
+from mjdob.baseline_files import read as read_baseline  # noqa: E402
+
+FUZZ_FEW = settings(FUZZ, max_examples=_N or 25,
+                    phases=tuple(hypothesis.Phase) if _N else
+                    (hypothesis.Phase.explicit, hypothesis.Phase.generate))   # no slow shrink
+SWEEP_KEYS = st.one_of(st.sampled_from(["horizon", "mismatch.C2", "seed", "observer.poles",
+                                        "noise", "sensor.delay", "actuator.delay",
+                                        "dt_control", "record_period", "nope.x"]),
+                       st.text(max_size=8))
+dists = st.one_of(values, st.fixed_dictionaries(
+    {"dist": st.sampled_from(["uniform", "normal", "lognormal", "truncnormal", "beta"])},
+    optional={k: st.one_of(finite, values) for k in ("low", "high", "mean", "std", "sigma")}))
+sweep_tables = st.fixed_dictionaries({}, optional={
+    "base": st.one_of(st.sampled_from(["hvac-paper", "amb-paper", "nope", "x.toml", ""]),
+                      values),
+    "replicates": st.one_of(st.integers(-2, 6), values),
+    "set": st.one_of(st.dictionaries(SWEEP_KEYS, values, max_size=3), values),
+    "grid": st.one_of(st.dictionaries(SWEEP_KEYS, st.one_of(
+        st.lists(values, max_size=3), values), max_size=2), values),
+    "random": st.one_of(st.dictionaries(SWEEP_KEYS, dists, max_size=2), values),
+    "extra": values,
+})
+
+
+@FUZZ
+@given(table=sweep_tables)
+def test_sweep_specs(monkeypatch, table):
+    """A sweep table gives a spec whose every run's scenario validates, or one line."""
+    monkeypatch.setenv("MJDOB_MAX_RUNS", "12")
+    try:
+        spec = sweep.spec_from_dict(table)
+        plans = sweep.expand(spec)
+        scs = sweep.scenarios(spec, plans)
+    except ConfigError as err:
+        assert one_line(err), repr(str(err))
+        return
+    assert "seed" not in spec.grid and "seed" not in spec.random
+    assert len(scs) == len(plans) == spec.replicates * math.prod(len(v) for v in
+                                                                 spec.grid.values())
+    for p, sc in zip(plans, scs):
+        assert sc.seed == p.seed
+
+
+SWEEP_TOML = ('base = "hvac-paper"\nreplicates = 2\n[set]\nhorizon = 600.0\ndt_control = 1.0\n'
+              'dt_physics = 1.0\n[grid]\n"mismatch.C2" = [0.0, 0.2]\n')
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    """A finished sweep of 4 runs in 2 parts, and its runs.csv."""
+    old = sweep.CHUNK
+    sweep.CHUNK = 2
+    try:
+        out = tmp_path_factory.mktemp("sweep") / "o"
+        path = sweep.run_sweep(sweep.spec_from_dict(__import__("tomllib").loads(SWEEP_TOML)),
+                               out)
+    finally:
+        sweep.CHUNK = old
+    return out, path.read_text()
+
+
+SWEEP_FILES = ["sweep.json", "parts/runs_0000000_0000001.json",
+               "parts/runs_0000002_0000003.json", "runs.csv"]
+SWEEP_DAMAGE = ["truncate", "flip", "random", "remove", "folder", "json_value", "json_drop"]
+
+
+def _json_paths(obj, prefix=()):
+    out = [prefix] if prefix else []
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            out += _json_paths(v, prefix + (k,))
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj[:6]):
+            out += _json_paths(v, prefix + (i,))
+    return out
+
+
+def _structure(text):
+    import csv as _csv
+    import io
+    keys = ("run", "replicate", "seed", "mismatch.C2", "status")
+    return [tuple(r[k] for k in keys) for r in _csv.DictReader(io.StringIO(text))]
+
+
+@FUZZ_FEW
+@given(name=st.sampled_from(SWEEP_FILES), kind=st.sampled_from(SWEEP_DAMAGE), data=st.data())
+def test_damaged_sweep_folders(swept, tmp_path, monkeypatch, name, kind, data):
+    """A damaged sweep folder: --resume and report either work (the rows are those of the
+    sweep) or refuse with one line and leave every file as it was."""
+    import tempfile
+    import tomllib
+    monkeypatch.setattr(sweep, "CHUNK", 2)
+    out = Path(tempfile.mkdtemp(dir=tmp_path)) / "o"
+    shutil.copytree(swept[0], out)
+    path = out / name
+    raw = path.read_bytes()
+    if kind == "truncate":
+        path.write_bytes(raw[:data.draw(st.integers(0, len(raw) - 1))])
+    elif kind == "flip":
+        b = bytearray(raw)
+        for _ in range(data.draw(st.integers(1, 6))):
+            b[data.draw(st.integers(0, len(b) - 1))] = data.draw(st.integers(0, 255))
+        path.write_bytes(bytes(b))
+    elif kind == "random":
+        path.write_bytes(data.draw(st.binary(max_size=120)))
+    elif kind == "remove":
+        path.unlink()
+    elif kind == "folder":
+        path.unlink()
+        path.mkdir()
+    elif name.endswith(".json"):
+        obj = json.loads(raw)
+        where = data.draw(st.sampled_from(_json_paths(obj)))
+        parent = get_path(obj, where[:-1])
+        if kind == "json_drop":
+            del parent[where[-1]]
+        else:
+            parent[where[-1]] = data.draw(values)
+        path.write_text(json.dumps(obj, allow_nan=True, default=str))
+    else:
+        return
+    import mjdob.viz.plots_sweep as P
+    monkeypatch.setattr(P, "factor_figure", lambda *a: None)
+    monkeypatch.setattr(P, "map_figure", lambda *a: None)
+    spec = sweep.spec_from_dict(tomllib.loads(SWEEP_TOML))
+    try:
+        sweep.write_report(out)
+    except (ConfigError, ResultError) as err:
+        assert one_line(err), repr(str(err))
+    before = {p: (p.read_bytes() if p.is_file() else None) for p in out.rglob("*")}
+    try:
+        result = sweep.run_sweep(spec, out, resume=True)
+    except (ConfigError, ResultError) as err:
+        assert one_line(err), repr(str(err))
+        after = {p: (p.read_bytes() if p.is_file() else None) for p in out.rglob("*")}
+        assert after == before
+        return
+    assert _structure(result.read_text()) == _structure(swept[1])
+
+
+@pytest.fixture(scope="module")
+def baseline_text():
+    from mjdob.baselines import DIR
+    return (Path(DIR) / "paper.json").read_text()
+
+
+@FUZZ
+@given(kind=st.sampled_from(["truncate", "flip", "random", "value", "drop"]), data=st.data())
+def test_baseline_files(baseline_text, tmp_path, kind, data):
+    """A damaged baseline file is refused on load in one line, or it satisfies the schema
+    (every tolerance a number >= 0, every value a number)."""
+    import tempfile
+    path = Path(tempfile.mkdtemp(dir=tmp_path)) / "paper.json"
+    raw = baseline_text.encode()
+    if kind == "truncate":
+        path.write_bytes(raw[:data.draw(st.integers(0, len(raw) - 1))])
+    elif kind == "flip":
+        b = bytearray(raw)
+        for _ in range(data.draw(st.integers(1, 6))):
+            b[data.draw(st.integers(0, len(b) - 1))] = data.draw(st.integers(0, 255))
+        path.write_bytes(bytes(b))
+    elif kind == "random":
+        path.write_bytes(data.draw(st.binary(max_size=120)))
+    else:
+        obj = json.loads(raw)
+        paths_ = [p for p in _json_paths(obj)
+                  if p[0] in ("name", "kind", "entries") and len(p) <= 5]
+        where = data.draw(st.sampled_from(paths_))
+        parent = get_path(obj, where[:-1])
+        if kind == "drop":
+            del parent[where[-1]]
+        else:
+            parent[where[-1]] = data.draw(values)
+        path.write_text(json.dumps(obj, allow_nan=True, default=str))
+    try:
+        got = read_baseline(path, "paper")
+    except ResultError as err:
+        assert one_line(err), repr(str(err))
+        return
+    for e in got["entries"].values():
+        for kt in e["kpis"].values():
+            tol = float(kt["tol"]) if isinstance(kt["tol"], str) else kt["tol"]
+            assert isinstance(tol, (int, float)) and not isinstance(tol, bool) and tol >= 0
+            v = kt["value"]
+            assert (isinstance(v, (int, float)) and not isinstance(v, bool)) or \
+                v in ("nan", "inf", "-inf")

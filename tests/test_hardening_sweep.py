@@ -276,6 +276,13 @@ def test_E_a_sweep_above_the_run_limit_is_refused_at_once(tmp_path, capsys, monk
     refused(code, err, "200,000,000 runs", "MJDOB_MAX_RUNS")
 
 
+def test_E_the_plan_of_a_sweep_is_held_to_the_memory_limit(monkeypatch):
+    monkeypatch.setattr(sweep, "base_scenario", lambda spec: pytest.fail("planned"))
+    monkeypatch.setenv("MJDOB_MAX_MEMORY", "64M")
+    with pytest.raises(ConfigError, match=r"10,000 runs .* above the limit of 64 MiB"):
+        sweep.expand(sweep.spec_from_dict({"base": "hvac-paper", "replicates": 10000}))
+
+
 def test_E_the_limit_can_be_raised_and_a_long_check_reports_progress(tmp_path, monkeypatch):
     from mjdob import sweep_files as sf
     monkeypatch.setenv("MJDOB_MAX_RUNS", "3")
