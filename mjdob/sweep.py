@@ -249,7 +249,10 @@ def run_sweep(spec: SweepSpec, out: str | Path, jobs: int | None = 1, resume: bo
     # every check before anything is written: the folder, the size, every run's scenario,
     # the files of a sweep to resume, memory and disk (a refused sweep leaves no file)
     out = sf.check_out_dir(out, resume)
-    plans = expand(spec)   # refused above the size limit before any run is planned
+    n = sf.check_size(spec)   # refused above the size limit before any run is planned
+    if log is not None and n >= 1000:   # ~1 ms a run: say what takes the time, at once
+        log(f"sweep: {n:,} runs; planning them and checking each run's scenario")
+    plans = expand(spec)
     scs = scenarios(spec, plans, sf.note_every(log))
     if jobs is None:
         from .procpool import auto_jobs

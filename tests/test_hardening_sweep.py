@@ -302,12 +302,26 @@ def test_E_the_limit_can_be_raised_and_a_long_check_reports_progress(tmp_path, m
     assert seen == ["x: 1 / 10"]
 
 
+def test_E_a_large_sweep_says_what_it_does_before_planning(tmp_path, monkeypatch):
+    def stop(spec):
+        raise ConfigError("stop")
+    monkeypatch.setattr(sweep, "expand", stop)
+    seen = []
+    with pytest.raises(ConfigError, match="stop"):
+        sweep.run_sweep(sweep.spec_from_dict({"base": "hvac-paper", "replicates": 5000}),
+                        tmp_path / "o", log=seen.append)
+    assert seen == ["sweep: 5,000 runs; planning them and checking each run's scenario"]
+
+
 def test_E_check_and_margin_say_what_they_do_at_once(tmp_path, capsys, monkeypatch):
     import mjdob.baselines as bl
     monkeypatch.setattr(bl, "check", lambda *a, **k: [])
-    call(capsys, "check")
     _, _, err = call(capsys, "check")
     assert "check: paper: rerunning" in err
+    import mjdob.margin as M
+    monkeypatch.setattr(M, "margin", lambda *a, **k: (-0.1, 0.1))
+    code, _, err = call(capsys, *HVAC_MARGIN)
+    assert code == 0 and err.startswith("margin: ")
 
 
 def test_E_keep_results_is_refused_when_the_disk_cannot_hold_it(tmp_path, capsys,
