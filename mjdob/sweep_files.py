@@ -191,12 +191,12 @@ def read_meta(path: str | Path) -> dict:
     reps = spec.get("replicates")
     if isinstance(reps, bool) or not isinstance(reps, int) or reps < 1:
         raise bad("spec.replicates must be a whole number >= 1")
-    for key in ("set", "grid", "random"):
-        if not isinstance(spec.get(key, {}), dict):
+    for key in ("set", "grid", "random"):   # the grid and random factors name columns
+        if not isinstance(spec.get(key, {} if key == "set" else None), dict):
             raise bad(f"spec.{key} must be a table")
     if not isinstance(runs, list) or not runs:
         raise bad("'runs' must be a non-empty list of runs")
-    factors = set(spec.get("grid", {})) | set(spec.get("random", {}))
+    factors = set(spec["grid"]) | set(spec["random"])
     for i, r in enumerate(runs):
         if not isinstance(r, dict) or r.get("index") != i or type(r.get("index")) is not int:
             raise bad(f"runs[{i}] must be a table with index {i}")
