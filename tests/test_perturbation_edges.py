@@ -722,13 +722,18 @@ def test_drift_at_most_twelve_parameters_and_every_corner_checked():
     many_terms([{"param": "a", "amount": 0.5}, {"param": "b", "amount": 0.5}])
     assert refused(many_terms, [{"param": "a", "amount": 0.5},
                                 {"param": "b", "amount": 0.75}]) == (
-        "drift.a: a + b must be <= 3, got 3.25")
+        # issue 19 J: the drift terms are named, the plant's check is the reason
+        "drift[0].amount, drift[1].amount: at the drift's extreme a = 1.5 (1.5 x its true "
+        "value), b = 1.75 (1.75 x its true value) the plant is invalid (params.a: a + b "
+        "must be <= 3, got 3.25); drift less")
     assert refused(many_terms, [{"param": "a", "shape": "sine", "amount": 0.75,
                                  "period": 10.0},
                                 {"param": "b", "amount": -0.5},
                                 {"param": "b", "shape": "ramp", "amount": 1.0,
-                                 "duration": 1.0}]) == (
-        "drift.a: a + b must be <= 3, got 3.75")      # highs: a 1.75, b 1 + 0 + 1
+                                 "duration": 1.0}]) == (     # highs: a 1.75, b 1 + 0 + 1
+        "drift[0].amount, drift[1].amount, drift[2].amount: at the drift's extreme a = 1.75 "
+        "(1.75 x its true value), b = 2 (2 x its true value) the plant is invalid (params.a: "
+        "a + b must be <= 3, got 3.75); drift less")
 
 
 # ---- Schedule and LiveTruth ------------------------------------------------------------------
