@@ -320,24 +320,24 @@ def test_observer_and_controller_see_only_the_measured_and_the_commanded():
 
 
 # ---- engines ------------------------------------------------------------------------------
-@pytest.mark.parametrize("name,sets,kernel", [
-    ("hvac-paper", ["sensor.quantum=0.1"], False),
-    ("amb-paper", ["sensor.delay=0.0001"], True),
-    ("ucat-paper", ["actuator.rate=[50, 50, 5]"], True),
-    ("ucat-limited", [], True),
+@pytest.mark.parametrize("name,sets", [
+    ("hvac-paper", ["sensor.quantum=0.1"]),
+    ("amb-paper", ["sensor.delay=0.0001"]),
+    ("ucat-paper", ["actuator.rate=[50, 50, 5]"]),
+    ("ucat-limited", []),
 ])
-def test_which_kernels_take_sensor_and_actuator_specs(name, sets, kernel):
-    """The U-CAT and AMB kernels run sensor and actuator models (issue 24); the HVAC
-    kernel and the numpy lockstep loop leave them to the generic loop."""
+def test_kernels_take_sensor_and_actuator_specs_the_lockstep_loop_does_not(name, sets):
+    """The kernels run sensor and actuator models (issue 24); the numpy lockstep loop
+    leaves them to the generic loop."""
     from mjdob.batch_loop import supports_batch
     from mjdob.kernels.select import module_for
     base = mjdob.get_scenario(name)
     sc = mjdob.apply_overrides(base, sets)
-    for scen, want, batch in ((sc, kernel, False), (mjdob.apply_overrides(base, [
-            "sensor={}", "actuator={}"]), True, True)):
+    for scen, batch in ((sc, False), (mjdob.apply_overrides(base, [
+            "sensor={}", "actuator={}"]), True)):
         parts = sim.build(scen)
         try:
-            assert module_for(scen.plant).supports(parts, scen) is want
+            assert module_for(scen.plant).supports(parts, scen)
             assert supports_batch([parts] * 8) is batch
         finally:
             parts.plant.close()
