@@ -74,3 +74,23 @@ def test_the_bound_is_per_state(monkeypatch):
     g.status[0] = base.STATE_BOUND
     g.fail_v[0] = (300.0, 150.0)  # 300 / 400 < 150 / 100: x2 is further beyond
     assert "|x2| = 150 degC exceeds the plant's validity bound 100" in g.failure_text(0)
+
+
+@pytest.mark.parametrize("sets, reason", [
+    (["drift.0.param=a22", "drift.0.amount=0.1"], "drift or a state-dependent disturbance"),
+    (["observer.form=current"], "observer.form 'current'"),
+    (["controller.min_dwell=0.05"], "controller.min_dwell"),
+])
+def test_a_run_leaving_the_compiled_loop_says_why_once(monkeypatch, capsys, sets, reason):
+    """One line on stderr per reason and process (issue 24), the engine in the result;
+    nothing with --quiet's switch off."""
+    from mjdob.kernels import jitcache
+    monkeypatch.setattr(jitcache, "_TOLD", set())
+    sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"), ["horizon=0.1", *sets])
+    assert mjdob.run(sc).engine == "numpy" and mjdob.run(sc).engine == "numpy"
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "generic loop" in ln]
+    assert len(lines) == 1 and reason in lines[0] and "30x slower" in lines[0], lines
+    monkeypatch.setattr(jitcache, "_TOLD", set())
+    monkeypatch.setattr(jitcache, "compile_notices", False)
+    mjdob.run(sc)
+    assert "generic loop" not in capsys.readouterr().err

@@ -438,34 +438,44 @@ def _is_amb_flatness(inner) -> bool:
 
 
 def supports(parts, scenario) -> bool:
-    """AMBPlant / AMBODEPlant, no observer or a BDO on the AMB model, the (guarded)
-    feedback linearization (25)-(26) and the setpoint reference; any sensor and actuator
-    model (mjdob/sensors, actuators)."""
+    """Whether the kernel implements every component of this run (see :func:`unsupported`)."""
+    return unsupported(parts, scenario) is None
+
+
+def unsupported(parts, scenario) -> str | None:
+    """Why the kernel cannot run this (None: it can). It runs AMBPlant / AMBODEPlant, no
+    observer or a BDO on the AMB model (the predictive form), the (guarded) feedback
+    linearization (25)-(26), the setpoint reference, and any sensor and actuator model
+    (mjdob/sensors, actuators)."""
     from ..observers.bdo import BDO
     from ..plants.amb import AMBModel, AMBODEPlant, AMBPlant
     plant, obs = parts.plant, parts.observer
     if getattr(parts, "live", None) is not None:
-        return False  # drift or a state-dependent disturbance: the generic loop only
+        return "drift or a state-dependent disturbance"
     if type(plant) not in (AMBPlant, AMBODEPlant) or type(parts.nominal) is not AMBModel:
-        return False
+        return f"the plant {type(plant).__name__} / model {type(parts.nominal).__name__}"
     if plant.input_low.shape != (2,) or plant.input_high.shape != (2,):
-        return False
+        return "input limits of another size"
     if obs is not None:
         if type(obs) is not BDO or type(obs.nominal) is not AMBModel:
-            return False
+            return f"the observer {type(obs).__name__}"
         if getattr(obs, "form", "predictive") != "predictive" or \
                 getattr(obs, "hold", "foh") != "foh":
-            return False  # the kernel implements only the default (predictive) form
+            return f"observer.form {obs.form!r} / hold {obs.hold!r}"
         if obs.g2.shape != (4, 1) or np.asarray(obs.L).shape != (obs.k, 1, 4):
-            return False
+            return "a BDO of another shape"
     inner, index, _ = _guard_of(parts.controller)
     if index is not None and not 0 <= index < 4:
-        return False
-    if not _is_amb_flatness(inner) or not _is_constant_stack(parts.reference):
-        return False
+        return "a guard on another signal"
+    if not _is_amb_flatness(inner):
+        return f"the controller {type(parts.controller).__name__}"
+    if not _is_constant_stack(parts.reference):
+        return f"the reference {type(parts.reference).__name__}"
     if np.asarray(scenario.noise, dtype=float).size not in (0, 1, 4):
-        return False  # the generic loop refuses it with its ConfigError
-    return scenario.substeps >= 1 and len(plant.channels) == 1
+        return "a noise of another size"   # the generic loop refuses it with its error
+    if scenario.substeps < 1 or len(plant.channels) != 1:
+        return "another disturbance channel layout"
+    return None
 
 
 def group_key(scenario) -> tuple:

@@ -294,26 +294,36 @@ def _components():
 
 
 def supports(parts, scenario) -> bool:
-    """HVACPlant + HVACModel + ESO (any order) + the HVAC flatness controller + Quintic;
-    any sensor and actuator model (mjdob/sensors, actuators)."""
+    """Whether the kernel implements every component of this run (see :func:`unsupported`)."""
+    return unsupported(parts, scenario) is None
+
+
+def unsupported(parts, scenario) -> str | None:
+    """Why the kernel cannot run this (None: it can). It runs HVACPlant + HVACModel + ESO
+    (any order, the predictive form) + the HVAC flatness controller + Quintic, and any
+    sensor and actuator model (mjdob/sensors, actuators)."""
     hvac, ESO, FL, Quintic = _components()
     obs, ctrl = parts.observer, parts.controller
     if getattr(parts, "live", None) is not None:
-        return False  # drift or a state-dependent disturbance: the generic loop only
-    if not (type(parts.plant) is hvac.HVACPlant and type(parts.nominal) is hvac.HVACModel
-            and type(obs) is ESO and type(ctrl) is FL and type(parts.reference) is Quintic):
-        return False
+        return "drift or a state-dependent disturbance"
+    for have, want, what in ((parts.plant, hvac.HVACPlant, "plant"),
+                             (parts.nominal, hvac.HVACModel, "model"), (obs, ESO, "observer"),
+                             (ctrl, FL, "controller"), (parts.reference, Quintic, "reference")):
+        if type(have) is not want:
+            return f"the {what} {type(have).__name__}"
     if getattr(obs, "form", "predictive") != "predictive" or \
             getattr(obs, "hold", "midpoint") != "midpoint":
-        return False  # the kernel implements only the default (predictive) form
+        return f"observer.form {obs.form!r} / hold {obs.hold!r}"
     if len(parts.plant.extra_signals()) or np.asarray(scenario.noise).size not in (0, 1):
-        return False
+        return "extra plant signals or a noise of another size"
     s = obs.sys
     if (s.n, s.rho) != (2, 1) or s.A.shape != (2 + s.order, 2 + s.order):
-        return False
-    return (ctrl.state_from is hvac._state_from and ctrl.nominal is parts.nominal
+        return "an ESO of another shape"
+    if not (ctrl.state_from is hvac._state_from and ctrl.nominal is parts.nominal
             and ctrl.reference is parts.reference and ctrl.orders == [2]
-            and ctrl.use in ("none", "continuous"))
+            and ctrl.use in ("none", "continuous")):
+        return f"the controller's configuration (use {ctrl.use!r})"
+    return None
 
 
 def group_key(scenario) -> tuple:

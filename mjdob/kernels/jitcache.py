@@ -187,6 +187,18 @@ def _compile_notice(text: str) -> None:
 _TOLD: set[str] = set()
 
 
+def generic_loop(kernel: str, reason: str) -> None:
+    """Say once per kernel, reason and process that runs leave the compiled loop, why,
+    and what that costs (off with ``compile_notices``, the command line's --quiet; the
+    engine is in every Result and summary.json either way)."""
+    key = f"{kernel}: {reason}"
+    if compile_notices and key not in _TOLD:
+        _TOLD.add(key)
+        label, _, slower = KERNELS.get(kernel, (kernel, 0, 10))
+        _say(f"mjdob: {label} runs with {reason} take the generic loop, about {slower}x "
+             "slower than the compiled one")
+
+
 def unavailable(kernel: str, err: BaseException | str) -> None:
     """Say once per kernel and process that the numpy loop runs instead, why, and what
     that costs."""

@@ -36,6 +36,10 @@ def kernel_for(parts, scenario):
     broken = _BROKEN.get(f"{__package__}.{scenario.plant}")
     if broken is not None:
         jitcache.unavailable(scenario.plant, broken)
-    if module is None or not module.supports(parts, scenario):
+    if module is None:
+        return None
+    reason = module.unsupported(parts, scenario)
+    if reason is not None:
+        jitcache.generic_loop(scenario.plant, reason)
         return None
     return module

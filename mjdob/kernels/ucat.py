@@ -515,44 +515,52 @@ def _identity_state(ctrl) -> bool:
 
 
 def supports(parts, scenario) -> bool:
-    """UCATPlant + UCATModel, BDO (any order) or no observer, EventFlatness (any estimate
-    use) or FeedbackLinearization (18), circle reference (old or new class name); any
-    sensor and actuator model (mjdob/sensors, actuators)."""
+    """Whether the kernel implements every component of this run (see :func:`unsupported`)."""
+    return unsupported(parts, scenario) is None
+
+
+def unsupported(parts, scenario) -> str | None:
+    """Why the kernel cannot run this (None: it can). It runs UCATPlant + UCATModel, a
+    BDO (any order, the predictive form) or no observer, EventFlatness (any estimate use,
+    no minimum dwell) or FeedbackLinearization (18), the circle reference, and any sensor
+    and actuator model (mjdob/sensors, actuators)."""
     plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
                                       parts.controller, parts.reference)
     if getattr(parts, "live", None) is not None:
-        return False  # drift or a state-dependent disturbance: the generic loop only
+        return "drift or a state-dependent disturbance"
     if _name(plant) != "UCATPlant" or _name(nominal) != "UCATModel":
-        return False
+        return f"the plant {_name(plant)} / model {_name(nominal)}"
     if len(plant.extra_signals()) or np.asarray(scenario.noise).size not in (0, 1, 6):
-        return False
+        return "extra plant signals or a noise of another size"
     if getattr(plant, "model", None) is None or plant.model.nq != 3 or plant.model.nv != 3 \
             or plant.model.nu != 3 or np.shape(plant.B) != (3, 3):
-        return False
+        return "an MJCF model other than the planar hull"
     if scenario.observer.type == "none":
         if obs is not None:
-            return False
+            return f"the observer {_name(obs)}"
     elif scenario.observer.type == "bdo":
         if _name(obs) != "BDO" or obs.nominal is not nominal or (obs.n, obs.rho) != (6, 3):
-            return False
+            return f"the observer {_name(obs)}"
         if getattr(obs, "form", "predictive") != "predictive" or \
                 getattr(obs, "hold", "foh") != "foh":
-            return False  # the kernel implements only the default (predictive) form
+            return f"observer.form {obs.form!r} / hold {obs.hold!r}"
     else:
-        return False
+        return f"observer.type {scenario.observer.type!r}"
     if _name(ref) not in ("CircleReference", "Circle") or not hasattr(ref, "p") or \
             not hasattr(ref, "psi") or _name(ref.psi) != "Quintic":
-        return False
+        return f"the reference {_name(ref)}"
     if getattr(ctrl, "nominal", None) is not nominal or ctrl.reference is not ref or \
             not _identity_state(ctrl):
-        return False
+        return f"the controller {_name(ctrl)}"
     if np.any(np.asarray(getattr(ctrl, "min_dwell", 0.0)) > 0):
-        return False  # the kernel has no minimum dwell time
+        return "controller.min_dwell"
     if _name(ctrl) == "EventFlatness":
-        return tuple(ctrl.orders) == (2, 2, 2) and ctrl.use in USES
-    if _name(ctrl) == "FeedbackLinearization":
-        return list(ctrl.orders) == [2, 2, 2] and ctrl.use in ("none", "continuous")
-    return False
+        if tuple(ctrl.orders) == (2, 2, 2) and ctrl.use in USES:
+            return None
+    elif _name(ctrl) == "FeedbackLinearization":
+        if list(ctrl.orders) == [2, 2, 2] and ctrl.use in ("none", "continuous"):
+            return None
+    return f"the controller {_name(ctrl)}"
 
 
 def group_key(scenario) -> tuple:
