@@ -29,7 +29,7 @@ import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
@@ -78,15 +78,9 @@ class DriftTerm:
                               f"got {self.amount}")
 
     def relative(self, t: float) -> float:
-        """``s(t)``: the relative change at time ``t`` (s)."""
-        tau = t - self.start
-        if tau < 0:
-            return 0.0
-        if self.shape == "step":
-            return self.amount
-        if self.shape == "ramp":
-            return self.amount * min(tau / self.duration, 1.0)
-        return self.amount * math.sin(2.0 * math.pi * tau / self.period)
+        """``s(t)``: the relative change at time ``t`` (s); :func:`drift_relative`."""
+        return drift_relative(SHAPES.index(self.shape), self.start, self.amount,
+                              self.duration or 0.0, self.period or 1.0, t)
 
     def extremes(self) -> tuple[float, float]:
         """Lowest and highest ``s(t)`` over all t (a sine's full swing)."""
@@ -153,6 +147,47 @@ def _check_extremes(terms, kind, true_params) -> None:
                               f"invalid ({err}); drift less") from None
 
 
+# ---- the schedule's tick, written once -------------------------------------------------
+# Plain functions in the subset of Python that numba compiles: DriftTerm and Schedule call
+# them as they are (the generic loop), the compiled kernels their jitted versions.
+def drift_relative(shape, start, amount, duration, period, t):
+    """``s(t)`` of one term (see the module docstring); ``shape``: SHAPES' index."""
+    tau = t - start
+    if tau < 0:
+        return 0.0
+    if shape == 0:
+        return amount
+    if shape == 1:
+        return amount * min(tau / duration, 1.0)
+    return amount * math.sin(2.0 * math.pi * tau / period)
+
+
+class DriftArrays(NamedTuple):
+    """A schedule as arrays (per member, stacked, in a kernel): per term its parameter's
+    index in ``base``, shape (SHAPES' index), start, amount, duration, period; ``base``:
+    each drifting parameter's value at the start. Padding terms have amount 0."""
+
+    param: np.ndarray
+    shape: np.ndarray
+    start: np.ndarray
+    amount: np.ndarray
+    duration: np.ndarray
+    period: np.ndarray
+    base: np.ndarray
+
+
+def drift_values(param, shape, start, amount, duration, period, base, t, rel, values):
+    """Each drifting parameter at time ``t`` into ``values`` (``rel``: scratch of the
+    same size): the terms on one parameter add up, then ``base (1 + sum)``."""
+    for i in range(len(base)):
+        rel[i] = 0.0
+    for j in range(len(param)):
+        rel[param[j]] += drift_relative(shape[j], start[j], amount[j], duration[j],
+                                        period[j], t)
+    for i in range(len(base)):
+        values[i] = base[i] * (1.0 + rel[i])
+
+
 class Schedule:
     """The drift of one run: the true parameters at a time, and which of them drift."""
 
@@ -161,15 +196,25 @@ class Schedule:
         self.names = tuple(dict.fromkeys(t.param for t in terms))
         self._terms = [(self.names.index(t.param), t) for t in terms]
         self.base_values = [float(getattr(true_params, n)) for n in self.names]
+        self.arrays = DriftArrays(
+            np.array([i for i, _ in self._terms], dtype=np.int64),
+            np.array([SHAPES.index(t.shape) for _, t in self._terms], dtype=np.int64),
+            *(np.array([float(getattr(t, f) or d) for _, t in self._terms])
+              for f, d in (("start", 0.0), ("amount", 0.0), ("duration", 0.0),
+                           ("period", 1.0))),
+            np.array(self.base_values, dtype=float))
+        # the same numbers as Python lists: the generic loop's arithmetic stays on Python
+        # floats (numpy scalars would raise under its errstate where floats do not)
+        self._lists = tuple(x.tolist() for x in self.arrays)
         units = getattr(type(true_params), "DRIFTING", {})
         self.signals = Signals(self.names, tuple(units.get(n, "") for n in self.names))
 
     def values(self, t: float) -> tuple[float, ...]:
-        """Each drifting parameter at time ``t`` (its own unit)."""
-        rel = [0.0] * len(self.names)
-        for i, term in self._terms:
-            rel[i] += term.relative(t)
-        return tuple(b * (1.0 + r) for b, r in zip(self.base_values, rel))
+        """Each drifting parameter at time ``t`` (its own unit); :func:`drift_values`."""
+        n = len(self.names)
+        rel, out = [0.0] * n, [0.0] * n
+        drift_values(*self._lists, t, rel, out)
+        return tuple(out)
 
     def params(self, values) -> Any:
         """The true parameters with the drifting ones at ``values`` (checked valid at
