@@ -42,7 +42,8 @@ def group_key(sc: Scenario) -> tuple:
     base = (sc.plant, sc.dt_control, sc.dt_physics, sc.horizon, sc.record_every,
             sc.observer.type, sc.observer.order, sc.observer.form, sc.observer.hold,
             sc.controller_type, sc.reference_type, sc.sensor.active, sc.actuator.active,
-            runs_in_loop(sc))
+            runs_in_loop(sc),
+            tuple(dict.fromkeys(t.param for t in sc.drift)))   # the recorded theta columns
     module = module_for(sc.plant)
     extra = module.group_key(sc) if module is not None else ()
     return base + tuple(extra)

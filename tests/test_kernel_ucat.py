@@ -248,3 +248,57 @@ def test_a_batch_of_members_with_different_sensors_and_actuators():
     scs = [scenario("ucat-paper", 3.0, *s) for s in sets]
     for k, sc in zip(run_kernel(scs), scs):
         assert_matches(k, mjdob.run(sc), sc, str(sc.sensor))
+
+
+DRIFTS = {
+    "ramp, sine and step on two parameters": (
+        "drift.0.param=a22", "drift.0.shape=ramp", "drift.0.start=1", "drift.0.duration=2",
+        "drift.0.amount=0.3", "drift.1.param=Yvv", "drift.1.shape=sine", "drift.1.period=1.5",
+        "drift.1.amount=0.2", "drift.2.param=a22", "drift.2.amount=-0.1", "drift.2.start=3"),
+    "every eq. (28) parameter, with sensor and actuator": (
+        *(f"drift.{i}.param={p}" for i, p in enumerate(("a11", "a22", "a33", "Xuu", "Yvv",
+                                                        "Nrr"))),
+        *(f"drift.{i}.amount={0.05 * (i + 1)}" for i in range(6)),
+        *(f"drift.{i}.start={0.5 * (i + 1)}" for i in range(6)),
+        "sensor.delay=0.01", "actuator.rate=[1e4, 1e4, 1e3]"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(DRIFTS))
+def test_drift_of_the_hydrodynamic_parameters_matches_the_generic_loop(case):
+    """The drift schedule (mjdob/drift's own functions, jitted) in the compiled loop; the
+    recorded theta too."""
+    sc = scenario("ucat-paper", 4.0, *DRIFTS[case])
+    k, = run_kernel([sc])
+    g = mjdob.run(sc)
+    assert g.ok and k.engine == "kernel" and "theta" in k.arrays
+    assert_matches(k, g, sc, case)
+    assert np.ptp(k.arrays["theta"], axis=0).min() > 0      # every parameter moved
+
+
+def test_a_batch_of_members_drifting_different_parameters():
+    """Members of one kernel call with different schedules (terms padded); run_batch puts
+    members with other drifting parameters (other theta columns) in other groups."""
+    scs = [scenario("ucat-paper", 3.0, "drift.0.param=Nrr", "drift.0.amount=0.2",
+                    "drift.1.param=a11", "drift.1.shape=ramp", "drift.1.duration=1",
+                    "drift.1.amount=0.3"),
+           scenario("ucat-paper", 3.0, "drift.0.param=Nrr", "drift.0.shape=sine",
+                    "drift.0.period=1", "drift.0.amount=0.5", "drift.1.param=a11",
+                    "drift.1.amount=-0.2", "drift.1.start=1", "seed=3"),
+           scenario("ucat-paper-nodob", 3.0, "drift.0.param=Xuu", "drift.0.shape=ramp",
+                    "drift.0.duration=2", "drift.0.amount=1.0")]
+    for k, sc in zip(run_kernel(scs[:2]), scs[:2]):
+        assert_matches(k, mjdob.run(sc), sc, str(sc.drift))
+    other = scenario("ucat-paper-nodob", 3.0, "drift.0.param=Xuu", "drift.0.shape=ramp",
+                     "drift.0.duration=2", "drift.0.amount=1.0")
+    from mjdob.batch import group_key
+    assert group_key(other) != group_key(scs[0]) == group_key(scs[1])
+    parts = [build(sc) for sc in scs + [other]]
+    assert all(kernel.supports(pt, sc) for pt, sc in zip(parts, scs + [other]))
+
+
+def test_drift_of_mass_or_inertia_takes_the_generic_loop():
+    for p in ("m", "Iz"):
+        sc = scenario("ucat-paper", 1.0, f"drift.0.param={p}", "drift.0.amount=0.1")
+        reason = kernel.unsupported(build(sc), sc)
+        assert reason is not None and p in reason and "MuJoCo" in reason

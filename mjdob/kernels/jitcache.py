@@ -117,8 +117,8 @@ def _cache_dir(folder: str | None):
 
 
 #: the sources compiled kernels are made of: the kernels and the component modules whose
-#: tick functions they call (mjdob/sensors, actuators)
-DEPENDENCIES = ("kernels/*.py", "sensors.py", "actuators.py")
+#: tick functions they call (mjdob/sensors, actuators, drift)
+DEPENDENCIES = ("kernels/*.py", "sensors.py", "actuators.py", "drift.py")
 
 
 def dependency_stamp() -> tuple:

@@ -9,8 +9,9 @@ than the delay it serves reads the same samples (``n % size`` over more history)
 from __future__ import annotations
 
 import numpy as np
+from numba.extending import register_jitable
 
-from .. import actuators, sensors
+from .. import actuators, drift, sensors
 from .jitcache import jit
 
 sensor_delay_bias = jit(sensors.sensor_delay_bias)
@@ -18,6 +19,10 @@ sensor_sample = jit(sensors.sensor_sample)
 sensor_store = jit(sensors.sensor_store)
 sensor_wants = jit(sensors.sensor_wants)
 actuator_command = jit(actuators.actuator_command)
+# drift_values calls drift_relative, a plain function too: registered so that the jitted
+# caller compiles it (a plain function is otherwise an untyped global to numba)
+register_jitable(drift.drift_relative)
+drift_values = jit(drift.drift_values)
 
 
 def _stack(rows: list[np.ndarray], pad_rows: bool = False) -> np.ndarray:
@@ -69,3 +74,30 @@ def stacked_actuators(parts_list, m: int, substeps: int) -> tuple[bool,
     return True, actuators.ActuatorArrays(*[
         _stack([getattr(a, f).copy() for a in arrays], pad_rows=(f == "hist"))
         for f in actuators.ActuatorArrays._fields])
+
+
+def stacked_drift(parts_list, fields: tuple[str, ...]):
+    """(any drift, the members' DriftArrays stacked, target): ``target[b, i]`` is the
+    index in ``fields`` (the kernel's parameter vector) of member b's i-th drifting
+    parameter, -1 for padding; members without drift get inert rows (no term, amount 0
+    pads: adding 0.0 leaves a sum's bits as they are)."""
+    schedules = [pt.live.schedule if pt.live is not None else None for pt in parts_list]
+    B = len(parts_list)
+    n_terms = max([len(s.arrays.param) for s in schedules if s is not None] + [1])
+    n_par = max([len(s.names) for s in schedules if s is not None] + [1])
+    ints = np.zeros((B, n_terms), np.int64)
+    floats = [np.zeros((B, n_terms)) for _ in range(4)]
+    floats[3][:] = 1.0   # a padding term's period (never a step, ramp or sine of amount 0)
+    base, target = np.zeros((B, n_par)), np.full((B, n_par), -1, np.int64)
+    shape = np.zeros((B, n_terms), np.int64)
+    for b, s in enumerate(schedules):
+        if s is None:
+            continue
+        a, n = s.arrays, len(s.arrays.param)
+        ints[b, :n], shape[b, :n] = a.param, a.shape
+        for f, col in zip(floats, (a.start, a.amount, a.duration, a.period)):
+            f[b, :n] = col
+        base[b, :len(s.names)] = a.base
+        target[b, :len(s.names)] = [fields.index(name) for name in s.names]
+    return (any(s is not None for s in schedules),
+            drift.DriftArrays(ints, shape, *floats, base), target)

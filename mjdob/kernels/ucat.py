@@ -38,6 +38,11 @@ _call2 = base.call2()
 _as_ptr = base.as_ptr()
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
 _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
+_drift_values = perturb.drift_values
+#: the true parameters drift can change in the kernel (m and Iz live in the MuJoCo model:
+#: their drift takes the generic loop)
+DRIFT_FIELDS = ("m", "Iz", "a11", "a22", "a33", "Xuu", "Yvv", "Nrr")
+DRIFT_IN_KERNEL = DRIFT_FIELDS[2:]
 
 # ---- packed per-member numbers: column indices ----------------------------------------
 # eq. (28) parameters (true ones for the plant, nominal ones for observer and controller)
@@ -109,6 +114,20 @@ def plant_step(H, G, body, qpos, qvel, ctrl, qfrc, xfrc, u, F0, F1, F2, mj_step,
     if abs(qvel[0]) + abs(qvel[1]) > 1e3 or abs(qvel[2]) > 1e4:
         return FAIL_VELOCITY
     return 0
+
+
+@jit
+def drift_step(DR, target, b, t, pv, rel, vals, H):
+    """Member b's drifting true parameters at time t (drift.drift_values) into its
+    parameter vector ``pv`` (DRIFT_FIELDS order) and its eq. (28) row ``H`` (the sums
+    m11 = m + a11, m22 = m + a22, m33 = Iz + a33 as UCATParams computes them)."""
+    _drift_values(DR.param[b], DR.shape[b], DR.start[b], DR.amount[b], DR.duration[b],
+                  DR.period[b], DR.base[b], t, rel, vals)
+    for i in range(vals.shape[0]):
+        if target[b, i] >= 0:
+            pv[target[b, i]] = vals[i]
+    H[H_M11], H[H_M22], H[H_M33] = pv[0] + pv[2], pv[0] + pv[3], pv[1] + pv[4]
+    H[H_XUU], H[H_YVV], H[H_NRR] = pv[5], pv[6], pv[7]
 
 
 @jit
@@ -354,12 +373,14 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 z, w_hat, x_prev, u_app, u_prev, latched, coeffs, t_e, n_phys,
                 status, ticks, fail_kind, fail_t, fail_v,
                 r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref, r_event, r_plan, r_dev,
-                has_sens, S, SD, has_act, A, r_ucmd):
+                has_sens, S, SD, has_act, A, r_ucmd, has_drift, DR, target, PV, r_theta):
     """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim.run_loop).
 
     buf[b] holds the addresses of member b's qpos, qvel, ctrl, qfrc_applied, xfrc_applied
     and its number of bodies. ``S``, ``A``: the members' SensorArrays and ActuatorArrays
-    (mjdob/sensors, actuators), ``SD`` the sensor's uniforms of the chunk's ticks."""
+    (mjdob/sensors, actuators), ``SD`` the sensor's uniforms of the chunk's ticks; ``DR``
+    the drift schedules (mjdob/drift), ``target`` where each drifting parameter goes in
+    ``PV``, the members' true parameters in DRIFT_FIELDS order."""
     n, rho = 6, 3
     k_obs = L.shape[1]
     x = np.empty(n)
@@ -375,6 +396,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
     yr = np.empty((3, 3))
     pdev = np.empty(4)
     xs = np.empty(n)
+    rel, vals = np.empty(DR.base.shape[1]), np.empty(DR.base.shape[1])
     for b in range(lo, hi):
         if status[b] != OK:
             continue
@@ -445,9 +467,14 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 for i in range(n):
                     fail_v[b, i] = x[i]
                 break
+            if has_drift:                                # the drift of physics step k sub
+                drift_step(DR, target, b, k * sub * Hp[N_HYDRO], PV[b], rel, vals, Hp)
             r = row_of[k]
             if r >= 0:
                 r_t[b, r] = t
+                if has_drift:
+                    for i in range(r_theta.shape[2]):
+                        r_theta[b, r, i] = vals[i]
                 for i in range(n):
                     r_x[b, r, i] = x[i]
                     r_y[b, r, i] = y[i]
@@ -481,6 +508,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
             failed = 0
             for s in range(sub):                         # physics, u held, eq. (28)
                 i = j * sub + s
+                if has_drift and s:
+                    drift_step(DR, target, b, (k * sub + s) * Hp[N_HYDRO], PV[b], rel, vals,
+                               Hp)
                 failed = plant_step(Hp, Gb, bodyb, qpos, qvel, ctrl, qfrc, xfrc,
                                     a_app[s] if has_act else u,
                                     Db[i, 0], Db[i, 1], Db[i, 2], mj_step, mb, db)
@@ -526,8 +556,13 @@ def unsupported(parts, scenario) -> str | None:
     and actuator model (mjdob/sensors, actuators)."""
     plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
                                       parts.controller, parts.reference)
-    if getattr(parts, "live", None) is not None:
-        return "drift or a state-dependent disturbance"
+    live = getattr(parts, "live", None)
+    if live is not None:
+        if live.dist.state_dependent:
+            return "a state-dependent disturbance"
+        outside = [n for n in live.schedule.names if n not in DRIFT_IN_KERNEL]
+        if outside:
+            return f"drift of {', '.join(outside)} (MuJoCo's mass and inertia)"
     if _name(plant) != "UCATPlant" or _name(nominal) != "UCATModel":
         return f"the plant {_name(plant)} / model {_name(nominal)}"
     if len(plant.extra_signals()) or np.asarray(scenario.noise).size not in (0, 1, 6):
@@ -677,6 +712,10 @@ class Group:
         self.has_sens, self.S = perturb.stacked_sensors(parts_list, 6, self.sub)
         self.has_act, self.A = perturb.stacked_actuators(parts_list, 3, self.sub)
         self._no_ucmd = np.zeros((B, 1, 3))   # u_cmd: recorded with an actuator model only
+        # drift of the eq. (28) parameters: schedules stacked, true parameter vectors
+        self.has_drift, self.DR, self.target = perturb.stacked_drift(parts_list, DRIFT_FIELDS)
+        self.PV = np.array([[getattr(pl.p, f) for f in DRIFT_FIELDS] for pl in plants])
+        self._no_theta = np.zeros((B, 1, 0))
 
     def run(self, k0, k1, D, N, rec):
         D = np.ascontiguousarray(D, dtype=float)
@@ -694,7 +733,8 @@ class Group:
             a["w"], a["w_hat"], a["z"], a["y_ref"], a["event"],
             a.get("plan", self._no_plan), a.get("deviation", self._no_plan),
             self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, 6), self.has_act,
-            self.A, a.get("u_cmd", self._no_ucmd), min_per_thread=1)
+            self.A, a.get("u_cmd", self._no_ucmd), self.has_drift, self.DR, self.target,
+            self.PV, a.get("theta", self._no_theta), min_per_thread=1)
         for pt, n in zip(self.parts, self.n_phys):  # the plants' own step counters
             pt.plant.k = int(n)
             pt.plant.t = pt.plant.k * pt.plant.dt
