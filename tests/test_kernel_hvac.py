@@ -304,3 +304,27 @@ def test_a_batch_with_different_sensor_delays_and_actuators():
            short("hvac-paper", 3600.0, "sensor.quantum=0.05", "mismatch.Ro=0.1",
                  "actuator.high=[3.0]")]
     assert_matches_generic(scs)
+
+
+def test_drift_matches_the_generic_loop():
+    """Every drifting parameter (cp, C1, C2, R, Ro: steps, a ramp, a sine) through
+    mjdob/drift's own schedule functions, jitted; theta recorded."""
+    sets = [*(f"drift.{i}.param={p}" for i, p in enumerate(("cp", "C1", "C2", "R", "Ro"))),
+            *(f"drift.{i}.amount={0.1 * (i + 1)}" for i in range(5)),
+            *(f"drift.{i}.start={600.0 * (i + 1)}" for i in range(5)),
+            "drift.1.shape=ramp", "drift.1.duration=900",
+            "drift.5.param=R", "drift.5.shape=sine", "drift.5.period=1800",
+            "drift.5.amount=0.1"]
+    sc = short("hvac-paper", 7200.0, *sets)
+    (got,), (want,) = assert_matches_generic([sc])
+    assert got.engine == "kernel" and np.ptp(got.arrays["theta"], axis=0).min() > 0
+
+
+def test_a_batch_of_members_with_different_drift_schedules():
+    scs = [short("hvac-paper", 3600.0, "drift.0.param=Ro", "drift.0.amount=-0.5",
+                 "drift.0.start=1800", "drift.1.param=R", "drift.1.amount=0.2"),
+           short("hvac-paper", 3600.0, "drift.0.param=Ro", "drift.0.shape=ramp",
+                 "drift.0.duration=600", "drift.0.amount=0.3", "drift.1.param=R",
+                 "drift.1.amount=-0.1", "drift.1.start=900", "drift.2.param=R",
+                 "drift.2.amount=0.05", "seed=2")]
+    assert_matches_generic(scs)

@@ -35,6 +35,9 @@ from .jitcache import jit
 
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
 _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
+_drift_values = perturb.drift_values
+#: the true parameters that may drift (HVACParams.DRIFTING), the kernel's order
+DRIFT_FIELDS = ("cp", "C1", "C2", "R", "Ro")
 
 # ---- packed per-member numbers: column indices ----------------------------------------
 # true plant (21), combined as plants.hvac.rhs / HVACPlant.step combine them; limits; bound
@@ -87,6 +90,19 @@ def plant_rk4_step(P, b, x1, x2, u, w):
 
 
 # ---- observer: ESO (23) on the extended system (22), exact discrete step ---------------
+@jit
+def drift_step(DR, target, b, t, pv, rel, vals, P):
+    """Member b's drifting true parameters at time t (drift.drift_values) into its
+    parameter vector ``pv`` (DRIFT_FIELDS order) and its packed row (as _pack_plant)."""
+    _drift_values(DR.param[b], DR.shape[b], DR.start[b], DR.amount[b], DR.duration[b],
+                  DR.period[b], DR.base[b], t, rel, vals)
+    for i in range(vals.shape[0]):
+        if target[b, i] >= 0:
+            pv[target[b, i]] = vals[i]
+    P[b, P_CP_C1], P[b, P_C1R], P[b, P_C1RO] = pv[0] / pv[1], pv[1] * pv[3], pv[1] * pv[4]
+    P[b, P_C2R] = pv[2] * pv[3]
+
+
 @jit
 def eso_g0(M, b, y, u):
     """First row of g(y, u) of (22), a (Ts - y) u + To / (C1 Ro); the other rows are zero."""
@@ -169,7 +185,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                 P, M, Rf, Phi, Gamma, L, xh0,
                 x, xh, y_prev, u_prev, status, ticks, fail_t, fail_v,
                 r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_xhat, r_z, r_yref,
-                has_sens, S, SD, has_act, A, r_ucmd):
+                has_sens, S, SD, has_act, A, r_ucmd, has_drift, DR, target, PV, r_theta):
     """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim._loop).
 
     The running members go BLOCK at a time, tick by tick: first each member's
@@ -178,8 +194,11 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
     side by side, the processor overlaps the chains of a block's members (about twice
     the throughput of one member at a time). Each member's operations are those of its
     own run, whatever the block. ``S``, ``A``: the members' SensorArrays and
-    ActuatorArrays (mjdob/sensors, actuators), ``SD`` the sensor's uniforms."""
+    ActuatorArrays (mjdob/sensors, actuators), ``SD`` the sensor's uniforms; ``DR`` the
+    drift schedules (mjdob/drift), ``target`` where each drifting parameter goes in ``PV``,
+    the members' true parameters in DRIFT_FIELDS order."""
     N = xh.shape[1]
+    rel, vals = np.empty(DR.base.shape[1]), np.empty(DR.base.shape[1])
     x1s = np.empty((BLOCK, 1))                   # sensor: true output, sample, per member
     ys = np.empty((BLOCK, 1))
     uc = np.empty((BLOCK, 1))                    # actuator: the command
@@ -253,6 +272,10 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                 r = row_of[k]
                 if r >= 0:                           # record row of tick k
                     r_t[b, r] = t
+                    if has_drift:                    # theta over the tick's first step
+                        drift_step(DR, target, b, k * sub * P[b, P_H], PV[b], rel, vals, P)
+                        for i in range(r_theta.shape[2]):
+                            r_theta[b, r, i] = vals[i]
                     r_x[b, r, 0], r_x[b, r, 1] = x1, x2
                     r_y[b, r, 0] = y
                     r_u[b, r, 0] = A.applied[b, 0, 0] if has_act else u
@@ -274,6 +297,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                     b = block[m]
                     x1, x2, u = x[b, 0], x[b, 1], u_prev[b]
                     for s in range(sub):
+                        if has_drift:                # the drift of physics step n
+                            drift_step(DR, target, b, (k * sub + s) * P[b, P_H], PV[b], rel,
+                                       vals, P)
                         us = A.applied[b, s, 0] if has_act else u
                         x1, x2 = plant_rk4_step(P, b, x1, x2, us, D[b, j * sub + s, 0])
                         if has_sens and _wants(S.want[b], S.buf[b], k * sub + s + 1):
@@ -304,8 +330,9 @@ def unsupported(parts, scenario) -> str | None:
     sensor and actuator model (mjdob/sensors, actuators)."""
     hvac, ESO, FL, Quintic = _components()
     obs, ctrl = parts.observer, parts.controller
-    if getattr(parts, "live", None) is not None:
-        return "drift or a state-dependent disturbance"
+    live = getattr(parts, "live", None)
+    if live is not None and live.dist.state_dependent:
+        return "a state-dependent disturbance"
     for have, want, what in ((parts.plant, hvac.HVACPlant, "plant"),
                              (parts.nominal, hvac.HVACModel, "model"), (obs, ESO, "observer"),
                              (ctrl, FL, "controller"), (parts.reference, Quintic, "reference")):
@@ -402,6 +429,11 @@ class Group:
         self.has_sens, self.S = perturb.stacked_sensors(parts_list, 1, self.sub)
         self.has_act, self.A = perturb.stacked_actuators(parts_list, 1, self.sub)
         self._no_ucmd = np.zeros((B, 1, 1))   # u_cmd: recorded with an actuator model only
+        # drift: schedules stacked, true parameter vectors (mjdob/kernels/perturb)
+        self.has_drift, self.DR, self.target = perturb.stacked_drift(parts_list, DRIFT_FIELDS)
+        self.PV = np.array([[getattr(pt.plant.p, f) for f in DRIFT_FIELDS]
+                            for pt in parts_list], dtype=float)
+        self._no_theta = np.zeros((B, 1, 0))
 
     def run(self, k0, k1, D, N, rec):
         D = np.ascontiguousarray(D, dtype=float)
@@ -414,7 +446,8 @@ class Group:
             self.fail_t, self.fail_v, a["t"], a["x"], a["y"], a["u"], a["saturated"],
             a["w"], a["w_hat"], a["x_hat"], a["z"], a["y_ref"],
             self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, 1), self.has_act,
-            self.A, a.get("u_cmd", self._no_ucmd))
+            self.A, a.get("u_cmd", self._no_ucmd), self.has_drift, self.DR, self.target,
+            self.PV, a.get("theta", self._no_theta))
 
     def failure_text(self, b) -> str:
         code, t = int(self.status[b]), float(self.fail_t[b])
