@@ -236,3 +236,28 @@ def test_a_batch_of_members_with_different_sensor_delays(generic):
                     "actuator.high=[8, 8]")]
     for got, sc in zip(kernel(scs), scs):
         assert_matches(got, generic(sc), sc, str(sc.sensor))
+
+
+@pytest.mark.parametrize("sets", [
+    ("drift.0.param=R", "drift.0.shape=ramp", "drift.0.start=0.01", "drift.0.duration=0.02",
+     "drift.0.amount=0.003"),
+    (*(f"drift.{i}.param={p}" for i, p in enumerate(("s0", "R", "N", "mu0", "A", "kf"))),
+     *(f"drift.{i}.amount={0.001 * (i + 1)}" for i in range(6)),
+     *(f"drift.{i}.start={0.005 * (i + 1)}" for i in range(6))),
+    ("params.engine=ode", "drift.0.param=kf", "drift.0.shape=sine", "drift.0.period=0.02",
+     "drift.0.amount=0.05", "sensor.delay=0.00005"),
+], ids=["R ramp", "every flux constant", "ode, kf sine, sensor"])
+def test_drift_of_the_flux_constants_matches_the_generic_loop(generic, sets):
+    sc = scenario("amb-paper", 0.05, *sets)
+    got, = kernel([sc])
+    ref = generic(sc)
+    assert ref.ok and got.engine == "kernel" and "theta" in got.arrays
+    assert_matches(got, ref, sc, str(sets))
+    assert np.ptp(got.arrays["theta"], axis=0).min() > 0
+
+
+def test_drift_of_the_rotor_mass_takes_the_generic_loop():
+    for p in ("m", "unbalance_mass", "spin_speed"):
+        sc = scenario("amb-unbalance", 0.01, f"drift.0.param={p}", "drift.0.amount=0.1")
+        reason = amb.unsupported(sim.build(sc), sc)
+        assert reason is not None and p in reason

@@ -28,6 +28,11 @@ _call2 = base.call2()
 _as_ptr = base.as_ptr()
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
 _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
+_drift_values = perturb.drift_values
+#: the true parameters eq. (24)'s constants are made of, the kernel's order; all but m can
+#: drift in the kernel (m and the unbalance live in the MuJoCo model: the generic loop)
+DRIFT_FIELDS = ("s0", "R", "N", "mu0", "A", "kf", "m")
+DRIFT_IN_KERNEL = DRIFT_FIELDS[:6]
 
 # ---- packed columns ----------------------------------------------------------------------
 # true plant (both engines; unused columns stay 0)
@@ -58,6 +63,24 @@ def rhs24(th1, th2, th3, m, N, x1, x2, x3, x4, u1, u2, w):
     """Eq. (24): (x1', x2', x3', x4'), as :func:`mjdob.plants.amb.rhs`."""
     return (x2, th1 * x3 * x4 + w / m, u1 / N + th2 * x3 + th3 * x1 * x4,
             u2 / N + th2 * x4 + th3 * x1 * x3)
+
+
+@jit
+def drift_step(DR, target, b, t, pv, rel, vals, pp):
+    """Member b's drifting true parameters at time t (drift.drift_values) into its
+    parameter vector ``pv`` (DRIFT_FIELDS order) and eq. (24)'s constants in its row
+    (as AMBParams.theta1..3 and the plant compute them)."""
+    _drift_values(DR.param[b], DR.shape[b], DR.start[b], DR.amount[b], DR.duration[b],
+                  DR.period[b], DR.base[b], t, rel, vals)
+    for i in range(vals.shape[0]):
+        if target[b, i] >= 0:
+            pv[target[b, i]] = vals[i]
+    s0, R, N, mu0, A, kf, m = pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6]
+    pp[P_KFORCE] = kf / (mu0 * A)
+    pp[P_TH1] = kf / (mu0 * m * A)
+    pp[P_TH2] = -2.0 * s0 * R / (mu0 * N**2 * A)
+    pp[P_TH3] = 2.0 * R / (mu0 * N**2 * A)
+    pp[P_N], pp[P_INVN] = N, 1.0 / N
 
 
 @jit
@@ -272,13 +295,17 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                 jidx, pp, fs, ist, xode, L, g2, w0, has_obs, nom_obs, nom_ctrl, cp, lim_lo,
                 lim_hi, bound, yref, z, w_hat, x_prev, fail_pre, y0, status, ticks, fail_x,
                 fail_y, fail_u, rec_t, rec_x, rec_y, rec_u, rec_sat, rec_w, rec_w_hat, rec_z,
-                rec_yref, rec_extra, has_sens, S, SD, has_act, A, rec_ucmd):
+                rec_yref, rec_extra, has_sens, S, SD, has_act, A, rec_ucmd, has_drift, DR,
+                target, PV, rec_theta):
     """Ticks k0 <= k < k1 of the running members lo_b <= b < hi_b (sim._loop per member):
     measure, observe, control, check, record, then ``sub`` physics steps with the chunk's
     disturbance rows ``D[b, (k - k0) * sub + j]``. ``ode``: eq. (24) plant instead of
     MuJoCo. ``fail_pre`` keeps the observer state before each update and the previous
     input, for the failure text. ``S``, ``A``: the members' SensorArrays and
-    ActuatorArrays (mjdob/sensors, actuators), ``SD`` the sensor's uniforms."""
+    ActuatorArrays (mjdob/sensors, actuators), ``SD`` the sensor's uniforms; ``DR`` the
+    drift schedules (mjdob/drift), ``target`` where each drifting parameter goes in
+    ``PV``, the members' true parameters in DRIFT_FIELDS order."""
+    rel, vals = np.empty(DR.base.shape[1]), np.empty(DR.base.shape[1])
     x = np.empty(4)
     xs = np.empty(4)
     y = np.empty(4)
@@ -342,6 +369,8 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                 done = True
                 break
             d0 = D[b, j0, 0]  # held over the tick's first physics step
+            if has_drift:                                # the drift of physics step k sub
+                drift_step(DR, target, b, k * sub * pb[P_H], PV[b], rel, vals, pb)
             if has_act:                                  # range, rate, delay
                 _command(A.low[b], A.high[b], A.step[b], A.back[b], A.hist[b], A.r[b], a_app,
                          a_sat, A.delayed[b], k, u)
@@ -367,12 +396,17 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                     for i in range(2):
                         rec_sat[b, r, i] = rec_sat[b, r, i] | a_sat[i]
                         rec_ucmd[b, r, i] = u[i]
+                if has_drift:
+                    for i in range(rec_theta.shape[2]):
+                        rec_theta[b, r, i] = vals[i]
             if k == n_last:
                 ticks[b] = n_last + 1
                 done = True
                 break
             u1, u2 = u[0], u[1]
             for j in range(sub):
+                if has_drift and j:
+                    drift_step(DR, target, b, (k * sub + j) * pb[P_H], PV[b], rel, vals, pb)
                 p1, p2 = (a_app[j, 0], a_app[j, 1]) if has_act else (u1, u2)
                 if ode:
                     ode_physics_step(xode[b], pb, istb, p1, p2, D[b, j0 + j, 0])
@@ -450,8 +484,13 @@ def unsupported(parts, scenario) -> str | None:
     from ..observers.bdo import BDO
     from ..plants.amb import AMBModel, AMBODEPlant, AMBPlant
     plant, obs = parts.plant, parts.observer
-    if getattr(parts, "live", None) is not None:
-        return "drift or a state-dependent disturbance"
+    live = getattr(parts, "live", None)
+    if live is not None:
+        if live.dist.state_dependent:
+            return "a state-dependent disturbance"
+        outside = [n for n in live.schedule.names if n not in DRIFT_IN_KERNEL]
+        if outside:
+            return f"drift of {', '.join(outside)} (the MuJoCo rotor's mass and spin)"
     if type(plant) not in (AMBPlant, AMBODEPlant) or type(parts.nominal) is not AMBModel:
         return f"the plant {type(plant).__name__} / model {type(parts.nominal).__name__}"
     if plant.input_low.shape != (2,) or plant.input_high.shape != (2,):
@@ -590,6 +629,11 @@ class Group:
         self.has_sens, self.S = perturb.stacked_sensors(parts_list, 4, self.sub)
         self.has_act, self.A = perturb.stacked_actuators(parts_list, 2, self.sub)
         self._no_ucmd = np.zeros((self.B, 1, 2))   # u_cmd: with an actuator model only
+        # drift of eq. (24)'s constants: schedules stacked, true parameter vectors
+        self.has_drift, self.DR, self.target = perturb.stacked_drift(parts_list, DRIFT_FIELDS)
+        self.PV = np.array([[getattr(pt.plant.p, f) for f in DRIFT_FIELDS]
+                            for pt in parts_list], dtype=float)
+        self._no_theta = np.zeros((self.B, 1, 0))
 
     def run(self, k0, k1, D, N, rec):
         D = np.ascontiguousarray(D, dtype=float)
@@ -604,7 +648,8 @@ class Group:
             self.ticks, self.fail_x, self.fail_y, self.fail_u, a["t"], a["x"], a["y"],
             a["u"], a["saturated"], a["w"], a["w_hat"], a["z"], a["y_ref"], a["extra"],
             self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, 4), self.has_act,
-            self.A, a.get("u_cmd", self._no_ucmd))
+            self.A, a.get("u_cmd", self._no_ucmd), self.has_drift, self.DR, self.target,
+            self.PV, a.get("theta", self._no_theta))
         self._write_back()
 
     def _write_back(self) -> None:
