@@ -101,18 +101,23 @@ def test_drifting_runs_are_deterministic_and_run_batch_gives_the_same_bits():
     assert not np.array_equal(singles[0].x, singles[1].x)   # the seed matters (OU noise)
 
 
-def test_kernels_and_the_batch_loop_leave_drift_to_the_generic_loop():
-    for name in ("ucat-paper", "amb-paper", "hvac-paper"):
-        sc = spec(name, 10 * mjdob.get_scenario(name).dt_control,
-                  [{"param": next(iter(mjdob.get_scenario(name).params.DRIFTING)),
-                    "amount": 0.1}])
-        parts = build(sc)
-        assert not module_for(sc.plant).supports(parts, sc)
-        assert not supports_batch([parts] * 8)
-        plain = build(spec(name, 10 * sc.dt_control, []))
-        assert module_for(sc.plant).supports(plain, sc)   # the check above can pass
-        parts.plant.close()
-        plain.plant.close()
+@pytest.mark.parametrize("name, param, kernel", [
+    ("ucat-paper", "m", False), ("ucat-paper", "a22", True),    # m: MuJoCo's mass
+    ("amb-paper", "m", False), ("amb-paper", "s0", True),       # m: the MuJoCo rotor
+    ("hvac-paper", "cp", True),
+])
+def test_which_drift_the_kernels_run_and_the_batch_loop_leaves(name, param, kernel):
+    """The kernels run drift of the numbers they hold (issue 24), not of a MuJoCo model's
+    mass; the numpy lockstep loop runs none."""
+    sc = spec(name, 10 * mjdob.get_scenario(name).dt_control, [{"param": param,
+                                                               "amount": 0.1}])
+    parts = build(sc)
+    assert module_for(sc.plant).supports(parts, sc) is kernel
+    assert not supports_batch([parts] * 8)
+    plain = build(spec(name, 10 * sc.dt_control, []))
+    assert supports_batch([plain] * 8)        # the check above can pass
+    parts.plant.close()
+    plain.plant.close()
 
 
 def test_a_mixed_batch_keeps_the_kernel_for_members_without_drift(monkeypatch):
