@@ -42,7 +42,7 @@ def _scenarios(*sets):
 def test_auto_jobs_one_process_for_kernel_runs_one_per_core_for_the_generic_loop(monkeypatch):
     monkeypatch.setattr(base, "cores", lambda: 4)
     assert procpool.auto_jobs(_scenarios()) == 1
-    drift = ("drift.0.param=a22", "drift.0.amount=0.2", "drift.0.start=0.1")
+    drift = ("drift.0.param=m", "drift.0.amount=0.2", "drift.0.start=0.1")  # MuJoCo mass
     assert procpool.auto_jobs(_scenarios(*drift)) == 4        # drift: the generic loop
     mixed = _scenarios() + _scenarios(*drift)
     assert procpool.auto_jobs(mixed, sample=16) == 4

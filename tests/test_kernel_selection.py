@@ -77,7 +77,7 @@ def test_the_bound_is_per_state(monkeypatch):
 
 
 @pytest.mark.parametrize("sets, reason", [
-    (["drift.0.param=a22", "drift.0.amount=0.1"], "drift or a state-dependent disturbance"),
+    (["drift.0.param=m", "drift.0.amount=0.1"], "drift of m (MuJoCo's mass and inertia)"),
     (["observer.form=current"], "observer.form 'current'"),
     (["controller.min_dwell=0.05"], "controller.min_dwell"),
 ])
