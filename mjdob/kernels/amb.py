@@ -84,6 +84,20 @@ def drift_step(DR, target, b, t, pv, rel, vals, pp):
 
 
 @jit
+def amb_state(ode, xode, qpos, qvel, qx, vx, fs, x):
+    """x = (x1, x2, x3, x4): the ODE plant's state, or the rotor's joint and the fluxes
+    phi1 + phi2, phi1 - phi2 (AMBPlant.state)."""
+    if ode:
+        for i in range(4):
+            x[i] = xode[i]
+    else:
+        x[0] = qpos[qx]
+        x[1] = qvel[vx]
+        x[2] = fs[S_PHI1] + fs[S_PHI2]
+        x[3] = fs[S_PHI1] - fs[S_PHI2]
+
+
+@jit
 def count_contact(ist, x1, clearance):
     """Touchdown bookkeeping after a physics step: a new touchdown when |x1| reaches the
     clearance from free flight; steps spent there."""
@@ -335,14 +349,7 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
         for k in range(k0, k1):
             t = k * T
             j0 = (k - k0) * sub
-            if ode:
-                for i in range(4):
-                    x[i] = xode[b, i]
-            else:
-                x[0] = qpos[qx]
-                x[1] = qvel[vx]
-                x[2] = fsb[S_PHI1] + fsb[S_PHI2]
-                x[3] = fsb[S_PHI1] - fsb[S_PHI2]
+            amb_state(ode, xode[b], qpos, qvel, qx, vx, fsb, x)
             if has_sens:                                 # delay, bias; noise; the rest
                 _delay_bias(S.steps[b], s_buf, S.bias[b], s_flags, k * sub, x, y)
                 for i in range(4):
@@ -414,15 +421,8 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                     mujoco_physics_step(step_fn, model, data, qpos, qfrc, xfrc, qx, vx,
                                         xfrc_x, pb, fsb, istb, p1, p2, D[b, j0 + j, 0])
                 if has_sens and _wants(s_want, s_buf, k * sub + j + 1):
-                    if ode:                              # a delayed channel's step
-                        for i in range(4):
-                            xs[i] = xode[b, i]
-                    else:
-                        xs[0] = qpos[qx]
-                        xs[1] = qvel[vx]
-                        xs[2] = fsb[S_PHI1] + fsb[S_PHI2]
-                        xs[3] = fsb[S_PHI1] - fsb[S_PHI2]
-                    _store(s_buf, k * sub + j + 1, xs)
+                    amb_state(ode, xode[b], qpos, qvel, qx, vx, fsb, xs)   # a delayed
+                    _store(s_buf, k * sub + j + 1, xs)                     # channel's step
             fsb[S_U1] = u1
             fsb[S_U2] = u2
         if not done:
@@ -484,13 +484,10 @@ def unsupported(parts, scenario) -> str | None:
     from ..observers.bdo import BDO
     from ..plants.amb import AMBModel, AMBODEPlant, AMBPlant
     plant, obs = parts.plant, parts.observer
-    live = getattr(parts, "live", None)
-    if live is not None:
-        if live.dist.state_dependent:
-            return "a state-dependent disturbance"
-        outside = [n for n in live.schedule.names if n not in DRIFT_IN_KERNEL]
-        if outside:
-            return f"drift of {', '.join(outside)} (the MuJoCo rotor's mass and spin)"
+    reason = perturb.live_unsupported(getattr(parts, "live", None), DRIFT_IN_KERNEL,
+                                      "the MuJoCo rotor's mass and spin")
+    if reason is not None:
+        return reason
     if type(plant) not in (AMBPlant, AMBODEPlant) or type(parts.nominal) is not AMBModel:
         return f"the plant {type(plant).__name__} / model {type(parts.nominal).__name__}"
     if plant.input_low.shape != (2,) or plant.input_high.shape != (2,):

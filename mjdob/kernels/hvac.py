@@ -330,9 +330,9 @@ def unsupported(parts, scenario) -> str | None:
     sensor and actuator model (mjdob/sensors, actuators)."""
     hvac, ESO, FL, Quintic = _components()
     obs, ctrl = parts.observer, parts.controller
-    live = getattr(parts, "live", None)
-    if live is not None and live.dist.state_dependent:
-        return "a state-dependent disturbance"
+    reason = perturb.live_unsupported(getattr(parts, "live", None), DRIFT_FIELDS, "")
+    if reason is not None:
+        return reason
     for have, want, what in ((parts.plant, hvac.HVACPlant, "plant"),
                              (parts.nominal, hvac.HVACModel, "model"), (obs, ESO, "observer"),
                              (ctrl, FL, "controller"), (parts.reference, Quintic, "reference")):

@@ -101,3 +101,15 @@ def stacked_drift(parts_list, fields: tuple[str, ...]):
         target[b, :len(s.names)] = [fields.index(name) for name in s.names]
     return (any(s is not None for s in schedules),
             drift.DriftArrays(ints, shape, *floats, base), target)
+
+
+def live_unsupported(live, in_kernel: tuple[str, ...], why: str) -> str | None:
+    """Why a kernel cannot run this run's live truth (None: it can): a state-dependent
+    disturbance, or drift of a parameter outside ``in_kernel`` (``why``: where those
+    live, e.g. the MuJoCo model)."""
+    if live is None:
+        return None
+    if live.dist.state_dependent:
+        return "a state-dependent disturbance"
+    outside = [n for n in live.schedule.names if n not in in_kernel]
+    return f"drift of {', '.join(outside)} ({why})" if outside else None

@@ -556,13 +556,10 @@ def unsupported(parts, scenario) -> str | None:
     and actuator model (mjdob/sensors, actuators)."""
     plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
                                       parts.controller, parts.reference)
-    live = getattr(parts, "live", None)
-    if live is not None:
-        if live.dist.state_dependent:
-            return "a state-dependent disturbance"
-        outside = [n for n in live.schedule.names if n not in DRIFT_IN_KERNEL]
-        if outside:
-            return f"drift of {', '.join(outside)} (MuJoCo's mass and inertia)"
+    reason = perturb.live_unsupported(getattr(parts, "live", None), DRIFT_IN_KERNEL,
+                                      "MuJoCo's mass and inertia")
+    if reason is not None:
+        return reason
     if _name(plant) != "UCATPlant" or _name(nominal) != "UCATModel":
         return f"the plant {_name(plant)} / model {_name(nominal)}"
     if len(plant.extra_signals()) or np.asarray(scenario.noise).size not in (0, 1, 6):
