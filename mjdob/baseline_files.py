@@ -7,13 +7,13 @@ file is not reported as a regression of the code.
 """
 from __future__ import annotations
 
-import json
 import math
 import re
 from pathlib import Path
 from typing import Any
 
 from .errors import ResultError
+from .jsonfile import read_json
 from .validation import show
 
 KINDS = ("scenarios", "robust")
@@ -98,19 +98,5 @@ def check(data: Any, path: Path, name: str) -> dict:
 
 def read(path: Path, name: str) -> dict:
     """A baseline file read and checked (see the module)."""
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as err:
-        raise ResultError(f"{path}: cannot be read ({err.strerror or err})") from None
-    except UnicodeDecodeError as err:
-        raise ResultError(f"{path}: not UTF-8 text (byte {err.start})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        what = "empty" if not text.strip() else f"not valid JSON ({err.msg} at line " \
-                                                  f"{err.lineno} column {err.colno})"
-        raise ResultError(f"{path}: {what}; the baseline file is damaged (truncated or "
-                          "edited)") from None
-    except RecursionError:
-        raise ResultError(f"{path}: not valid JSON (nested too deeply)") from None
+    data = read_json(path, "the baseline file")
     return check(data, path, name)

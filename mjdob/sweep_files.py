@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from .errors import ConfigError, ResultError
+from .jsonfile import read_json
 from .validation import show
 
 #: refuse sweeps of more runs than this (``MJDOB_MAX_RUNS`` raises it)
@@ -151,23 +152,7 @@ def check_disk(out: Path, scenarios: list, todo: int) -> None:
 
 # ---- sweep.json ----------------------------------------------------------------------------
 def _json_file(path: Path) -> Any:
-    if path.is_dir():
-        raise ResultError(f"{path}: expected a file, found a folder")
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as err:
-        raise ResultError(f"{path}: cannot be read ({err.strerror or err})") from None
-    except UnicodeDecodeError as err:
-        raise ResultError(f"{path}: not UTF-8 text (byte {err.start})") from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as err:
-        what = "empty" if not text.strip() else f"not valid JSON ({err.msg} at line " \
-                                                  f"{err.lineno} column {err.colno})"
-        raise ResultError(f"{path}: {what}; the file is damaged (truncated or edited)") \
-            from None
-    except RecursionError:
-        raise ResultError(f"{path}: not valid JSON (nested too deeply)") from None
+    return read_json(path)
 
 
 def read_meta(path: str | Path) -> dict:
