@@ -435,7 +435,7 @@ def _update_baselines(bl, names, folder, args) -> int:
 
 def cmd_margin(args) -> int:
     """How far one true parameter may be off before a requirement is lost."""
-    from .margin import Requirement, margin
+    from .margin import Requirement, search
     sc = load_scenario(args.scenario, args.set)
     if args.array not in ("x", "y", "z", "u", "w", "w_hat", "x_hat"):
         raise ConfigError(f"--array: allowed: x, y, z, u, w, w_hat, x_hat; got {args.array!r}")
@@ -444,12 +444,9 @@ def cmd_margin(args) -> int:
     if not (0 < args.tol < args.limit):
         raise ConfigError(f"--tol: must be in (0, --limit = {args.limit}), got {args.tol}")
     req = Requirement(args.array, args.label, args.bound, args.target, args.t_from)
-    neg, pos = margin(sc, args.param, req, limit=args.limit, tol=args.tol)
-    edge = lambda v: "beyond the searched limit" if abs(v) >= args.limit - 1e-12 else ""
-    print(f"{sc.name}: {args.param} may be off by {100 * neg:+.1f} % ... {100 * pos:+.1f} % "
-          f"before {req.words()} (searched +-{100 * args.limit:g} % in steps of "
-          f"{100 * args.tol:g} %){'; ' + edge(neg) if edge(neg) else ''}"
-          f"{'; the + side holds ' + edge(pos) if edge(pos) else ''}")
+    res = search(sc, args.param, req, limit=args.limit, tol=args.tol, step=args.step,
+                 growth=args.growth)
+    print(res.sentence(sc.name))
     return 0
 
 
@@ -730,7 +727,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(fn=cmd_check)
 
     s = sub.add_parser("margin", help="how far one true parameter may be off (relative) "
-                                      "before a requirement is lost, by bisection")
+                                      "before a requirement is first lost: a scan "
+                                      "outward from nominal, then bisection")
     scenario_args(s)
     s.add_argument("--param", required=True, help="true parameter, e.g. C2")
     s.add_argument("--array", default="z", help="recorded array (default z)")
@@ -740,6 +738,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--t-from", type=float, default=0.0, help="window start, s (default 0)")
     s.add_argument("--limit", type=float, default=0.9, help="search up to +-limit (0.9)")
     s.add_argument("--tol", type=float, default=0.005, help="bracket width (0.005)")
+    s.add_argument("--step", type=float, default=0.01,
+                   help="first scan step outward from nominal (0.01)")
+    s.add_argument("--growth", type=float, default=1.5,
+                   help="each scan step this times the last (1.5; 1: fixed steps)")
     s.set_defaults(fn=cmd_margin)
 
     s = sub.add_parser("identify", help="fit m11, m22, m33, Xuu, Yvv, Nrr of eq. (28) to "
