@@ -229,3 +229,40 @@ def table(reqs, rows, method: str = "wilson", level: float = 0.95) -> list[dict]
                     "runs": n, "missed": k, "p_fail": k / n if n else math.nan,
                     "lo": lo, "hi": hi})
     return out
+
+
+INTERVAL_WORDS = {"wilson": "Wilson", "exact": "Clopper-Pearson"}
+
+
+def report_lines(reqs, rows, design, method: str = "wilson", level: float = 0.95) -> list[str]:
+    """The markdown of a sweep report's requirement part: the requirements, P(fail) per
+    design and requirement with its interval, and the failure causes. [] without
+    requirements (the report then counts only runs that did not finish)."""
+    if not reqs:
+        return []
+    ci = f"{100 * level:g} % {INTERVAL_WORDS[method]}"
+    unit = {r.title: r.unit(rows[0]) if rows else "" for r in reqs}
+    lines = ["## Requirements", "",
+             "A run **fails** when it does not finish or misses any of:", ""]
+    lines += [f"- **{r.title}**: {r.words(unit[r.title])}" for r in reqs]
+    lines += ["", f"| design | requirement | runs | missed | P(fail) [{ci}] |",
+              "|---|---|---|---|---|"]
+    groups: dict[tuple, list] = {}
+    for x in rows:
+        groups.setdefault(tuple(x.get(k) for k in design), []).append(x)
+    for key, rs in groups.items():
+        name = ", ".join(f"{k} = {v}" for k, v in zip(design, key)) or "(all runs)"
+        for t in table(reqs, rs, method, level):
+            lines.append(f"| {name} | {t['requirement']} | {t['runs']} | {t['missed']} | "
+                         f"{t['p_fail']:.3f} [{t['lo']:.3f}, {t['hi']:.3f}] |")
+    lines += ["", "Failure causes (a run that did not finish counts once, by its kind; one "
+              "that finished, by the requirements it missed):", "",
+              "| design | cause | runs |", "|---|---|---|"]
+    for key, rs in groups.items():
+        name = ", ".join(f"{k} = {v}" for k, v in zip(design, key)) or "(all runs)"
+        causes = breakdown(reqs, rs)
+        if not causes:
+            lines.append(f"| {name} | none: every run holds | 0 |")
+        for c, n in causes.items():
+            lines.append(f"| {name} | {c} | {n} |")
+    return lines + ["", "## Runs that did not finish", ""]

@@ -43,7 +43,7 @@ import numpy as np
 
 from .errors import ConfigError
 
-SPEC_FIELDS = ("base", "replicates", "set", "grid", "random")
+SPEC_FIELDS = ("base", "replicates", "set", "grid", "random", "requirement", "interval")
 #: distributions of random factors and their parameters
 DISTS = {"uniform": ("low", "high"), "normal": ("mean", "std"),
          "lognormal": ("mean", "sigma"), "truncnormal": ("mean", "std", "low", "high")}
@@ -61,6 +61,10 @@ class SweepSpec:
     set: Mapping[str, Any] = field(default_factory=dict)
     grid: Mapping[str, tuple] = field(default_factory=dict)
     random: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    #: what a run must meet (:mod:`mjdob.requirements`) and the interval of P(fail); they
+    #: judge the runs, they do not change them (not part of the resume check)
+    requirements: tuple = ()
+    interval: str = "wilson"
 
     def to_dict(self) -> dict:
         return {"base": self.base, "replicates": self.replicates, "set": dict(self.set),
@@ -118,7 +122,10 @@ def spec_from_dict(data: Mapping[str, Any]) -> SweepSpec:
     if both:
         raise ConfigError(f"sweep: {', '.join(sorted(both))} set in more than one of "
                           "set, grid and random")
-    return SweepSpec(base, reps, fixed, grid, rand)
+    from .requirements import check_interval, parse
+    reqs = parse(data.get("requirement"), "sweep.requirement")
+    method = check_interval(data.get("interval", "wilson"), "sweep.interval")
+    return SweepSpec(base, reps, fixed, grid, rand, reqs, method)
 
 
 def _table(where: str, value: Any) -> dict:
@@ -265,7 +272,10 @@ def _prepare(out: Path, spec: SweepSpec, plans: list[RunPlan], resume: bool) -> 
         raise ConfigError(f"--out: {out} holds runs of a sweep; pass --resume to continue "
                           "it, or choose an empty folder")
     (out / "parts").mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(path, json.dumps({**meta, "versions": versions()}, indent=1).encode())
+    from .requirements import to_dicts
+    judge = {"requirement": to_dicts(spec.requirements), "interval": spec.interval}
+    atomic_write_bytes(path, json.dumps({**meta, **judge, "versions": versions()},
+                                        indent=1).encode())
 
 
 def _part_name(chunk: list[int]) -> str:
@@ -463,6 +473,9 @@ def write_report(out: str | Path, alpha: float = 0.9, metric: str | None = None)
             if s:
                 lines.append(f"| {name} | {s['mean']:.4g} | {s['q05']:.4g} | {s['q50']:.4g} | "
                              f"{s['q95']:.4g} | {s[f'cvar{alpha:g}']:.4g} |")
+    from .requirements import parse, report_lines
+    reqs = parse(meta.get("requirement") or None, "sweep.json: requirement")
+    lines[4:4] = report_lines(reqs, rows, design, meta.get("interval", "wilson"))
     lines += _figures(out, rows, design, metric or next(iter(metrics), None))
     path = out / "report.md"
     atomic_write_bytes(path, ("\n".join(lines) + "\n").encode())

@@ -331,7 +331,7 @@ def test_a_missing_or_malformed_spec_file_is_refused_word_for_word(tmp_path):
     assert str(err.value).startswith(f"sweep spec {bad}: malformed TOML: ")
 
 
-# ---- margins: the bisection's probes, its tolerance, and the requirement's words --------
+# ---- margins: the scan's and the bisection's probes, the tolerance, the words -----------
 class _Probe:
     def __init__(self, rel):
         self.rel, self.ok = rel, True
@@ -349,59 +349,58 @@ def _bisect(monkeypatch, holds_below):
     monkeypatch.setattr(M, "_run", fake_run)
     neg, pos = holds_below
     req = M.Requirement("x", "x1", bound=1.0)
-    monkeypatch.setattr(M.Requirement, "holds",
-                        lambda self, r: neg < r.rel < pos if r.rel else True)
+    monkeypatch.setattr(M.Requirement, "ratio",
+                        lambda self, r: 0.5 if (neg < r.rel < pos or r.rel == 0) else 2.0)
+    monkeypatch.setattr(M.Requirement, "growing", lambda self, r: False)
     monkeypatch.setattr(M, "_check_param", lambda sc, p: None)
     return M, req, asked
 
 
-def test_the_margin_bisects_to_the_last_holding_error(monkeypatch):
+def test_the_margin_scans_outward_then_bisects_the_first_pair(monkeypatch):
     M, req, asked = _bisect(monkeypatch, (-0.3, 0.42))
     neg, pos = M.margin("SC", "C1", req, limit=0.8, tol=0.01, probes=3)
-    assert asked[0] == [0.0]
-    assert asked[1] == list(np.linspace(0.0, -0.8, 4)[1:])           # 0 .. -limit
-    lo = -0.8 / 3                                                      # holds; -0.533 not
-    assert asked[2] == list(np.linspace(lo, -1.6 / 3, 5)[1:-1])
+    grid = M.scan_points(0.01, 1.5, 0.8)
+    assert asked[0] == [0.0] + [-g for g in grid] + grid                # one batch
     assert neg == pytest.approx(-0.3, abs=0.01) and neg > -0.3
     assert pos == pytest.approx(0.42, abs=0.01) and pos < 0.42
-    # every round's points lie strictly between the last holding and the first failing one
-    assert all(len(a) == 3 for a in asked[1:])
+    # every round bisects both open sides in one batch of 2 x probes
+    assert all(len(a) == 6 for a in asked[1:-1]) and len(asked[-1]) in (3, 6)
 
 
 def test_a_side_that_holds_up_to_the_limit_returns_the_limit(monkeypatch):
     M, req, asked = _bisect(monkeypatch, (-2.0, 2.0))
     assert M.margin("SC", "C1", req, limit=0.5, tol=0.01, probes=4) == (-0.5, 0.5)
-    assert asked == [[0.0], list(np.linspace(0.0, -0.5, 5)[1:]),
-                     list(np.linspace(0.0, 0.5, 5)[1:])]
+    assert len(asked) == 1                                   # the scan alone
     M, req, asked = _bisect(monkeypatch, (-2.0, 2.0))
     assert M.margin("SC", "C1", req, limit=1.5, probes=2)[0] == -0.999  # short of -1
 
 
-def test_the_default_probes_and_tolerance(monkeypatch):
+def test_the_default_scan_and_tolerance(monkeypatch):
     M, req, asked = _bisect(monkeypatch, (-0.25, 2.0))
-    neg, pos = M.margin("SC", "C1", req)
-    assert asked[1] == list(np.linspace(0.0, -0.9, 9)[1:])          # 8 probes to -0.9
-    assert neg > -0.25 and neg + 0.25 <= 0.005 and pos == 0.9
-    assert len(asked[2]) == 8
+    res = M.search("SC", "C1", req)
+    assert M.scan_points(0.01, 1.5, 0.9)[:3] == pytest.approx([0.01, 0.015, 0.0225])
+    assert res.neg.edge > -0.25 and res.neg.resolution <= 0.005 and res.pos.edge == 0.9
+    assert len(asked[1]) == 8                                 # 8 probes per side and round
 
 
-def test_the_bisection_stops_at_a_bracket_exactly_tol_wide(monkeypatch):
-    # probes at 0.25, 0.5, 0.75, 1.0 with tol 0.25: 0.25 holds, 0.5 fails: done
+def test_the_bisection_stops_at_a_bracket_tol_wide(monkeypatch):
+    # fixed steps of 0.25: 0.25 holds, 0.5 fails, tol 0.25: no bisection
     M, req, asked = _bisect(monkeypatch, (-9.0, 0.3))
-    assert M._edge("SC", "C1", req, 1.0, 0.25, 4) == 0.25
-    assert len(asked) == 1
+    res = M.search("SC", "C1", req, limit=1.0, tol=0.25, step=0.25, growth=1)
+    assert res.pos.edge == 0.25 and res.pos.fail == 0.5 and len(asked) == 1
 
 
 def test_a_first_probe_that_fails_brackets_from_zero(monkeypatch):
-    M, req, asked = _bisect(monkeypatch, (-9.0, 0.05))
-    got = M._edge("SC", "C1", req, 1.0, 0.01, 4)
-    assert asked[1] == list(np.linspace(0.0, 0.25, 6)[1:-1]) and 0.04 <= got < 0.05
+    M, req, asked = _bisect(monkeypatch, (-9.0, 0.005))
+    res = M.search("SC", "C1", req, limit=1.0, tol=0.001, probes=4)
+    assert asked[1] == pytest.approx(list(np.linspace(0.0, 0.01, 6)[1:-1]))
+    assert 0.004 <= res.pos.edge < 0.005
 
 
 def test_a_nominal_run_that_fails_gives_no_margin(monkeypatch):
     M, req, asked = _bisect(monkeypatch, (0.0, 0.0))
-    monkeypatch.setattr(M.Requirement, "holds", lambda self, r: False)
-    assert M.margin("SC", "C1", req) == (0.0, 0.0) and asked == [[0.0]]
+    monkeypatch.setattr(M.Requirement, "ratio", lambda self, r: 2.0)
+    assert M.margin("SC", "C1", req) == (0.0, 0.0) and len(asked) == 1
 
 
 def test_requirement_window_edge_words_and_refusal():
@@ -487,17 +486,19 @@ def test_a_sweep_without_a_grid_is_one_design_of_all_runs(tmp_path):
 
 def test_a_round_that_holds_everywhere_moves_the_bracket_to_its_last_point(monkeypatch):
     M, req, asked = _bisect(monkeypatch, (-9.0, 0.95))
-    M._edge("SC", "C1", req, 1.0, 0.01, 3)
-    assert asked[0] == list(np.linspace(0.0, 1.0, 4)[1:])     # 1 fails: bracket (2/3, 1)
-    assert asked[1] == list(np.linspace(2 / 3, 1.0, 5)[1:-1])  # all hold
+    res = M.search("SC", "C1", req, limit=1.0, tol=0.01, probes=3, step=0.5, growth=1)
+    assert asked[0][-2:] == [0.5, 1.0]                          # 1 fails: bracket (0.5, 1)
+    assert asked[1] == list(np.linspace(0.5, 1.0, 5)[1:-1])     # all hold
     assert asked[2] == list(np.linspace(asked[1][-1], 1.0, 5)[1:-1])
+    assert 0.94 <= res.pos.edge < 0.95
 
 
 # ---- the spec's own refusals word for word ----------------------------------------------
 @pytest.mark.parametrize("data, words", [
     ([1], "sweep: expected a table, got list"),
     ({"base": "hvac-paper", "colour": 1, "axes": 2},
-     "sweep: unknown field(s) axes, colour; allowed: base, replicates, set, grid, random"),
+     "sweep: unknown field(s) axes, colour; allowed: base, replicates, set, grid, random, "
+     "requirement, interval"),
     ({"base": ""}, "sweep.base: expected a scenario name or .toml path, got ''"),
     ({"base": 3}, "sweep.base: expected a scenario name or .toml path, got 3"),
     ({"base": "hvac-paper", "set": [1]}, "sweep.set: expected a table of key = value, got [1]"),
