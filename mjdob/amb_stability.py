@@ -39,8 +39,8 @@ from .errors import ConfigError
 
 
 def _parts(scenario):
-    from .plants.amb import AMBModel
     from .observers.gains import bdo_gains
+    from .plants.amb import AMBModel
     if scenario.plant != "amb":
         raise ConfigError(f"amb_stability: an AMB scenario is needed, got plant "
                           f"{scenario.plant!r}")

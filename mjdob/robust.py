@@ -47,10 +47,16 @@ from .errors import ConfigError
 SUITES = Path(__file__).parent / "suites"
 SIZES = ("quick", "default", "full")
 PLANT_FIELDS = {"plant", "base", "title", "design", "designs", "headline", "requirement",
-                "margin", "sizes", "notes"}
+                "interval", "margin", "sizes", "notes"}
 STUDY_FIELDS = {"title", "question", "sweep", "oat", "levels", "param_levels",
                 "random_mismatch", "sizes"}
 SIZE_FIELDS = {"replicates", "set", "grid", "oat", "levels", "margin"}
+#: [margin]: the scan-then-bisect search of mjdob.margin.search, and optionally a margin
+#: over replicates (mjdob.margin.replicate_margin: ``replicates`` seeds with ``set``
+#: overrides, e.g. sensor noise, P(fail) crossing ``level``, scanned from ``rep_step``
+#: by ``rep_growth``)
+MARGIN_FIELDS = {"params", "tol", "limit", "limits", "probes", "step", "growth",
+                 "replicates", "level", "set", "rep_step", "rep_growth"}
 #: the order studies are reported in (others after, by name)
 ORDER = ("mismatch", "mc20", "mc50", "noise", "delay", "quantization", "limited", "chirp",
          "pulse", "impulse", "daily", "runup", "current", "window", "mass", "coil", "payload")
@@ -78,16 +84,29 @@ class PlantSuite:
     design: str
     designs: tuple
     headline: str
-    settled: tuple[str, ...]
-    maxima: dict
+    requirements: tuple          # mjdob.requirements.Requirement
     margin: dict
     set: dict
     studies: tuple[Study, ...] = field(default=())
     notes: tuple[str, ...] = ()
+    interval: str = "wilson"
+
+    @property
+    def settled(self) -> tuple[str, ...]:
+        """The outputs with a steady max tracking error requirement."""
+        return tuple(r.label for r in self.requirements
+                     if r.metric == "steady_max_tracking_error")
+
+    @property
+    def maxima(self) -> dict:
+        """The other requirements: title -> bound."""
+        return {r.title: r.bound for r in self.requirements
+                if r.metric != "steady_max_tracking_error"}
 
     def bands(self) -> dict[str, float]:
-        from .kpis import SETTLING_BANDS
-        return {lab: SETTLING_BANDS[self.plant][lab] for lab in self.settled}
+        """output -> bound of the steady max tracking error requirements."""
+        return {r.label: r.bound for r in self.requirements
+                if r.metric == "steady_max_tracking_error"}
 
 
 def plants() -> list[str]:
@@ -123,14 +142,22 @@ def load_plant(plant: str, size: str = "default") -> PlantSuite:
     where = f"suites/{plant}.toml"
     data = _read(SUITES / f"{plant}.toml", PLANT_FIELDS, where)
     sz = _size_table(data, size, where)
-    margin = {"params": [], "tol": 0.02, "limit": 0.9, "probes": 8,
-              **data.get("margin", {}), **sz.get("margin", {})}
-    req = data.get("requirement", {})
+    from .margin import GROWTH, STEP
+    from .requirements import check_interval, parse
+    margin = {"params": [], "tol": 0.02, "limit": 0.9, "probes": 8, "step": STEP,
+              "growth": GROWTH, **data.get("margin", {}), **sz.get("margin", {})}
+    unknown = set(margin) - MARGIN_FIELDS
+    if unknown:
+        raise ConfigError(f"{where}: margin: unknown field(s) {', '.join(sorted(unknown))}; "
+                          f"allowed: {', '.join(sorted(MARGIN_FIELDS))}")
+    reqs = parse(data.get("requirement"), f"{where}: requirement")
+    if not reqs:
+        raise ConfigError(f"{where}: requirement: the suite needs at least one")
     suite = PlantSuite(plant, data["title"], data["base"], data["design"],
-                       tuple(data["designs"]), data["headline"], tuple(req.get("settled", ())),
-                       dict(req.get("max", {})), margin, dict(sz.get("set", {})),
-                       notes=tuple(data.get("notes", ())))
-    suite.bands()  # every settled output has a band
+                       tuple(data["designs"]), data["headline"], reqs, margin,
+                       dict(sz.get("set", {})), notes=tuple(data.get("notes", ())),
+                       interval=check_interval(data.get("interval", "wilson"),
+                                               f"{where}: interval"))
     studies = []
     for path in sorted(SUITES.glob(f"{plant}-*.toml"), key=lambda p: _rank(p.stem)):
         studies += _studies(suite, path, size)
@@ -159,6 +186,9 @@ def _studies(suite: PlantSuite, path: Path, size: str) -> list[Study]:
         rand.update({f"mismatch.{p}": {"dist": "uniform", "low": -rm["spread"],
                                        "high": rm["spread"]} for p in rm["params"]})
     sweep["random"] = rand
+    from .requirements import to_dicts
+    sweep.setdefault("requirement", to_dicts(suite.requirements))
+    sweep.setdefault("interval", suite.interval)
     title, question = data.get("title", group), data.get("question", "")
     params = sz.get("oat", data.get("oat"))
     if params is None:
@@ -177,56 +207,31 @@ def _studies(suite: PlantSuite, path: Path, size: str) -> list[Study]:
 
 # ---- the requirement -------------------------------------------------------------------
 def requirement_columns(suite: PlantSuite, row: dict) -> list[tuple[str, float]]:
-    """(runs.csv column, upper bound) of every clause of the plant's requirement."""
+    """(runs.csv column, upper bound) of every requirement of the plant."""
     out = []
-    for lab, band in suite.bands().items():
-        prefix = f"steady_max_tracking_error.{lab} ["
-        col = next((k for k in row if k.startswith(prefix)), None)
+    for r in suite.requirements:
+        col = r.column(row)
         if col is None:
-            raise ConfigError(f"suites/{suite.plant}.toml: requirement.settled: no column "
-                              f"{prefix}...] in the runs")
-        out.append((col, band))
-    return out + [(k, float(v)) for k, v in suite.maxima.items()]
+            raise ConfigError(f"suites/{suite.plant}.toml: requirement {r.title}: no column "
+                              f"{r.metric}{'.' + r.label if r.label else ''} [...] in the runs")
+        out.append((col, r.bound))
+    return out
 
 
 def spec_ratio(suite: PlantSuite, row: dict) -> float:
-    """max over the clauses of value / bound (> 1: lost; inf for a failed run; a bound of
-    0 counts as lost on any value > 0)."""
-    if row["status"] != "ok":
-        return math.inf
-    worst = 0.0
-    for col, bound in requirement_columns(suite, row):
-        v = row.get(col)
-        if not isinstance(v, (int, float)) or math.isnan(v):
-            return math.inf
-        worst = max(worst, v / bound if bound > 0 else (math.inf if v > 0 else 0.0))
-    return worst
+    """max over the requirements of value / bound (> 1: lost; inf for a failed run or a
+    missing value; a bound of 0 counts as lost on any value > 0)."""
+    from .requirements import spec_ratio as ratio
+    return ratio(suite.requirements, row)
 
 
 def lost(suite: PlantSuite, row: dict) -> bool:
     return not spec_ratio(suite, row) <= 1.0
 
 
-class AllOf:
-    """Requirements that must all hold (for :func:`mjdob.margin.margin`)."""
-
-    def __init__(self, reqs):
-        self.reqs = list(reqs)
-
-    def holds(self, res) -> bool:
-        return all(r.holds(res) for r in self.reqs)
-
-    def words(self) -> str:
-        return " or ".join(r.words() for r in self.reqs)
-
-
-def margin_requirement(bands: dict[str, float], horizon: float, dt_control: float) -> AllOf:
-    """The ``settled`` part of a requirement (output -> band) as
-    :class:`mjdob.margin.Requirement` s: max |e| over the last third within the band."""
-    from .margin import Requirement
-    from .metrics import STEADY_SHARE
-    t_from = (1.0 - STEADY_SHARE) * horizon - 0.5 * dt_control
-    return AllOf(Requirement("z", lab, band, None, t_from) for lab, band in bands.items())
+def cause(suite: PlantSuite, row: dict) -> str:
+    from .requirements import cause as why
+    return why(suite.requirements, row)
 
 
 # ---- running ---------------------------------------------------------------------------
@@ -253,24 +258,33 @@ def _n_runs(study: Study) -> int:
 
 def _margin_task(task) -> dict:
     plant, _design, value, spec, param, margin = task
-    from .batch import run_batch
-    from .margin import margin as find
-    from .scenario import from_spec
+    from .margin import FromRows, replicate_margin, search
+    from .requirements import parse
+    from .scenario import apply_overrides, from_spec
+    from .sweep import _toml
     sc = from_spec(spec)
-    req = margin_requirement(margin["bands"], sc.horizon, sc.dt_control)
+    req = FromRows(parse(margin["requirement"]))
     t0 = time.perf_counter()
-    nominal = req.holds(run_batch([sc])[0])
     limit = margin.get("limits", {}).get(param, margin["limit"])
-    edge = find(sc, param, req, limit, margin["tol"], margin["probes"]) \
-        if nominal else (0.0, 0.0)
-    return {"plant": plant, "design": value, "param": param, "nominal_holds": nominal,
-            "neg": edge[0], "pos": edge[1], "tol": margin["tol"], "limit": limit,
-            "seconds": time.perf_counter() - t0, "words": req.words()}
+    res = search(sc, param, req, limit, margin["tol"], margin["probes"], margin["step"],
+                 margin["growth"])
+    out = {"plant": plant, "design": value, **res.to_dict(), "tol": margin["tol"],
+           "limit": limit, "words": req.words(), "sentence": res.sentence()}
+    if margin.get("replicates"):
+        noisy = apply_overrides(sc, [f"{k}={_toml(v)}" for k, v in margin.get("set", {}).items()])
+        out["replicated"] = replicate_margin(
+            noisy, param, req, margin["replicates"], margin.get("level", 0.5), limit,
+            margin.get("rep_step", 0.025), margin.get("rep_growth", 1.6),
+            margin.get("interval", "wilson"))
+        out["replicated"]["set"] = dict(margin.get("set", {}))
+    out["seconds"] = time.perf_counter() - t0
+    return out
 
 
 def margin_tasks(suite: PlantSuite) -> list[tuple]:
     """(plant, design, value, scenario spec, param, margin settings) per design and param:
     the base with the plant's size settings, deterministic (no noise)."""
+    from .requirements import to_dicts
     from .scenario import apply_overrides
     from .scenarios import get
     from .sweep import _toml
@@ -280,7 +294,8 @@ def margin_tasks(suite: PlantSuite) -> list[tuple]:
         sc = apply_overrides(get(suite.base), over + [f"{suite.design}={_toml(value)}"])
         for p in suite.margin["params"]:
             out.append((suite.plant, suite.design, value, sc.to_dict(), p,
-                        {**suite.margin, "bands": suite.bands()}))
+                        {**suite.margin, "requirement": to_dicts(suite.requirements),
+                         "interval": suite.interval}))
     return out
 
 
@@ -310,8 +325,9 @@ class Progress:
         self.stream.flush()
 
 
-#: margin searches: runs per search, for the ETA (nominal + 2 sides x ~3 rounds x 8 probes)
-MARGIN_RUNS = 1 + 2 * 3 * 8
+#: margin searches: runs per search, for the ETA (nominal + the 2 x 13 scan points + 2
+#: sides x ~2 rounds x 8 probes)
+MARGIN_RUNS = 1 + 2 * 13 + 2 * 2 * 8
 
 
 def run_suite(plant_names: list[str], size: str, out: str | Path, pool=None, jobs: int = 1,
