@@ -6,13 +6,15 @@ The specs are data files in ``mjdob/suites/`` (:mod:`mjdob.suites`):
     ``plant``, ``base`` (registered scenario), ``title``, ``design`` (the factor whose
     values are compared, e.g. ``controller.use_estimate``) and ``designs`` (its values),
     ``headline`` (the runs.csv column the tables compare), ``notes`` (facts of the model
-    that help read the results, printed with them), ``[requirement]`` (what a run
-    must meet: ``settled`` — outputs whose steady max error, :func:`mjdob.metrics.
-    steady_max_tracking_error`, stays within their settling band of :mod:`mjdob.kpis`;
-    ``max`` — further columns with an upper bound), ``[margin]`` (``params``, ``tol``,
-    ``limit``, ``probes`` of :func:`mjdob.margin.margin`; ``limits = {P = ...}`` for a
-    parameter whose valid range is narrower), and ``[sizes.<size>]`` with
-    ``set`` (overrides for every run of the plant at that size) and ``margin``.
+    that help read the results, printed with them), ``[[requirement]]`` (what a run must
+    meet, the sweep vocabulary of :mod:`mjdob.requirements`: metric, label, bound,
+    window; handed to every study's sweep spec) and ``interval``, ``[margin]``
+    (``params``; ``step``, ``growth``, ``limit``, ``tol``, ``probes`` of
+    :func:`mjdob.margin.search`; ``limits = {P = ...}`` for a parameter whose valid range
+    is narrower; ``replicates``, ``level``, ``set``, ``rep_step``, ``rep_growth`` of
+    :func:`mjdob.margin.replicate_margin`), and ``[sizes.<size>]`` with ``set``
+    (overrides for every run of the plant at that size) and ``margin``. docs/SWEEP.md
+    documents every key.
 ``<plant>-<study>.toml``
     ``title``, ``question``, ``[sweep]`` (a sweep spec of :mod:`mjdob.sweep`; ``base``
     defaults to the plant's; the design factor is added as the last grid factor, so the
@@ -24,11 +26,11 @@ The specs are data files in ``mjdob/suites/`` (:mod:`mjdob.suites`):
     ``oat`` and ``levels``.
 
 A run *fails* when it did not finish (status ``failed``) or misses the requirement. Per
-study and design the suite reports the failure probability with its Wilson 95 % interval,
-the headline statistics, and paired ratios (no estimate / estimate on the same plant,
-noise and disturbance draws); per plant and design the mismatch margin of every
-parameter by bisection (:mod:`mjdob.margin`) against the same requirement (the
-``settled`` part: max |e| over the last third within the band).
+study and design the suite reports the failure probability with its 95 % interval
+(Wilson or Clopper-Pearson), the failure causes, the headline statistics, and paired
+ratios (no estimate / estimate on the same plant, noise and disturbance draws); per plant
+and design the mismatch margin of every parameter, the first loss from nominal
+(:func:`mjdob.margin.search`), against the same requirement.
 """
 from __future__ import annotations
 

@@ -89,3 +89,23 @@ def test_the_suites_state_their_requirements_in_the_same_tables():
         ("steady_max_tracking_error", "X", 0.1), ("steady_max_tracking_error", "Y", 0.1)]
     # every study's sweep spec carries them (its report.md says P(fail) against them)
     assert all(s.spec.requirements == ucat.requirements for s in ucat.studies)
+
+
+def test_the_worked_example_of_docs_sweep_md_is_a_valid_spec():
+    import re
+    import tomllib
+    from pathlib import Path
+
+    from mjdob.sweep import expand, spec_from_dict
+    text = (Path(__file__).parents[1] / "docs" / "SWEEP.md").read_text()
+    block = re.search(r"```toml\n(.*?)```", text, re.S).group(1)
+    spec = spec_from_dict(tomllib.loads(block))
+    assert len(expand(spec)) == 96 and [r.title for r in spec.requirements] == [
+        "X within 2 eps", "Y within 2 eps"]
+    # every key of the schema is documented
+    from mjdob.requirements import FIELDS
+    from mjdob.sweep import SPEC_FIELDS
+    for k in SPEC_FIELDS:
+        assert f"`{k}`" in text or f"`[{k}]`" in text or f"`[[{k}]]`" in text, k
+    for k in FIELDS:
+        assert f"`requirement.{k}`" in text, k
