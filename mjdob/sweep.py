@@ -476,22 +476,24 @@ def write_report(out: str | Path, alpha: float = 0.9, metric: str | None = None)
     from .requirements import parse, report_lines
     reqs = parse(meta.get("requirement") or None, "sweep.json: requirement")
     lines[4:4] = report_lines(reqs, rows, design, meta.get("interval", "wilson"))
-    lines += _figures(out, rows, design, metric or next(iter(metrics), None))
+    lines += _figures(out, rows, design, metric or next(iter(metrics), None), reqs,
+                      meta.get("interval", "wilson"))
     path = out / "report.md"
     atomic_write_bytes(path, ("\n".join(lines) + "\n").encode())
     return path
 
 
-def _figures(out: Path, rows: list[dict], design: list[str], metric: str | None) -> list[str]:
+def _figures(out: Path, rows: list[dict], design: list[str], metric: str | None,
+             reqs=(), method: str = "wilson") -> list[str]:
     if not design or not rows or metric is None:
         return []
     if metric not in rows[0]:
         raise ConfigError(f"--metric: unknown column {metric!r}; columns: "
                           f"{', '.join(k for k in rows[0] if '[' in k)}")
     from .viz.plots_sweep import factor_figure, map_figure
-    factor_figure(rows, design, metric, out / "factors.png")
+    factor_figure(rows, design, metric, out / "factors.png", reqs, method)
     lines = ["", "## Figures", "", f"![P(fail) and {metric} per factor](factors.png)"]
     if len(design) >= 2:
-        map_figure(rows, design[0], design[1], out / "map.png")
+        map_figure(rows, design[0], design[1], out / "map.png", reqs, method)
         lines += ["", f"![failure map over {design[0]} and {design[1]}](map.png)"]
     return lines

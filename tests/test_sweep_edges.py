@@ -526,9 +526,9 @@ def test_one_replicate_by_default():
 def test_the_report_metric_section_and_figures_word_for_word(tmp_path, monkeypatch):
     import mjdob.viz.plots_sweep as P
     drawn = []
-    monkeypatch.setattr(P, "factor_figure", lambda rows, design, metric, path:
+    monkeypatch.setattr(P, "factor_figure", lambda rows, design, metric, path, *a:
                         drawn.append(("factors", tuple(design), metric, path.name)))
-    monkeypatch.setattr(P, "map_figure", lambda rows, a, b, path:
+    monkeypatch.setattr(P, "map_figure", lambda rows, a, b, path, *c:
                         drawn.append(("map", a, b, path.name)))
     rows = [dict(r, q=r["d"] * 10) for r in ROWS]
     path = sweep.write_report(_sweep_dir(tmp_path, {}, rows, grid={"d": [1, 2], "q": [10, 20]}),

@@ -600,3 +600,39 @@ def test_cli_view_plays_to_a_browser_stays_up_and_cleans_up(tmp_path):
     _until(lambda: all(not Path(f"/proc/{p}").exists() or "zombie" in
                        Path(f"/proc/{p}/status").read_text().lower() for p in server),
            "the server process to be gone")
+
+
+def test_sweep_figures_are_conditional_categorical_as_points_and_cells_show_n(tmp_path):
+    """Issue 18: the factor figure draws one line per combination of the other factors
+    (a failure only at Yvv = 0.4 is not averaged away), categories as points, and the
+    map's cells show P(fail), failures / n and the interval."""
+    from mjdob import requirements as rq
+    from mjdob.viz import plots_sweep as P
+    reqs = rq.parse({"metric": "steady_max_tracking_error", "label": "X", "bound": 0.1})
+    rows = [{"design": d, "Yvv": y, "status": "ok", "m [m]": 1.0,
+             "steady_max_tracking_error.X [m]": 0.2 if y == 0.4 else 0.05}
+            for d in ("none", "continuous") for y in (0.0, 0.2, 0.4) for _ in range(2)]
+    calls = []
+    import matplotlib.axes
+    orig = matplotlib.axes.Axes.errorbar
+
+    def spy(self, *a, **k):
+        calls.append(k.get("fmt"))
+        return orig(self, *a, **k)
+    matplotlib.axes.Axes.errorbar = spy
+    try:
+        P.factor_figure(rows, ["design", "Yvv"], "m [m]", tmp_path / "f.png", reqs, "exact")
+    finally:
+        matplotlib.axes.Axes.errorbar = orig
+    assert (tmp_path / "f.png").is_file() and "o" in calls   # the categorical panel: points
+    texts = []
+    orig_text = matplotlib.axes.Axes.text
+    matplotlib.axes.Axes.text = lambda self, x, y, s, **k: (texts.append(s),
+                                                            orig_text(self, x, y, s, **k))[1]
+    try:
+        P.map_figure(rows, "Yvv", "design", tmp_path / "m.png", reqs)
+    finally:
+        matplotlib.axes.Axes.text = orig_text
+    lo, hi = rq.interval(2, 2)
+    assert f"1.00\n2/2\n[{lo:.2f}, {hi:.2f}]" in texts and "0.00\n0/2\n[0.00, " + \
+        f"{rq.interval(0, 2)[1]:.2f}]" in texts
