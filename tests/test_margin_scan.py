@@ -118,3 +118,37 @@ def test_intervals_from_scipy():
     e = binomtest(0, 50).proportion_ci(method="exact")
     assert interval(0, 50, "exact") == pytest.approx((0.0, e.high))
     assert interval(0, 0) == (0.0, 1.0)
+
+
+def test_a_margin_over_replicates_brackets_the_pfail_crossing(monkeypatch):
+    """replicate_margin: P(fail) per scan point from seeds; the edge is where P(fail)
+    reaches the level, bracketed by the intervals (surely holds / surely fails)."""
+    sc = mjdob.get_scenario("ucat-paper")
+    seen = []
+
+    def batch(scs):
+        seen.extend(scs)
+        # fails with probability rising linearly from 0 at +10 % to 1 at +40 %, by seed
+        out = []
+        for s in scs:
+            v = s.mismatch.get("a22", 0.0)
+            frac = min(max((v - 0.1) / 0.3, 0.0), 1.0)
+            out.append(SimpleNamespace(fail=(s.seed % 8) < round(8 * frac)))
+        return out
+    monkeypatch.setattr(mm, "_batch", batch)
+
+    class Req:
+        def holds(self, r):
+            return not r.fail
+    res = mm.replicate_margin(sc, "a22", Req(), replicates=8, level=0.5, limit=0.9,
+                              step=0.05, growth=1)
+    assert res["runs"] == len(seen) == 8 * (1 + 2 * len(scan_points(0.05, 1, 0.9)))
+    assert sorted({s.seed for s in seen}) == list(range(8))
+    pos = res["pos"]
+    assert pos["edge"] == pytest.approx(0.25)          # 4/8 at +25 %
+    assert 0.1 <= pos["inner"] < pos["edge"] < pos["outer"] <= 0.4
+    lo, hi = interval(4, 8)
+    i = pos["points"].index(pos["edge"])
+    assert (pos["lo"][i], pos["hi"][i]) == pytest.approx((lo, hi))
+    assert res["neg"]["edge"] is None and res["neg"]["outer"] is None
+    assert res["nominal"]["failed"] == 0
