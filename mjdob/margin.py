@@ -14,8 +14,9 @@ answers "C2 may be off by -a % ... +b % before max |x1 - 20 degC| over t >= 16 h
 3. *Report what lies beyond.* Scan points past the first loss where the requirement
    holds again are reported as ``holds_again`` windows (at the scan's resolution): they
    are not margin. A holding run whose error is still growing at the end of its window
-   (its worst value in the window's last tenth, at >= half the bound) is flagged: a
-   longer run could lose the requirement there.
+   (:func:`growing`: its envelope rises by >= 30 % of the bound over the window, peaks at
+   the end, at >= half the bound) is flagged: a longer run could lose the requirement
+   there.
 
 What the search can miss, stated: a failure window narrower than the scan spacing at its
 distance from nominal (the spacing is ``step * growth ** i``) between two holding scan
@@ -39,9 +40,10 @@ from .errors import ConfigError
 
 #: defaults of the scan: first step 1 %, each next step 1.5 times the last
 STEP, GROWTH = 0.01, 1.5
-#: a holding run is "still growing" when its worst error lies in the last TAIL of the
-#: window and is at least GROWING_SHARE of the bound
-TAIL, GROWING_SHARE = 0.1, 0.5
+#: a holding run is "still growing" (:func:`growing`) when the envelope of its error (max
+#: per tenth of the window) rises by >= GROWING_RISE of the bound over the window, peaks
+#: in the last two tenths and ends at >= GROWING_SHARE of the bound
+SEGMENTS, GROWING_RISE, GROWING_SHARE = 10, 0.3, 0.5
 
 
 @dataclass(frozen=True)
@@ -90,15 +92,23 @@ class Requirement:
 
 
 def growing(t: np.ndarray, e: np.ndarray, bound: float) -> bool:
-    """The worst error of the window lies in its last TAIL and is >= GROWING_SHARE of
-    the bound: the run ended while the error was still growing."""
-    if e.size < 2:
+    """The run ended while the error was still growing: the envelope of the window (the
+    max per tenth of it) rises by at least GROWING_RISE of the bound over the window
+    (least-squares line through the ten maxima), its peak is in the last two tenths, and
+    the last tenth is at >= GROWING_SHARE of the bound. A steady jitter (event timing)
+    or a decay is not growth."""
+    if e.size < 10 or not t[-1] > t[0]:
         return False
-    tail = t >= t[0] + (1.0 - TAIL) * (t[-1] - t[0])
-    if not tail.any() or tail.all():
+    edges = np.linspace(t[0], t[-1], SEGMENTS + 1)
+    idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, SEGMENTS - 1)
+    m = np.array([e[idx == i].max() if np.any(idx == i) else np.nan for i in range(SEGMENTS)])
+    ok = np.isfinite(m)
+    if ok.sum() < 3 or not ok[-1]:
         return False
-    worst = float(np.max(e[tail]))
-    return worst >= float(np.max(e[~tail])) and worst >= GROWING_SHARE * bound
+    c = 0.5 * (edges[:-1] + edges[1:])
+    rise = np.polyfit(c[ok], m[ok], 1)[0] * (t[-1] - t[0])
+    return bool(rise >= GROWING_RISE * bound and int(np.nanargmax(m)) >= SEGMENTS - 2
+                and m[-1] >= GROWING_SHARE * bound)
 
 
 class FromRows:
