@@ -41,10 +41,10 @@ def _strip(ax, x, bad, color, marker):
                 ms=5, mfc="none", transform=ax.get_xaxis_transform(), clip_on=False)
 
 
-def _req(plant: dict) -> str:
+def _req(plant: dict, width: int = 110) -> str:
     """The requirement in words, wrapped for a figure title."""
     import textwrap
-    return "\n".join(textwrap.wrap("requirement: " + plant.get("requirement", ""), 110))
+    return "\n".join(textwrap.wrap("requirement: " + plant.get("requirement", ""), width))
 
 
 def _label(v):
@@ -155,7 +155,8 @@ def margins_figure(plant: dict, path: Path) -> Path | None:
             if m is None:
                 continue
             if not m["nominal_holds"]:
-                ax.plot([0], [yy], "x", color=c, ms=7)
+                ax.plot([0], [yy], "x", color=c, ms=7,
+                        label=f"{_label(v)}: fails at nominal" if i == 0 else None)
                 continue
             ax.barh(yy, 100 * (m["pos"] - m["neg"]), left=100 * m["neg"], height=0.3,
                     color=c, alpha=0.7, label=_label(v) if i == 0 else None)
@@ -171,8 +172,8 @@ def margins_figure(plant: dict, path: Path) -> Path | None:
                                 color="k", lw=1, capsize=2)
                 for a, b in sd.get("holds_again", []):
                     lo, hi = sorted((100 * a, 100 * b))
-                    ax.barh(yy, max(hi - lo, 0.5), left=lo, height=0.3, color="none",
-                            ec=c, hatch="///", lw=0.6)
+                    ax.barh(yy, max(hi - lo, 2.0), left=lo, height=0.3, color="none",
+                            ec=c, hatch="///", lw=0.8)
             if m.get("knife_edge"):
                 ax.text(100 * m["pos"] + 6, yy, f"knife edge ({100 * m['nominal_ratio']:.0f} %"
                         " of bound)", fontsize=6, va="center", color=c)
@@ -183,7 +184,7 @@ def margins_figure(plant: dict, path: Path) -> Path | None:
                   "holds beyond the searched limit; error bar: resolution;\nhatched: holds "
                   "again past the first loss (not margin)", fontsize=7)
     ax.set_title(f"{plant['plant']}: mismatch margins (first loss from nominal)\n"
-                 f"{_req(plant)}", fontsize=8)
+                 f"{_req(plant, 85)}", fontsize=8)
     ax.legend(fontsize=7, loc="lower right")
     return _save(fig, path)
 
