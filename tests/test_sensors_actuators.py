@@ -326,17 +326,19 @@ def test_observer_and_controller_see_only_the_measured_and_the_commanded():
     ("ucat-paper", ["actuator.rate=[50, 50, 5]"]),
     ("ucat-limited", []),
 ])
-def test_kernels_refuse_sensor_and_actuator_specs(name, sets):
+def test_kernels_take_sensor_and_actuator_specs_the_lockstep_loop_does_not(name, sets):
+    """The kernels run sensor and actuator models (issue 24); the numpy lockstep loop
+    leaves them to the generic loop."""
     from mjdob.batch_loop import supports_batch
     from mjdob.kernels.select import module_for
     base = mjdob.get_scenario(name)
     sc = mjdob.apply_overrides(base, sets)
-    for scen, want in ((sc, False), (mjdob.apply_overrides(base, [
+    for scen, batch in ((sc, False), (mjdob.apply_overrides(base, [
             "sensor={}", "actuator={}"]), True)):
         parts = sim.build(scen)
         try:
-            assert module_for(scen.plant).supports(parts, scen) is want
-            assert supports_batch([parts] * 8) is want
+            assert module_for(scen.plant).supports(parts, scen)
+            assert supports_batch([parts] * 8) is batch
         finally:
             parts.plant.close()
 
