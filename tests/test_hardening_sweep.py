@@ -319,7 +319,8 @@ def test_E_check_and_margin_say_what_they_do_at_once(tmp_path, capsys, monkeypat
     _, _, err = call(capsys, "check")
     assert "check: paper: rerunning" in err
     import mjdob.margin as M
-    monkeypatch.setattr(M, "margin", lambda *a, **k: (-0.1, 0.1))
+    monkeypatch.setattr(M, "search", lambda *a, **k: M.MarginResult(
+        "C2", 0.5, M.Side(-0.1, -0.11, -0.9), M.Side(0.1, 0.11, 0.9), 1, 0.01, 1.5, 0.005, "w"))
     code, _, err = call(capsys, *HVAC_MARGIN)
     assert code == 0 and err.startswith("margin: ")
 
