@@ -25,9 +25,9 @@ leaves (theta3 - theta3_n) x1 x4, and x1''' = theta1 x4 x3' + ... gains
 derivative. For e > 0 it subtracts from the loop's q10 (a negative stiffness): the loop is
 lost once it exceeds q10 = 64000 1/s^3, e ~ 64000 / (theta1 theta3 x4^2) ~ 0.6 %. For e < 0
 it adds to q10 until q12 q11 > q10 (Hurwitz) fails (the theta2 error changes q12 a little).
-The BDO looks only at the velocity equation (g2 = (0, 1/m, 0, 0)), which these parameters
-do not enter: the estimate cannot represent the term, and it is no constant offset that
-integral action would absorb.
+The BDO looks only at the velocity equation (g2 = (0, 1/m, 0, 0)), which R and N do not
+enter (mu0 and A also scale theta1 there, a matched part it does see): the estimate cannot
+represent the theta3 term, and it is no constant offset that integral action would absorb.
 """
 from __future__ import annotations
 
