@@ -38,10 +38,18 @@ import numpy as np
 from .errors import ConfigError
 
 
+def supports(scenario) -> bool:
+    """Whether ``scenario`` is an AMB loop of flatness control (25)-(26) this module can
+    linearize (by its parameter and controller records, not a plant name)."""
+    from .plants.amb import AMBFlatnessParams, AMBParams
+    return isinstance(scenario.params, AMBParams) and \
+        isinstance(scenario.controller, AMBFlatnessParams)
+
+
 def _parts(scenario):
     from .observers.gains import bdo_gains
     from .plants.amb import AMBModel
-    if scenario.plant != "amb":
+    if not supports(scenario):
         raise ConfigError(f"amb_stability: an AMB scenario is needed, got plant "
                           f"{scenario.plant!r}")
     nominal, true = AMBModel(scenario.params), AMBModel(scenario.true_params())

@@ -153,12 +153,12 @@ def _unit(suite, r) -> str:
 def _stability(suite) -> dict:
     """The AMB loop's linear stability interval per margin parameter and design
     (:mod:`mjdob.amb_stability`); {} for other plants."""
-    if suite.plant != "amb":
-        return {}
-    from .amb_stability import stable_interval
+    from .amb_stability import stable_interval, supports
     from .scenario import apply_overrides
     from .scenarios import get
     from .sweep import _toml
+    if not supports(get(suite.base)):
+        return {}
     out = {}
     for v in suite.designs:
         sc = apply_overrides(get(suite.base), [f"{suite.design}={_toml(v)}"])
