@@ -43,7 +43,7 @@ import numpy as np
 
 from .errors import ConfigError
 
-SPEC_FIELDS = ("base", "replicates", "set", "grid", "random")
+SPEC_FIELDS = ("base", "replicates", "set", "grid", "random", "requirement", "interval")
 #: distributions of random factors and their parameters
 DISTS = {"uniform": ("low", "high"), "normal": ("mean", "std"),
          "lognormal": ("mean", "sigma"), "truncnormal": ("mean", "std", "low", "high")}
@@ -61,6 +61,10 @@ class SweepSpec:
     set: Mapping[str, Any] = field(default_factory=dict)
     grid: Mapping[str, tuple] = field(default_factory=dict)
     random: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    #: what a run must meet (:mod:`mjdob.requirements`) and the interval of P(fail); they
+    #: judge the runs, they do not change them (not part of the resume check)
+    requirements: tuple = ()
+    interval: str = "wilson"
 
     def to_dict(self) -> dict:
         return {"base": self.base, "replicates": self.replicates, "set": dict(self.set),
@@ -124,7 +128,10 @@ def spec_from_dict(data: Mapping[str, Any]) -> SweepSpec:
     if both:
         raise ConfigError(f"sweep: {', '.join(sorted(both))} set in more than one of "
                           "set, grid and random")
-    return SweepSpec(base, reps, fixed, grid, rand)
+    from .requirements import check_interval, parse
+    reqs = parse(data.get("requirement"), "sweep.requirement")
+    method = check_interval(data.get("interval", "wilson"), "sweep.interval")
+    return SweepSpec(base, reps, fixed, grid, rand, reqs, method)
 
 
 def _table(where: str, value: Any) -> dict:
@@ -274,14 +281,14 @@ def run_sweep(spec: SweepSpec, out: str | Path, jobs: int | None = 1, resume: bo
     with contextlib.closing(_run_chunks(todo, scs, plans, jobs, keep, cluster, log)) as runs:
         for chunk, rows in runs:
             if not started:   # sweep.json once the first runs are in
-                started = _prepare(out, meta)
+                started = _prepare(out, meta, _judge(spec))
             _write_part(parts / _part_name(chunk), rows)
             kept[chunk[0]] = rows
             done += len(chunk)
             if progress is not None:
                 progress(done, len(plans))
     if not started:
-        _prepare(out, meta)
+        _prepare(out, meta, _judge(spec))
     return _assemble(out, [kept[c[0]] for c in chunks])
 
 
@@ -323,11 +330,19 @@ def _check_memory(scs: list) -> None:
             build(sc).plant.close()
 
 
-def _prepare(out: Path, meta: dict) -> bool:
+def _judge(spec: SweepSpec) -> dict:
+    """The requirements and interval of ``spec`` for sweep.json: they judge the runs, they
+    do not change them (not part of the resume check)."""
+    from .requirements import to_dicts
+    return {"requirement": to_dicts(spec.requirements), "interval": spec.interval}
+
+
+def _prepare(out: Path, meta: dict, judge: dict | None = None) -> bool:
     from .results import atomic_write_bytes, versions
     (out / "parts").mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out / "sweep.json",
-                       json.dumps({**meta, "versions": versions()}, indent=1).encode())
+                       json.dumps({**meta, **(judge or {}), "versions": versions()},
+                                  indent=1).encode())
     return True
 
 
@@ -523,19 +538,24 @@ def write_report(out: str | Path, alpha: float = 0.9, metric: str | None = None)
             if s:
                 lines.append(f"| {name} | {s['mean']:.4g} | {s['q05']:.4g} | {s['q50']:.4g} | "
                              f"{s['q95']:.4g} | {s[f'cvar{alpha:g}']:.4g} |")
-    lines += _figures(out, rows, design, metric or next(iter(metrics), None))
+    from .requirements import parse, report_lines
+    reqs = parse(meta.get("requirement") or None, "sweep.json: requirement")
+    lines[4:4] = report_lines(reqs, rows, design, meta.get("interval", "wilson"))
+    lines += _figures(out, rows, design, metric or next(iter(metrics), None), reqs,
+                      meta.get("interval", "wilson"))
     path = out / "report.md"
     atomic_write_bytes(path, ("\n".join(lines) + "\n").encode())
     return path
 
 
-def _figures(out: Path, rows: list[dict], design: list[str], metric: str | None) -> list[str]:
+def _figures(out: Path, rows: list[dict], design: list[str], metric: str | None,
+             reqs=(), method: str = "wilson") -> list[str]:
     if not design or not rows or metric is None:
         return []
     from .viz.plots_sweep import factor_figure, map_figure
-    factor_figure(rows, design, metric, out / "factors.png")
+    factor_figure(rows, design, metric, out / "factors.png", reqs, method)
     lines = ["", "## Figures", "", f"![P(fail) and {metric} per factor](factors.png)"]
     if len(design) >= 2:
-        map_figure(rows, design[0], design[1], out / "map.png")
+        map_figure(rows, design[0], design[1], out / "map.png", reqs, method)
         lines += ["", f"![failure map over {design[0]} and {design[1]}](map.png)"]
     return lines
