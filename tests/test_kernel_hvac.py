@@ -290,7 +290,7 @@ PERTURBED = {
 
 @pytest.mark.parametrize("case", sorted(PERTURBED))
 def test_sensor_and_actuator_models_match_the_generic_loop(case):
-    sc = short("hvac-paper", 7200.0, *PERTURBED[case])
+    sc = short("hvac-paper", 900.0, *PERTURBED[case])   # 9000 ticks: the loop's 1.5 s
     (got,), (want,) = assert_matches_generic([sc])
     assert got.engine == "kernel" and want.ok
     if any(sc.actuator.rate) or any(sc.actuator.delay):
@@ -298,10 +298,10 @@ def test_sensor_and_actuator_models_match_the_generic_loop(case):
 
 
 def test_a_batch_with_different_sensor_delays_and_actuators():
-    scs = [short("hvac-paper", 3600.0, "sensor.delay=2", "actuator.rate=0.02"),
-           short("hvac-paper", 3600.0, "sensor.delay=120", "sensor.dropout=0.3",
+    scs = [short("hvac-paper", 600.0, "sensor.delay=2", "actuator.rate=0.02"),
+           short("hvac-paper", 600.0, "sensor.delay=120", "sensor.dropout=0.3",
                  "actuator.delay=10", "seed=5"),
-           short("hvac-paper", 3600.0, "sensor.quantum=0.05", "mismatch.Ro=0.1",
+           short("hvac-paper", 600.0, "sensor.quantum=0.05", "mismatch.Ro=0.1",
                  "actuator.high=[3.0]")]
     assert_matches_generic(scs)
 
@@ -311,20 +311,20 @@ def test_drift_matches_the_generic_loop():
     mjdob/drift's own schedule functions, jitted; theta recorded."""
     sets = [*(f"drift.{i}.param={p}" for i, p in enumerate(("cp", "C1", "C2", "R", "Ro"))),
             *(f"drift.{i}.amount={0.1 * (i + 1)}" for i in range(5)),
-            *(f"drift.{i}.start={600.0 * (i + 1)}" for i in range(5)),
-            "drift.1.shape=ramp", "drift.1.duration=900",
-            "drift.5.param=R", "drift.5.shape=sine", "drift.5.period=1800",
+            *(f"drift.{i}.start={100.0 * (i + 1)}" for i in range(5)),
+            "drift.1.shape=ramp", "drift.1.duration=150",
+            "drift.5.param=R", "drift.5.shape=sine", "drift.5.period=300",
             "drift.5.amount=0.1"]
-    sc = short("hvac-paper", 7200.0, *sets)
+    sc = short("hvac-paper", 900.0, *sets)
     (got,), (want,) = assert_matches_generic([sc])
     assert got.engine == "kernel" and np.ptp(got.arrays["theta"], axis=0).min() > 0
 
 
 def test_a_batch_of_members_with_different_drift_schedules():
-    scs = [short("hvac-paper", 3600.0, "drift.0.param=Ro", "drift.0.amount=-0.5",
-                 "drift.0.start=1800", "drift.1.param=R", "drift.1.amount=0.2"),
-           short("hvac-paper", 3600.0, "drift.0.param=Ro", "drift.0.shape=ramp",
-                 "drift.0.duration=600", "drift.0.amount=0.3", "drift.1.param=R",
-                 "drift.1.amount=-0.1", "drift.1.start=900", "drift.2.param=R",
+    scs = [short("hvac-paper", 600.0, "drift.0.param=Ro", "drift.0.amount=-0.5",
+                 "drift.0.start=300", "drift.1.param=R", "drift.1.amount=0.2"),
+           short("hvac-paper", 600.0, "drift.0.param=Ro", "drift.0.shape=ramp",
+                 "drift.0.duration=200", "drift.0.amount=0.3", "drift.1.param=R",
+                 "drift.1.amount=-0.1", "drift.1.start=150", "drift.2.param=R",
                  "drift.2.amount=0.05", "seed=2")]
     assert_matches_generic(scs)

@@ -139,6 +139,6 @@ def test_a_writable_user_cache_folder_keeps_the_compiled_kernel(install):
             "horizon=3600", "--out", str(out / "h")]
     _run(argv, 900, cwd=out)
     assert list((cache / "mjdob" / "numba").rglob("*.nbi")), "nothing cached"
-    again = _run(argv, 900, cwd=out)
+    again = _run(argv + ["--force"], 900, cwd=out)   # the same folder: replace it
     assert "compiling" not in again.stderr, again.stderr   # loaded from the cache
     assert json.loads((out / "h" / "summary.json").read_text())["engine"] == "kernel"
