@@ -489,6 +489,35 @@ SWEEP_FILES = ["sweep.json", "parts/runs_0000000_0000001.json",
 SWEEP_DAMAGE = ["truncate", "flip", "random", "remove", "folder", "json_value", "json_drop"]
 
 
+#: damage to a file's bytes: cut short, up to 6 bytes overwritten, or random bytes
+BYTE_DAMAGE = ("truncate", "flip", "random")
+
+
+def _damaged_bytes(raw: bytes, kind: str, data) -> bytes:
+    """``raw`` damaged as BYTE_DAMAGE's ``kind`` says, drawn from ``data``."""
+    if kind == "truncate":
+        return raw[:data.draw(st.integers(0, len(raw) - 1))]
+    if kind == "flip":
+        b = bytearray(raw)
+        for _ in range(data.draw(st.integers(1, 6))):
+            b[data.draw(st.integers(0, len(b) - 1))] = data.draw(st.integers(0, 255))
+        return bytes(b)
+    return data.draw(st.binary(max_size=120))
+
+
+def _damaged_json(raw: bytes, paths_of, drop: bool, data) -> str:
+    """The JSON ``raw`` with one entry of ``paths_of(obj)`` dropped or given a hostile
+    value, as text."""
+    obj = json.loads(raw)
+    where = data.draw(st.sampled_from(paths_of(obj)))
+    parent = get_path(obj, where[:-1])
+    if drop:
+        del parent[where[-1]]
+    else:
+        parent[where[-1]] = data.draw(values)
+    return json.dumps(obj, allow_nan=True, default=str)
+
+
 def _json_paths(obj, prefix=()):
     out = [prefix] if prefix else []
     if isinstance(obj, dict):
@@ -519,29 +548,15 @@ def test_damaged_sweep_folders(swept, tmp_path, monkeypatch, name, kind, data):
     shutil.copytree(swept[0], out)
     path = out / name
     raw = path.read_bytes()
-    if kind == "truncate":
-        path.write_bytes(raw[:data.draw(st.integers(0, len(raw) - 1))])
-    elif kind == "flip":
-        b = bytearray(raw)
-        for _ in range(data.draw(st.integers(1, 6))):
-            b[data.draw(st.integers(0, len(b) - 1))] = data.draw(st.integers(0, 255))
-        path.write_bytes(bytes(b))
-    elif kind == "random":
-        path.write_bytes(data.draw(st.binary(max_size=120)))
+    if kind in BYTE_DAMAGE:
+        path.write_bytes(_damaged_bytes(raw, kind, data))
     elif kind == "remove":
         path.unlink()
     elif kind == "folder":
         path.unlink()
         path.mkdir()
     elif name.endswith(".json"):
-        obj = json.loads(raw)
-        where = data.draw(st.sampled_from(_json_paths(obj)))
-        parent = get_path(obj, where[:-1])
-        if kind == "json_drop":
-            del parent[where[-1]]
-        else:
-            parent[where[-1]] = data.draw(values)
-        path.write_text(json.dumps(obj, allow_nan=True, default=str))
+        path.write_text(_damaged_json(raw, _json_paths, kind == "json_drop", data))
     else:
         return
     import mjdob.viz.plots_sweep as P
@@ -577,26 +592,13 @@ def test_baseline_files(baseline_text, tmp_path, kind, data):
     import tempfile
     path = Path(tempfile.mkdtemp(dir=tmp_path)) / "paper.json"
     raw = baseline_text.encode()
-    if kind == "truncate":
-        path.write_bytes(raw[:data.draw(st.integers(0, len(raw) - 1))])
-    elif kind == "flip":
-        b = bytearray(raw)
-        for _ in range(data.draw(st.integers(1, 6))):
-            b[data.draw(st.integers(0, len(b) - 1))] = data.draw(st.integers(0, 255))
-        path.write_bytes(bytes(b))
-    elif kind == "random":
-        path.write_bytes(data.draw(st.binary(max_size=120)))
+    if kind in BYTE_DAMAGE:
+        path.write_bytes(_damaged_bytes(raw, kind, data))
     else:
-        obj = json.loads(raw)
-        paths_ = [p for p in _json_paths(obj)
-                  if p[0] in ("name", "kind", "entries") and len(p) <= 5]
-        where = data.draw(st.sampled_from(paths_))
-        parent = get_path(obj, where[:-1])
-        if kind == "drop":
-            del parent[where[-1]]
-        else:
-            parent[where[-1]] = data.draw(values)
-        path.write_text(json.dumps(obj, allow_nan=True, default=str))
+        def paths_(obj):
+            return [p for p in _json_paths(obj)
+                    if p[0] in ("name", "kind", "entries") and len(p) <= 5]
+        path.write_text(_damaged_json(raw, paths_, kind == "drop", data))
     try:
         got = read_baseline(path, "paper")
     except ResultError as err:
