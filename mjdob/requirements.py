@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from .errors import ConfigError
+from .validation import check_known
 
 FIELDS = ("name", "metric", "label", "bound", "window")
 INTERVALS = ("wilson", "exact")
@@ -110,10 +111,7 @@ def parse(value: Any, where: str = "requirement") -> tuple[Requirement, ...]:
         w = f"{where}[{i}]" if len(value) > 1 else where
         if not isinstance(t, Mapping):
             raise ConfigError(f"{w}: expected a table, got {t!r}")
-        unknown = set(t) - set(FIELDS)
-        if unknown:
-            raise ConfigError(f"{w}: unknown field(s) {', '.join(sorted(unknown))}; allowed: "
-                              f"{', '.join(FIELDS)}")
+        check_known(w, t, FIELDS)
         metric = t.get("metric")
         if metric not in windows:
             raise ConfigError(f"{w}.metric: unknown metric {metric!r}; allowed: "

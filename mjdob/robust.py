@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
+from .validation import check_known
 
 SUITES = Path(__file__).parent / "suites"
 SIZES = ("quick", "default", "full")
@@ -121,10 +122,7 @@ def _read(path: Path, allowed: set, where: str) -> dict:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{where}: malformed TOML: {err}") from None
-    unknown = set(data) - allowed
-    if unknown:
-        raise ConfigError(f"{where}: unknown field(s) {', '.join(sorted(unknown))}; allowed: "
-                          f"{', '.join(sorted(allowed))}")
+    check_known(where, data, sorted(allowed))
     return data
 
 
@@ -148,10 +146,7 @@ def load_plant(plant: str, size: str = "default") -> PlantSuite:
     from .requirements import check_interval, parse
     margin = {"params": [], "tol": 0.02, "limit": 0.9, "probes": 8, "step": STEP,
               "growth": GROWTH, **data.get("margin", {}), **sz.get("margin", {})}
-    unknown = set(margin) - MARGIN_FIELDS
-    if unknown:
-        raise ConfigError(f"{where}: margin: unknown field(s) {', '.join(sorted(unknown))}; "
-                          f"allowed: {', '.join(sorted(MARGIN_FIELDS))}")
+    check_known(f"{where}: margin", margin, sorted(MARGIN_FIELDS))
     reqs = parse(data.get("requirement"), f"{where}: requirement")
     if not reqs:
         raise ConfigError(f"{where}: requirement: the suite needs at least one")

@@ -29,8 +29,9 @@ from .drift import drift_terms
 from .errors import ConfigError
 from .observers.spec import ObserverSpec  # lives beside the observers; re-exported here
 from .registry import plant_kind
-from .validation import (check_choice, check_int, check_name, check_positive, check_real,
-                         check_string, from_dict, is_real, show, tagged_from_dict, to_plain)
+from .validation import (check_choice, check_int, check_known, check_name, check_positive,
+                         check_real, check_string, from_dict, is_real, show, tagged_from_dict,
+                         to_plain)
 
 __all__ = ["ObserverSpec", "Scenario", "apply_overrides", "dumps_toml", "from_spec",
            "load_toml", "parse_value", "save_toml"]
@@ -146,10 +147,7 @@ def from_spec(data: Mapping[str, Any]) -> Scenario:
     """Validate a plain mapping (from TOML, JSON or Python) into a :class:`Scenario`."""
     if not isinstance(data, Mapping):
         raise ConfigError(f"scenario: expected a table, got {type(data).__name__}")
-    unknown = [k for k in data if k not in TOP_FIELDS]
-    if unknown:
-        raise ConfigError(f"scenario: unknown field(s) {', '.join(sorted(map(str, unknown)))}; "
-                          f"allowed: {', '.join(TOP_FIELDS)}")
+    check_known("scenario", data, TOP_FIELDS)
     for req in ("name", "plant", "params", "controller", "reference"):
         if req not in data:
             raise ConfigError(f"scenario: missing required field {req!r}")

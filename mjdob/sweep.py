@@ -42,6 +42,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from .errors import ConfigError
+from .validation import check_known
 
 SPEC_FIELDS = ("base", "replicates", "set", "grid", "random", "requirement", "interval")
 #: distributions of random factors and their parameters
@@ -99,10 +100,7 @@ def spec_from_dict(data: Mapping[str, Any]) -> SweepSpec:
     """Validate a sweep table; every problem is a ConfigError naming the field."""
     if not isinstance(data, Mapping):
         raise ConfigError(f"sweep: expected a table, got {type(data).__name__}")
-    unknown = set(data) - set(SPEC_FIELDS)
-    if unknown:
-        raise ConfigError(f"sweep: unknown field(s) {', '.join(sorted(unknown))}; allowed: "
-                          f"{', '.join(SPEC_FIELDS)}")
+    check_known("sweep", data, SPEC_FIELDS)
     base = data.get("base")
     if not isinstance(base, str) or not base:
         raise ConfigError(f"sweep.base: expected a scenario name or .toml path, got {base!r}")

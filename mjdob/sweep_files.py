@@ -18,7 +18,7 @@ from typing import Any, Callable, Mapping
 
 from .errors import ConfigError, ResultError
 from .jsonfile import read_json
-from .validation import show
+from .validation import env_whole_number, show
 
 #: refuse sweeps of more runs than this (``MJDOB_MAX_RUNS`` raises it)
 MAX_RUNS = 1_000_000
@@ -48,16 +48,8 @@ def check_arguments(jobs: Any, resume: Any, progress: Any, keep_results: Any,
 
 
 def max_runs() -> int:
-    env = os.environ.get(RUNS_ENV)
-    if not env:
-        return MAX_RUNS
-    try:
-        n = int(env)
-    except ValueError:
-        n = 0
-    if n < 1:
-        raise ConfigError(f"{RUNS_ENV}: expected a whole number >= 1, got {env!r}")
-    return n
+    n = env_whole_number(RUNS_ENV)
+    return MAX_RUNS if n is None else n
 
 
 def check_size(spec) -> int:

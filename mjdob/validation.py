@@ -74,6 +74,32 @@ def check_int(field: str, value: Any, low: int | None = None, high: int | None =
     return v
 
 
+def env_whole_number(name: str) -> int | None:
+    """The environment variable ``name`` as a whole number >= 1, None when unset or blank;
+    ConfigError naming it otherwise."""
+    import os
+    value = os.environ.get(name, "").strip()
+    if not value:
+        return None
+    try:
+        n = int(value)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ConfigError(f"{name}: expected a whole number >= 1, got {value!r}")
+    return n
+
+
+def check_known(where: str, keys: Iterable[Any], allowed: Iterable[str]) -> None:
+    """ConfigError naming the keys not in ``allowed`` and listing ``allowed`` in the order
+    given (the caller sorts it where it wants it sorted)."""
+    allowed = list(allowed)
+    unknown = [k for k in keys if k not in allowed]
+    if unknown:
+        raise ConfigError(f"{where}: unknown field(s) {', '.join(sorted(map(str, unknown)))}; "
+                          f"allowed: {', '.join(allowed)}")
+
+
 def _reals(field: str, value: Any, depth: int = 0) -> None:
     """Every leaf of a nested list is a real number (raises ConfigError naming it)."""
     if isinstance(value, (list, tuple)):
@@ -243,12 +269,7 @@ def from_dict(cls: type, data: Any, where: str) -> Any:
         raise ConfigError(f"{where}: expected a table of fields, got {show(data)}")
     hints = _hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    unknown = [k for k in data if k not in fields]
-    if unknown:
-        raise ConfigError(
-            f"{where}: unknown field(s) {', '.join(sorted(map(str, unknown)))}; "
-            f"allowed: {', '.join(sorted(fields))}"
-        )
+    check_known(where, data, sorted(fields))
     kwargs = {}
     for name, value in data.items():
         kwargs[name] = _coerce(f"{where}.{name}", hints.get(name, Any), value)

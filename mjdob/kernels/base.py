@@ -277,17 +277,9 @@ def cores() -> int:
 def threads() -> int:
     """Threads for member-parallel kernels: ``MJDOB_KERNEL_THREADS`` if set (a whole
     number >= 1), else one per core."""
-    value = os.environ.get(THREADS_ENV, "").strip()
-    if value:
-        try:
-            n = int(value)
-        except ValueError:
-            n = 0
-        if n < 1:
-            from ..errors import ConfigError
-            raise ConfigError(f"{THREADS_ENV}: expected a whole number >= 1, got {value!r}")
-        return n
-    return cores()
+    from ..validation import env_whole_number
+    n = env_whole_number(THREADS_ENV)
+    return cores() if n is None else n
 
 
 _POOL: ThreadPoolExecutor | None = None
