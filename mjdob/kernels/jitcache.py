@@ -26,6 +26,7 @@ modules, so importing this module stays light.
 """
 from __future__ import annotations
 
+import functools
 import os
 import sys
 import tempfile
@@ -121,8 +122,10 @@ def _cache_dir(folder: str | None):
 DEPENDENCIES = ("kernels/*.py", "sensors.py", "actuators.py", "drift.py")
 
 
+@functools.cache
 def dependency_stamp() -> tuple:
-    """(file, mtime, size) of every source in :data:`DEPENDENCIES`.
+    """(file, mtime, size) of every source in :data:`DEPENDENCIES`, read once per process
+    (every kernel function is decorated with it; the modules are loaded by then).
 
     numba keys a cached function on its own file's stamp only: a kernel that calls a tick
     function of mjdob/sensors.py would keep the old compiled call after an edit of that
