@@ -30,10 +30,11 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from .errors import ConfigError
+from .statistics import INTERVAL_WORDS, INTERVALS  # noqa: F401  (re-exported)
+from .statistics import interval as _interval
 from .validation import check_known
 
 FIELDS = ("name", "metric", "label", "bound", "window")
-INTERVALS = ("wilson", "exact")
 #: a requirement within this fraction of its bound at nominal is a *knife edge*: its
 #: nominal value is at least (1 - KNIFE_EDGE) of the bound (20 %: at >= 80 % of it)
 KNIFE_EDGE = 0.2
@@ -154,12 +155,7 @@ def interval(failures: int, n: int, method: str = "wilson",
              level: float = 0.95) -> tuple[float, float]:
     """Confidence interval of a failure probability from ``scipy.stats.binomtest``:
     ``wilson`` (score) or ``exact`` (Clopper-Pearson). (0, 1) for no runs."""
-    check_interval(method)
-    if n == 0:
-        return (0.0, 1.0)
-    from scipy.stats import binomtest
-    ci = binomtest(int(failures), int(n)).proportion_ci(confidence_level=level, method=method)
-    return (float(ci.low), float(ci.high))
+    return _interval(failures, n, check_interval(method), level)
 
 
 def failure_kind(text: str) -> str:
@@ -227,9 +223,6 @@ def table(reqs, rows, method: str = "wilson", level: float = 0.95) -> list[dict]
                     "runs": n, "missed": k, "p_fail": k / n if n else math.nan,
                     "lo": lo, "hi": hi})
     return out
-
-
-INTERVAL_WORDS = {"wilson": "Wilson", "exact": "Clopper-Pearson"}
 
 
 def report_lines(reqs, rows, design, method: str = "wilson", level: float = 0.95) -> list[str]:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
+from .statistics import INTERVAL_WORDS, quantiles, ratio
 
 #: design values with a plain-words name
 WORDS = {"none": "without estimate", "continuous": "with estimate",
@@ -27,8 +27,7 @@ def _name(value) -> str:
 
 
 def _q(v, qs=(0.05, 0.5, 0.95)):
-    v = np.asarray([x for x in v if isinstance(x, (int, float)) and math.isfinite(x)], float)
-    return [float(x) for x in np.quantile(v, qs)] if v.size else [math.nan] * len(qs)
+    return quantiles(v, qs)
 
 
 # ---- numbers ---------------------------------------------------------------------------
@@ -92,7 +91,7 @@ def _paired(suite, rows, others) -> dict:
             if a and b and a["status"] == b["status"] == "ok":
                 x, y = a.get(suite.headline), b.get(suite.headline)
                 if isinstance(x, (int, float)) and isinstance(y, (int, float)) and y > 0:
-                    ratios.append(x / y)
+                    ratios.append(ratio(x, y))
         q = _q(ratios)
         out[str(v)] = {"pairs": len(ratios), "q05": q[0], "q50": q[1], "q95": q[2],
                        "share_better": (sum(x > 1 for x in ratios) / len(ratios)
@@ -297,9 +296,6 @@ def plant_lines(p: dict, figures: dict | None = None) -> list[str]:
 
 
 KNIFE = 0.2     # mjdob.requirements.KNIFE_EDGE
-INTERVAL_WORDS = {"wilson": "Wilson", "exact": "Clopper-Pearson"}
-
-
 def _ci(p) -> str:
     return f"95 % {INTERVAL_WORDS.get(p.get('interval', 'wilson'), 'Wilson')}"
 

@@ -42,6 +42,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from .errors import ConfigError
+from .statistics import cvar, wilson_interval  # noqa: F401  (the report's; mjdob.sweep.cvar kept)
 from .validation import check_known
 
 SPEC_FIELDS = ("base", "replicates", "set", "grid", "random", "requirement", "interval")
@@ -460,27 +461,6 @@ def _number(text: str):
 
 
 # ---- statistics over a sweep -----------------------------------------------------------
-def wilson_interval(failures: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """Wilson score interval of a failure probability (95 % by default)."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = failures / n
-    den = 1.0 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, mid - half), min(1.0, mid + half))
-
-
-def cvar(values, alpha: float = 0.9) -> float:
-    """Mean of the worst (largest) ``1 - alpha`` share of ``values`` (at least one value):
-    the conditional value at risk of a cost."""
-    v = np.sort(np.asarray(values, dtype=float))
-    if v.size == 0:
-        return math.nan
-    k = max(1, int(math.ceil((1.0 - alpha) * v.size - 1e-12)))
-    return float(v[-k:].mean())
-
-
 def summarize(rows: list[dict], design: list[str], alpha: float = 0.9) -> list[dict]:
     """Per design (the values of the ``design`` factors): runs, failures with the Wilson
     interval, and mean / 5-50-95 % quantiles / CVaR of every metric over the ok runs."""
