@@ -734,6 +734,7 @@ def build_parser() -> argparse.ArgumentParser:
     memory_arg(s)
     s.set_defaults(fn=cmd_reproduce)
 
+    from .commands import tune as tune_command; tune_command.register(sub)  # noqa: E702
     s = sub.add_parser("sweep", help="many runs of one scenario over a grid and random "
                                      "factors (TOML spec); writes runs.csv and sweep.json")
     s.add_argument("spec", help="sweep spec (.toml): base, replicates, [set], [grid], [random]")
