@@ -278,6 +278,8 @@ def _optimizer(spec: TuneSpec, x0):
     t = spec.tune
     opts = {"bounds": [0.0, 1.0], "popsize": t.popsize, "seed": t.seed, "verbose": -9,
             "tolx": 1e-4, "tolfun": 0.0, "tolflatfitness": 10 ** 9, "maxiter": 10 ** 9}
+    if len(x0) == 1:   # cma 4.x: its bound on the step (maxstd) fails in one dimension
+        opts["maxstd"] = math.inf
     return cma.CMAEvolutionStrategy(list(x0), t.sigma, opts)
 
 
