@@ -328,15 +328,18 @@ def test_bad_forms_are_config_errors(sets, match):
         sim.build(mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"), sets))
 
 
-def test_kernels_take_only_the_default_form():
+def test_kernels_take_the_forms_they_implement():
+    """The BDO's tick (observers/bdo_tick) runs both forms in the U-CAT and AMB kernels;
+    the HVAC kernel's ESO runs the default form and hold only."""
     from importlib import import_module
-    for name, sets in [("hvac-paper", ["observer.form='current'"]),
-                       ("hvac-paper", ["observer.hold='foh'"]),
-                       ("amb-paper", ["observer.form='current'"]),
-                       ("ucat-paper", ["observer.form='current'"])]:
+    for name, sets, takes in [("hvac-paper", ["observer.form='current'"], False),
+                              ("hvac-paper", ["observer.hold='foh'"], False),
+                              ("amb-paper", ["observer.form='current'"], True),
+                              ("ucat-paper", ["observer.form='current'"], True),
+                              ("ucat-paper", ["observer.hold='zoh'"], True)]:
         sc = mjdob.apply_overrides(mjdob.get_scenario(name), sets)
         parts = sim.build(sc)
         kern = import_module(f"mjdob.kernels.{sc.plant}")
-        assert not kern.supports(parts, sc), (name, sets)
+        assert kern.supports(parts, sc) is takes, (name, sets)
         base = mjdob.get_scenario(name)
         assert kern.supports(sim.build(base), base), name

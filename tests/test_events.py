@@ -95,10 +95,10 @@ def test_other_controllers_record_no_plan_and_old_results_still_load(tmp_path):
     assert events.analyze(old)["event"].sum() == old.event.sum()   # through the replay
 
 
-def test_min_dwell_bounds_the_inter_event_time_and_takes_the_generic_loop():
+def test_min_dwell_bounds_the_inter_event_time():
     sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"),
                                ["controller.eps=0.01", "controller.min_dwell=1.0"])
-    assert not ucat_kernel.supports(sim.build(sc), sc)
+    assert ucat_kernel.supports(sim.build(sc), sc)     # (the kernel runs the dwell)
     base = events.analyze(run("controller.eps=0.01"))["stats"]
     a = events.analyze(mjdob.run(sc))
     s = a["stats"]

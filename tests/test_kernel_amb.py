@@ -261,3 +261,17 @@ def test_drift_of_the_rotor_mass_takes_the_generic_loop():
         sc = scenario("amb-unbalance", 0.01, f"drift.0.param={p}", "drift.0.amount=0.1")
         reason = amb.unsupported(sim.build(sc), sc)
         assert reason is not None and p in reason
+
+
+@pytest.mark.parametrize("sets", [
+    ("observer.form='current'",),
+    ("observer.form='current'", "observer.hold='zoh'", "params.engine=ode"),
+    ("observer.hold='zoh'",),
+], ids=["current", "current zoh ode", "predictive zoh"])
+def test_observer_forms_match_the_generic_loop(generic, sets):
+    """The BDO's forms (observers/bdo_tick: the tick U-CAT's kernel runs too)."""
+    sc = scenario("amb-paper", 0.05, *sets)
+    got, = kernel([sc])
+    ref = generic(sc)
+    assert ref.ok and got.engine == "kernel"
+    assert_matches(got, ref, sc, str(sets))

@@ -302,3 +302,44 @@ def test_drift_of_mass_or_inertia_takes_the_generic_loop():
         sc = scenario("ucat-paper", 1.0, f"drift.0.param={p}", "drift.0.amount=0.1")
         reason = kernel.unsupported(build(sc), sc)
         assert reason is not None and p in reason and "MuJoCo" in reason
+
+
+#: the BDO's forms and holds (observers/bdo_tick, one tick for every kernel) and the event
+#: controller's minimum dwell, in the compiled loop
+FORMS = {
+    "current, poles in s": ("ucat-paper", "observer.form='current'"),
+    "current, poles_z, order 2": ("ucat-paper", "observer.form='current'", "observer.order=2",
+                                  "observer.poles_z=[0.6, 0.7]", "observer.x0=[0, 0, 0, 0, 0, 0]"),
+    "predictive, zoh": ("ucat-paper", "observer.hold='zoh'"),
+    "current, zoh, events": ("ucat-paper-events", "observer.form='current'",
+                             "observer.hold='zoh'"),
+    "min_dwell": ("ucat-paper", "controller.eps=0.01", "controller.min_dwell=1.0"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(FORMS))
+def test_observer_forms_and_min_dwell_match_the_generic_loop(case):
+    name, *sets = FORMS[case]
+    sc = scenario(name, 10.0, *sets)
+    k, = run_kernel([sc])
+    g = mjdob.run(sc)
+    assert g.ok and k.engine == "kernel" and g.engine == "numpy"
+    assert_matches(k, g, sc, case)
+    if "min_dwell" in case:     # the dwell held back an event that eps alone would take
+        def gaps(r):
+            return np.diff(r.t[r.event > 0])
+        free, = run_kernel([scenario(name, 10.0, "controller.eps=0.01")])
+        assert gaps(free).min() < 1.0 <= gaps(k).min() + 1e-9 and len(gaps(k)) >= 2
+
+
+def test_a_batch_of_members_in_different_forms():
+    """One kernel call, members of both forms and holds (the per-member flags of
+    BDOArrays), each reproducing its own generic-loop run."""
+    scs = [scenario("ucat-paper", 3.0), scenario("ucat-paper", 3.0, "observer.form='current'"),
+           scenario("ucat-paper", 3.0, "observer.hold='zoh'", "seed=2"),
+           scenario("ucat-paper", 3.0, "observer.form='current'", "observer.hold='zoh'",
+                    "mismatch.a22=0.2")]
+    runs = run_kernel(scs)
+    for k, sc in zip(runs, scs):
+        assert_matches(k, mjdob.run(sc), sc, f"{sc.observer.form}/{sc.observer.hold}")
+    assert not np.array_equal(runs[0].w_hat, runs[1].w_hat)    # the forms did differ

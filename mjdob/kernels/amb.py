@@ -21,7 +21,7 @@ import numba
 import numpy as np
 
 from ..plants.amb import SPIN_ANGLE0  # the ODE plant's constant spin angle
-from . import base, perturb
+from . import base, observe, perturb
 from .jitcache import jit
 
 _call2 = base.call2()
@@ -175,42 +175,10 @@ def unbalance_force(pp, spin, spin_rate, spin_acc):
 
 # ---- observer -----------------------------------------------------------------------------
 @jit
-def dot4(a, x):
-    """a . x in the order of numpy's small matrix-vector product."""
-    return a[0] * x[0] + a[1] * x[1] + a[2] * x[2] + a[3] * x[3]
-
-
-@jit
-def bdo_reset(z, w_hat, x_prev, L, w0, y):
-    """BDO (4) at t = 0: ``hat(w^(i)) = z_i + L_i x``, so ``z_i = w0_i - L_i y0``."""
-    for i in range(z.shape[0]):
-        z[i] = w0[i] - dot4(L[i], y)
-        w_hat[i] = w0[i]
-    x_prev[:] = y
-
-
-@jit
-def bdo_update(z, w_hat, x_prev, L, g2, nom, y, u1, u2, T, innov):
-    """BDO (4) over one period T with u held (BDO.update): trapezoid on the nominal drift
-    f(x) + g1 u of (24) (w = 0),
-    ``z_i <- z_i + T (-L_i [F + g2 w0_hat] + w_{i+1}_hat)``, then ``w_i_hat = z_i + L_i x``."""
-    th1, th2, th3, m, N = nom[NOM_TH1], nom[NOM_TH2], nom[NOM_TH3], nom[NOM_M], nom[NOM_N]
-    fa = rhs24(th1, th2, th3, m, N, x_prev[0], x_prev[1], x_prev[2], x_prev[3], u1, u2, 0.0)
-    fb = rhs24(th1, th2, th3, m, N, y[0], y[1], y[2], y[3], u1, u2, 0.0)
-    w0 = w_hat[0]
-    innov[0] = 0.5 * (fa[0] + fb[0]) + g2[0] * w0
-    innov[1] = 0.5 * (fa[1] + fb[1]) + g2[1] * w0
-    innov[2] = 0.5 * (fa[2] + fb[2]) + g2[2] * w0
-    innov[3] = 0.5 * (fa[3] + fb[3]) + g2[3] * w0
-    k = z.shape[0]
-    for i in range(k):  # every new z_i from the old estimates
-        dz = -dot4(L[i], innov)
-        if i + 1 < k:
-            dz = dz + w_hat[i + 1]
-        z[i] = z[i] + T * dz
-    for i in range(k):
-        w_hat[i] = z[i] + dot4(L[i], y)
-    x_prev[:] = y
+def nominal_drift(nom, x, u1, u2, f):
+    """f = AMBModel.dynamics(x, u, 0): eq. (24) with nominal constants and w = 0."""
+    f[0], f[1], f[2], f[3] = rhs24(nom[NOM_TH1], nom[NOM_TH2], nom[NOM_TH3], nom[NOM_M],
+                                   nom[NOM_N], x[0], x[1], x[2], x[3], u1, u2, 0.0)
 
 
 # ---- controller ---------------------------------------------------------------------------
@@ -233,16 +201,18 @@ def flatness_input(nom, cp, y, w, w_dot):
 
 # ---- one tick, shared by both engines ----------------------------------------------------
 @jit
-def control_tick(k, t, x, y, fs, z, w_hat, x_prev, L, g2, w0, has_obs, nom_obs, nom_ctrl,
-                 cp, lo, hi, bound, T, u, sat, innov):
+def control_tick(k, t, x, y, fs, z, w_hat, x_prev, O, b, has_obs, nom_obs, nom_ctrl,
+                 cp, lo, hi, bound, T, u, sat, f0, f1, s_n, s_rho, s_k):
     """Measurement y (noise added) -> observer -> guarded controller -> input check ->
     clip -> state check, in the order of sim._loop. Writes u and the saturated flags;
     returns a failure code of :mod:`.base` (0: go on)."""
-    if has_obs:
+    if has_obs:                  # BDO (4): reset / update (observers/bdo_tick)
         if k == 0:
-            bdo_reset(z, w_hat, x_prev, L, w0, y)
-        else:
-            bdo_update(z, w_hat, x_prev, L, g2, nom_obs, y, fs[S_U1], fs[S_U2], T, innov)
+            observe.bdo_start(O.L[b], O.w0[b], y, z, w_hat, x_prev)
+        else:                    # the nominal drift of (24) at both ends, u held
+            nominal_drift(nom_obs, x_prev, fs[S_U1], fs[S_U2], f0)
+            nominal_drift(nom_obs, y, fs[S_U1], fs[S_U2], f1)
+            observe.bdo_step(O, b, T, y, f0, f1, z, w_hat, x_prev, s_n, s_rho, s_k)
     gi = int(cp[C_GUARD_INDEX])
     if k == 0:
         fs[S_SIGN] = 1.0 if y[gi] >= 0 else -1.0
@@ -251,9 +221,9 @@ def control_tick(k, t, x, y, fs, z, w_hat, x_prev, L, g2, w0, has_obs, nom_obs, 
     w = 0.0
     w_dot = 0.0
     if cp[C_USE] != 0.0 and has_obs:
-        w = w_hat[0]
+        w = w_hat[0, 0]
         if w_hat.shape[0] > 1:
-            w_dot = w_hat[1]
+            w_dot = w_hat[1, 0]
     uc1, uc2 = flatness_input(nom_ctrl, cp, y, w, w_dot)
     if not math.isfinite(uc1 + uc2):
         u[0] = uc1
@@ -287,7 +257,7 @@ def record_row(r, b, t, x, y, u, sat, w, w_hat, zr, yr, extra, rec_t, rec_x, rec
     rec_z[b, r, 1] = x[3]
     rec_w[b, r, 0] = w
     for i in range(rec_w_hat.shape[2]):
-        rec_w_hat[b, r, i] = w_hat[i]
+        rec_w_hat[b, r, i] = w_hat[i, 0]
     for i in range(6):
         rec_extra[b, r, i] = extra[i]
 
@@ -306,7 +276,7 @@ def save_failure(b, k, code, x, y, u, status, ticks, fail_x, fail_y, fail_u):
 # ---- member loops --------------------------------------------------------------------------
 @jit
 def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, row_of, addr,
-                jidx, pp, fs, ist, xode, L, g2, w0, has_obs, nom_obs, nom_ctrl, cp, lim_lo,
+                jidx, pp, fs, ist, xode, O, has_obs, nom_obs, nom_ctrl, cp, lim_lo,
                 lim_hi, bound, yref, z, w_hat, x_prev, fail_pre, y0, status, ticks, fail_x,
                 fail_y, fail_u, rec_t, rec_x, rec_y, rec_u, rec_sat, rec_w, rec_w_hat, rec_z,
                 rec_yref, rec_extra, has_sens, S, SD, has_act, A, rec_ucmd, has_drift, DR,
@@ -325,7 +295,8 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
     y = np.empty(4)
     u = np.empty(2)
     sat = np.zeros(2, dtype=np.uint8)
-    innov = np.empty(4)
+    f0, f1, s_n, s_rho = np.empty(4), np.empty(4), np.empty(4), np.empty(1)
+    s_k = np.empty((max(z.shape[1], 1), 1))
     extra = np.empty(6)
     nobs = z.shape[1]
     for b in range(lo_b, hi_b):
@@ -362,15 +333,15 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
             if k == 0:
                 y0[b, :] = y
             for i in range(nobs):
-                fail_pre[b, i] = z[b, i]
-                fail_pre[b, nobs + i] = w_hat[b, i]
+                fail_pre[b, i] = z[b, i, 0]
+                fail_pre[b, nobs + i] = w_hat[b, i, 0]
             for i in range(4):
                 fail_pre[b, 2 * nobs + i] = x_prev[b, i]
             fail_pre[b, 2 * nobs + 4] = fsb[S_U1]
             fail_pre[b, 2 * nobs + 5] = fsb[S_U2]
-            code = control_tick(k, t, x, y, fsb, z[b], w_hat[b], x_prev[b], L[b], g2[b],
-                                w0[b], has_obs, nom_obs[b], nom_ctrl[b], cp[b], lim_lo[b],
-                                lim_hi[b], bound[b], T, u, sat, innov)
+            code = control_tick(k, t, x, y, fsb, z[b], w_hat[b], x_prev[b], O, b, has_obs,
+                                nom_obs[b], nom_ctrl[b], cp[b], lim_lo[b], lim_hi[b],
+                                bound[b], T, u, sat, f0, f1, s_n, s_rho, s_k)
             if code != base.OK:
                 save_failure(b, k, code, x, y, u, status, ticks, fail_x, fail_y, fail_u)
                 done = True
@@ -478,7 +449,7 @@ def supports(parts, scenario) -> bool:
 
 def unsupported(parts, scenario) -> str | None:
     """Why the kernel cannot run this (None: it can). It runs AMBPlant / AMBODEPlant, no
-    observer or a BDO on the AMB model (the predictive form), the (guarded) feedback
+    observer or a BDO on the AMB model (either form and hold), the (guarded) feedback
     linearization (25)-(26), the setpoint reference, and any sensor and actuator model
     (mjdob/sensors, actuators)."""
     from ..observers.bdo import BDO
@@ -495,9 +466,6 @@ def unsupported(parts, scenario) -> str | None:
     if obs is not None:
         if type(obs) is not BDO or type(obs.nominal) is not AMBModel:
             return f"the observer {type(obs).__name__}"
-        if getattr(obs, "form", "predictive") != "predictive" or \
-                getattr(obs, "hold", "foh") != "foh":
-            return f"observer.form {obs.form!r} / hold {obs.hold!r}"
         if obs.g2.shape != (4, 1) or np.asarray(obs.L).shape != (obs.k, 1, 4):
             return "a BDO of another shape"
     inner, index, _ = _guard_of(parts.controller)
@@ -553,9 +521,9 @@ class Group:
         self.xode = np.zeros((B, 4))
         self.addr = np.zeros((B, 7), dtype=np.int64)
         self.jidx = np.zeros((B, 8), dtype=np.int64)
-        self.L = np.zeros((B, max(k, 1), 4))
-        self.g2 = np.zeros((B, 4))
-        self.w0 = np.zeros((B, max(k, 1)))
+        # the BDO's numbers (observers/bdo_tick.BDOArrays), or inert zero rows
+        self.O = observe.stacked([pt.observer for pt in parts_list], max(k, 1), 1, 4,
+                                 self.T)
         self.nom_obs = np.zeros((B, 5))
         self.nom_ctrl = np.zeros((B, 5))
         self.cp = np.zeros((B, N_C))
@@ -564,8 +532,8 @@ class Group:
         self.bound = np.full((B, 4), np.inf)
         self.yref = np.zeros((B, 2))
         self.noisy = np.zeros(B, dtype=np.bool_)
-        self.z = np.zeros((B, k))
-        self.w_hat = np.zeros((B, k))
+        self.z = np.zeros((B, k, 1))
+        self.w_hat = np.zeros((B, k, 1))
         self.x_prev = np.zeros((B, 4))
         self.fail_pre = np.zeros((B, 2 * k + 6))
         self.fail_x = np.zeros((B, 4))
@@ -602,9 +570,6 @@ class Group:
                                 d.qvel.ctypes.data, d.qacc.ctypes.data,
                                 d.qfrc_applied.ctypes.data, d.xfrc_applied.ctypes.data)
             if obs is not None:
-                self.L[b, :k] = np.asarray(obs.L)[:, 0, :]
-                self.g2[b] = obs.g2[:, 0]
-                self.w0[b, :k] = np.asarray(obs.x0, float).reshape(k)
                 self.nom_obs[b] = _nominal_row(obs.nominal)
             inner, index, threshold = _guard_of(pt.controller)
             q1, q2 = inner.gains
@@ -639,7 +604,7 @@ class Group:
         base.parallel_members(
             run_members, self.B, self.ode, k0, k1, self.n_ticks - 1, self.sub, self.T,
             self.step_fn, D, N, self.noisy, rec.row_of, self.addr, self.jidx, self.pp,
-            self.fs, self.ist, self.xode, self.L, self.g2, self.w0, self.has_obs,
+            self.fs, self.ist, self.xode, self.O, self.has_obs,
             self.nom_obs, self.nom_ctrl, self.cp, self.lim_lo, self.lim_hi, self.bound,
             self.yref, self.z, self.w_hat, self.x_prev, self.fail_pre, self.y0, self.status,
             self.ticks, self.fail_x, self.fail_y, self.fail_u, a["t"], a["x"], a["y"],

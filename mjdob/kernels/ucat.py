@@ -30,7 +30,7 @@ import math
 import numba
 import numpy as np
 
-from . import base, perturb
+from . import base, observe, perturb
 from .base import NOT_FINITE_INPUT, NOT_FINITE_STATE, OK, PLANT_FAILURE, STATE_BOUND
 from .jitcache import jit
 
@@ -151,53 +151,6 @@ def nominal_drift(H, x, u, f):
     f[3], f[4], f[5] = dv + 0.0, r, dr + 0.0
 
 
-@jit
-def bdo_reset(L, w0, y, z, w_hat, x_prev):
-    """BDO.reset: hat(w^(i)) = z_i + L_i x  =>  z_i = w0_i - L_i y0."""
-    k, rho, n = L.shape
-    for i in range(k):
-        for a in range(rho):
-            acc = 0.0
-            for j in range(n):
-                acc += L[i, a, j] * y[j]
-            z[i, a] = w0[i, a] - acc
-            w_hat[i, a] = w0[i, a]
-    for j in range(n):
-        x_prev[j] = y[j]
-
-
-@jit
-def bdo_update(H, L, g2, T, y, u, z, w_hat, x_prev, f0, f1, innov, z_new):
-    """BDO.update, eq. (4) discretized over one period T with u held:
-    z_i <- z_i + T (-L_i [F + g2 w0_hat] + w_{i+1}_hat), F the trapezoid of the drift;
-    then hat(w^(i)) = z_i + L_i y."""
-    k, rho, n = L.shape
-    nominal_drift(H, x_prev, u, f0)
-    nominal_drift(H, y, u, f1)
-    for j in range(n):
-        acc = 0.0
-        for a in range(rho):
-            acc += g2[j, a] * w_hat[0, a]
-        innov[j] = 0.5 * (f0[j] + f1[j]) + acc
-    for i in range(k):
-        for a in range(rho):
-            acc = 0.0
-            for j in range(n):
-                acc += -L[i, a, j] * innov[j]
-            if i + 1 < k:
-                acc = acc + w_hat[i + 1, a]
-            z_new[i, a] = z[i, a] + T * acc
-    for i in range(k):
-        for a in range(rho):
-            z[i, a] = z_new[i, a]
-            acc = 0.0
-            for j in range(n):
-                acc += L[i, a, j] * y[j]
-            w_hat[i, a] = z[i, a] + acc
-    for j in range(n):
-        x_prev[j] = y[j]
-
-
 # ---- reference: circle for (X, Y), quintic for psi (CircleReference / references.Circle)
 @jit
 def horner(c, s):
@@ -303,10 +256,11 @@ def event_replan(H, K, powK, comb, fact, R, t, x, u_prev, w, coeffs, t_e, e, dp)
 
 
 @jit
-def event_step(H, K, powK, comb, fact, eps, use, R, t, x, w_obs, u_prev, latched, coeffs,
-               t_e, wz, pd, yr, e, dp, u, pdev):
+def event_step(H, K, powK, comb, fact, eps, dwell, use, R, t, x, w_obs, u_prev, latched,
+               coeffs, t_e, wz, pd, yr, e, dp, u, pdev):
     """EventFlatness.step: planned outputs (19), the event test ||(X, Y, psi) - planned||
-    > eps, the replan (20) at an event (latching the estimate in use 'events'), then
+    > eps (and, with a minimum dwell, t - t_e >= dwell), the replan (20) at an event
+    (latching the estimate in use 'events'), then
     u = phi_u(y_r, y_r', y_r'', w) with phi_x from the plan. Returns the event flag;
     ``pdev`` gets the planned outputs compared with (0..2) and the deviation norm (3)."""
     dev = 0.0
@@ -317,6 +271,8 @@ def event_step(H, K, powK, comb, fact, eps, use, R, t, x, w_obs, u_prev, latched
         dev += d * d
     pdev[3] = math.sqrt(dev)
     event = pdev[3] > eps
+    if dwell > 0:      # EventFlatness.step's guard against Zeno behaviour
+        event = event and t - t_e[0] >= dwell - 1e-9
     if event:
         if use == USE_EVENTS:
             for a in range(3):
@@ -369,7 +325,7 @@ def flatness_step(H, q, use, R, x, w_obs, wz, u):
 @jit
 def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_kind, has_obs,
                 mj_step, m_addr, d_addr, buf, body, HP, G, HN, bound, u_lo, u_hi,
-                L, g2, w0, Rf, dc, K, powK, comb, fact, eps, use, q,
+                O, Rf, dc, K, powK, comb, fact, eps, dwell, use, q,
                 z, w_hat, x_prev, u_app, u_prev, latched, coeffs, t_e, n_phys,
                 status, ticks, fail_kind, fail_t, fail_v,
                 r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref, r_event, r_plan, r_dev,
@@ -382,7 +338,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
     the drift schedules (mjdob/drift), ``target`` where each drifting parameter goes in
     ``PV``, the members' true parameters in DRIFT_FIELDS order."""
     n, rho = 6, 3
-    k_obs = L.shape[1]
+    k_obs = O.L.shape[1]
     x = np.empty(n)
     y = np.empty(n)
     u_cmd = np.empty(3)
@@ -390,8 +346,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
     w = np.empty(3)
     wz = np.zeros(3)
     R = np.empty((R_ORDER + 1, 3))
-    f0, f1, innov = np.empty(n), np.empty(n), np.empty(n)
-    z_new = np.empty((k_obs, rho))
+    f0, f1, s_n, s_rho = np.empty(n), np.empty(n), np.empty(n), np.empty(rho)
+    s_k = np.empty((k_obs, rho))
     pd, e, dp = np.empty(3), np.empty(3), np.empty(3)
     yr = np.empty((3, 3))
     pdev = np.empty(4)
@@ -407,7 +363,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
         xfrc = numba.carray(_as_ptr(buf[b, 4]), 6 * buf[b, 5])
         # this member's numbers and state (views, taken once per chunk)
         Hp, Hn, Rb, dcb, Gb, Db, Nb = HP[b], HN[b], Rf[b], dc[b], G[b], D[b], Nz[b]
-        Lb, g2b, w0b, zb, whb, xpb = L[b], g2[b], w0[b], z[b], w_hat[b], x_prev[b]
+        zb, whb, xpb = z[b], w_hat[b], x_prev[b]
         Kb, powKb, qb, cb, teb = K[b], powK[b], q[b], coeffs[b], t_e[b:b + 1]
         ub, upb, latb = u_app[b], u_prev[b], latched[b]
         useb, epsb, bodyb, mb, db = use[b], eps[b], body[b], m_addr[b], d_addr[b]
@@ -430,9 +386,11 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                     y[i] = x[i] + Nb[j, i]               # sensor noise
             if has_obs:                                  # BDO (4): reset / update
                 if k == 0:
-                    bdo_reset(Lb, w0b, y, zb, whb, xpb)
-                else:
-                    bdo_update(Hn, Lb, g2b, T, y, ub, zb, whb, xpb, f0, f1, innov, z_new)
+                    observe.bdo_start(O.L[b], O.w0[b], y, zb, whb, xpb)
+                else:                                    # nominal drift at both ends
+                    nominal_drift(Hn, xpb, ub, f0)
+                    nominal_drift(Hn, y, ub, f1)
+                    observe.bdo_step(O, b, T, y, f0, f1, zb, whb, xpb, s_n, s_rho, s_k)
             circle_reference(Rb, dcb, t, R)
             event = False
             if ctrl_kind == CTRL_EVENT:
@@ -442,8 +400,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                         latb[a] = w_obs[a] if useb == USE_EVENTS else 0.0
                     event_replan(Hn, Kb, powKb, comb, fact, R, t, y, upb,
                                  estimate_in_use(useb, w_obs, latb, wz), cb, teb, e, dp)
-                event = event_step(Hn, Kb, powKb, comb, fact, epsb, useb, R, t, y, w_obs,
-                                   upb, latb, cb, teb, wz, pd, yr, e, dp, u_cmd, pdev)
+                event = event_step(Hn, Kb, powKb, comb, fact, epsb, dwell[b], useb, R, t,
+                                   y, w_obs, upb, latb, cb, teb, wz, pd, yr, e, dp, u_cmd,
+                                   pdev)
             else:
                 flatness_step(Hn, qb, useb, R, y, w_obs, wz, u_cmd)
             if not math.isfinite(u_cmd[0] + u_cmd[1] + u_cmd[2]):
@@ -551,8 +510,8 @@ def supports(parts, scenario) -> bool:
 
 def unsupported(parts, scenario) -> str | None:
     """Why the kernel cannot run this (None: it can). It runs UCATPlant + UCATModel, a
-    BDO (any order, the predictive form) or no observer, EventFlatness (any estimate use,
-    no minimum dwell) or FeedbackLinearization (18), the circle reference, and any sensor
+    BDO (any order, either form and hold) or no observer, EventFlatness (any estimate use
+    and minimum dwell) or FeedbackLinearization (18), the circle reference, and any sensor
     and actuator model (mjdob/sensors, actuators)."""
     plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
                                       parts.controller, parts.reference)
@@ -573,9 +532,6 @@ def unsupported(parts, scenario) -> str | None:
     elif scenario.observer.type == "bdo":
         if _name(obs) != "BDO" or obs.nominal is not nominal or (obs.n, obs.rho) != (6, 3):
             return f"the observer {_name(obs)}"
-        if getattr(obs, "form", "predictive") != "predictive" or \
-                getattr(obs, "hold", "foh") != "foh":
-            return f"observer.form {obs.form!r} / hold {obs.hold!r}"
     else:
         return f"observer.type {scenario.observer.type!r}"
     if _name(ref) not in ("CircleReference", "Circle") or not hasattr(ref, "p") or \
@@ -584,8 +540,6 @@ def unsupported(parts, scenario) -> str | None:
     if getattr(ctrl, "nominal", None) is not nominal or ctrl.reference is not ref or \
             not _identity_state(ctrl):
         return f"the controller {_name(ctrl)}"
-    if np.any(np.asarray(getattr(ctrl, "min_dwell", 0.0)) > 0):
-        return "controller.min_dwell"
     if _name(ctrl) == "EventFlatness":
         if tuple(ctrl.orders) == (2, 2, 2) and ctrl.use in USES:
             return None
@@ -656,18 +610,11 @@ class Group:
         self.bound = np.stack([np.asarray(pl.state_bound, float) for pl in plants])
         self.u_lo = np.stack([np.asarray(pl.input_low, float) for pl in plants])
         self.u_hi = np.stack([np.asarray(pl.input_high, float) for pl in plants])
-        # observer: BDO gains L_i (k, rho, n), g2, initial estimates (k, rho)
+        # observer: the BDO's numbers (observers/bdo_tick.BDOArrays), or inert zero rows
         obs0 = parts_list[0].observer
         self.has_obs = obs0 is not None
         k_obs = obs0.k if self.has_obs else 1
-        if self.has_obs:
-            self.L = np.stack([np.array(pt.observer.L, float) for pt in parts_list])
-            self.g2 = np.stack([pt.observer.g2 for pt in parts_list]).astype(float)
-            self.w0 = np.stack([np.asarray(pt.observer.x0, float).reshape(k_obs, 3)
-                                for pt in parts_list])
-        else:
-            self.L, self.g2, self.w0 = np.zeros((B, 1, 3, 6)), np.zeros((B, 6, 3)), \
-                np.zeros((B, 1, 3))
+        self.O = observe.stacked([pt.observer for pt in parts_list], k_obs, 3, 6, self.T)
         # controller
         ctrls = [pt.controller for pt in parts_list]
         self.ctrl_kind = CTRL_EVENT if _name(ctrls[0]) == "EventFlatness" else CTRL_FLATNESS
@@ -675,6 +622,7 @@ class Group:
         self.K = np.ones((B, 3))
         self.powK = np.ones((B, 3, 3))
         self.eps = np.zeros(B)
+        self.dwell = np.array([float(getattr(c, "min_dwell", 0.0)) for c in ctrls])
         self.q = np.zeros((B, 3, 2))
         for b, c in enumerate(ctrls):
             if self.ctrl_kind == CTRL_EVENT:
@@ -722,8 +670,8 @@ class Group:
             run_members, len(self.status), k0, k1, self.n_ticks, self.T, self.sub, D, N,
             rec.row_of, rec.next_row, self.ctrl_kind, self.has_obs, self.mj_step, self.m_addr,
             self.d_addr, self.buf, self.body, self.HP, self.G, self.HN, self.bound,
-            self.u_lo, self.u_hi, self.L, self.g2, self.w0, self.Rf, self.dc, self.K,
-            self.powK, self.comb, self.fact, self.eps, self.use, self.q,
+            self.u_lo, self.u_hi, self.O, self.Rf, self.dc, self.K,
+            self.powK, self.comb, self.fact, self.eps, self.dwell, self.use, self.q,
             self.z, self.w_hat, self.x_prev, self.u_app, self.u_prev, self.latched,
             self.coeffs, self.t_e, self.n_phys, self.status, self.ticks, self.fail_kind,
             self.fail_t, self.fail_v, a["t"], a["x"], a["y"], a["u"], a["saturated"],
