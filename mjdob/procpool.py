@@ -8,6 +8,10 @@ ignored signal stays ignored across ``exec``, and Python then installs no
 KeyboardInterrupt handler of its own, so the worker is deaf from its first instruction.
 The initializer keeps it so and turns SIGTERM (what the parent sends to stop a pool)
 into SystemExit, so that a save in progress removes its temporary files.
+
+:func:`pool` is the lifecycle the commands use: ``with pool(jobs) as p: p.imap(fn, items)``
+runs in this process for one job, else in such workers, which are terminated at once when
+the block is left by an exception (Ctrl-C, SIGTERM).
 """
 from __future__ import annotations
 
@@ -15,8 +19,9 @@ import contextlib
 import os
 import signal
 import threading
-from typing import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 
+from .errors import ConfigError
 from .kernels.base import THREADS_ENV
 
 
@@ -89,3 +94,58 @@ def _sigint_ignored():
         yield
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def check_jobs(jobs: int | None) -> int:
+    """``--jobs``: None is one per core; below 1 is a ConfigError."""
+    if jobs is None:
+        return max(1, os.cpu_count() or 1)
+    if jobs < 1:
+        raise ConfigError(f"--jobs: must be >= 1, got {jobs}")
+    return jobs
+
+
+class InProcess:
+    """The pool interface without processes (``--jobs 1``)."""
+
+    def imap(self, fn, iterable):
+        return map(fn, iterable)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+class Processes:
+    """Worker processes (spawn: a clean interpreter each, no inherited threads). Leaving
+    the block normally waits for them; leaving it by an exception (Ctrl-C, SIGTERM)
+    terminates them at once (SIGTERM, which each worker turns into SystemExit so that a
+    save in progress removes its temporary files)."""
+
+    def __init__(self, jobs: int):
+        self.ex = spawn_pool(jobs)
+
+    def imap(self, fn, iterable):
+        return spawn_map(self.ex, fn, iterable)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None:
+            # the executor has no public way to stop running tasks (Python < 3.14): its
+            # worker processes, which this object started, are terminated by handle
+            for proc in list((getattr(self.ex, "_processes", None) or {}).values()):
+                proc.terminate()
+            self.ex.shutdown(wait=True, cancel_futures=True)
+        else:
+            self.ex.shutdown(wait=True)
+        return False
+
+
+def pool(jobs: int):
+    """The pool of ``--jobs``: in this process for 1, else spawned workers."""
+    return InProcess() if jobs == 1 else Processes(jobs)
+
