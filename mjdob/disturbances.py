@@ -390,12 +390,9 @@ class Current:
 
     def velocity(self, X: float, Y: float) -> tuple[float, float]:
         """v_c at world position (X, Y): (vx, vy) in m/s."""
-        c, s = math.cos(self.direction), math.sin(self.direction)
-        v = self.speed
-        if self.width is not None:
-            across = -s * (X - self.center[0]) + c * (Y - self.center[1])
-            v *= math.exp(-(across / self.width) ** 2)
-        return v * c, v * s
+        from .plants.ucat_flow import current_velocity
+        return current_velocity(self.speed, self.direction, self.center[0], self.center[1],
+                                self.width or 0.0, X, Y)
 
     def state_value(self, plant, t: float) -> np.ndarray:
         """The wrench at the plant's current position and velocity."""
@@ -504,6 +501,11 @@ class DisturbanceSignals:
             if term.channel != want:
                 raise ConfigError(f"{where}.channel: a water current enters through "
                                   f"{want!r}, got {term.channel!r}")
+
+    def state_terms(self) -> list[tuple[int, object]]:
+        """The state-dependent terms as (first column in a disturbance row, term), in the
+        order :meth:`add_state` adds them (for a compiled loop that adds them itself)."""
+        return [(i, term) for _, i, _, term in self._state]
 
     def add_state(self, row: np.ndarray, plant, t: float) -> None:
         """Add every state-dependent term's value at the plant's current state to ``row``

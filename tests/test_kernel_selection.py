@@ -76,20 +76,23 @@ def test_the_bound_is_per_state(monkeypatch):
     assert "|x2| = 150 degC exceeds the plant's validity bound 100" in g.failure_text(0)
 
 
-@pytest.mark.parametrize("sets, reason", [
-    (["drift.0.param=m", "drift.0.amount=0.1"], "drift of m (MuJoCo's mass and inertia)"),
-    (["observer.form=current"], "observer.form 'current'"),
-    (["controller.min_dwell=0.05"], "controller.min_dwell"),
+@pytest.mark.parametrize("name, sets, reason", [
+    ("ucat-paper", ["drift.0.param=m", "drift.0.amount=0.1"],
+     "drift of m (MuJoCo's mass and inertia)"),
+    ("hvac-paper", ["observer.form=current"], "observer.form 'current'"),
 ])
-def test_a_run_leaving_the_compiled_loop_says_why_once(monkeypatch, capsys, sets, reason):
+def test_a_run_leaving_the_compiled_loop_says_why_once(monkeypatch, capsys, name, sets,
+                                                       reason):
     """One line on stderr per reason and process (issue 24), the engine in the result;
     nothing with --quiet's switch off."""
     from mjdob.kernels import jitcache
     monkeypatch.setattr(jitcache, "_TOLD", set())
-    sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"), ["horizon=0.1", *sets])
+    horizon = "horizon=0.1" if name.startswith("ucat") else "horizon=600"
+    sc = mjdob.apply_overrides(mjdob.get_scenario(name), [horizon, *sets])
     assert mjdob.run(sc).engine == "numpy" and mjdob.run(sc).engine == "numpy"
     lines = [ln for ln in capsys.readouterr().err.splitlines() if "generic loop" in ln]
-    assert len(lines) == 1 and reason in lines[0] and "30x slower" in lines[0], lines
+    slower = "30x slower" if name.startswith("ucat") else "700x slower"
+    assert len(lines) == 1 and reason in lines[0] and slower in lines[0], lines
     monkeypatch.setattr(jitcache, "_TOLD", set())
     monkeypatch.setattr(jitcache, "compile_notices", False)
     mjdob.run(sc)

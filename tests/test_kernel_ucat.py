@@ -343,3 +343,29 @@ def test_a_batch_of_members_in_different_forms():
     for k, sc in zip(runs, scs):
         assert_matches(k, mjdob.run(sc), sc, f"{sc.observer.form}/{sc.observer.hold}")
     assert not np.array_equal(runs[0].w_hat, runs[1].w_hat)    # the forms did differ
+
+
+JET = {"kind": "current", "channel": "wrench", "speed": 0.1, "direction": 0.3,
+       "center": [0.0, 1.0], "width": 1.5}
+UNIFORM = {"kind": "current", "channel": "wrench", "speed": 0.05, "direction": -2.0}
+
+
+@pytest.mark.parametrize("extra", [
+    ([JET], ()),
+    ([JET, UNIFORM], ("drift.0.param=Xuu", "drift.0.shape=ramp", "drift.0.duration=2",
+                      "drift.0.amount=0.5", "sensor.delay=0.01")),
+], ids=["a jet", "jet and uniform, Xuu drifting, delayed sensor"])
+def test_water_currents_match_the_generic_loop(extra):
+    """The state-dependent current (plants/ucat_flow: the generic loop's own functions,
+    jitted) at every physics step, recorded in d as applied; with drift of Xuu the force
+    follows the drifting damping."""
+    terms, sets = extra
+    base = scenario("ucat-paper", 4.0, *sets)
+    sc = mjdob.from_spec({**base.to_dict(),
+                          "disturbances": [*base.to_dict()["disturbances"], *terms]})
+    k, = run_kernel([sc])
+    g = mjdob.run(sc)
+    assert g.ok and k.engine == "kernel"
+    assert_matches(k, g, sc, str(terms))
+    calm, = run_kernel([base])
+    assert np.max(np.abs(k.d - calm.d)) > 0.5     # the current was felt (N)

@@ -297,12 +297,12 @@ def test_current_in_the_loop_is_recorded_as_applied():
     assert np.max(np.abs(want[:, :2] - [1.0, -1.0])) > 0.1   # the current is felt
 
 
-def test_current_runs_in_the_loop_deterministically_and_run_batch_agrees():
+def test_current_runs_deterministically_and_run_batch_agrees():
     sc = scenario("ucat-paper", horizon=0.5,
                   disturbances=[*mjdob.get_scenario("ucat-paper").to_dict()["disturbances"],
                                 CURRENT])
     parts = build(sc)
-    assert not module_for("ucat").supports(parts, sc)
+    assert module_for("ucat").supports(parts, sc)     # the kernel adds the current itself
     parts.plant.close()
     a, b = run(sc), run(sc)
     (c,) = run_batch([sc])

@@ -103,13 +103,16 @@ def stacked_drift(parts_list, fields: tuple[str, ...]):
             drift.DriftArrays(ints, shape, *floats, base), target)
 
 
-def live_unsupported(live, in_kernel: tuple[str, ...], why: str) -> str | None:
+def live_unsupported(live, in_kernel: tuple[str, ...], why: str,
+                     state_terms: bool = False) -> str | None:
     """Why a kernel cannot run this run's live truth (None: it can): a state-dependent
-    disturbance, or drift of a parameter outside ``in_kernel`` (``why``: where those
-    live, e.g. the MuJoCo model)."""
+    disturbance (unless ``state_terms``: the kernel adds them), or drift of a parameter
+    outside ``in_kernel`` (``why``: where those live, e.g. the MuJoCo model)."""
     if live is None:
         return None
-    if live.dist.state_dependent:
+    if live.dist.state_dependent and not state_terms:
         return "a state-dependent disturbance"
+    if live.schedule is None:
+        return None
     outside = [n for n in live.schedule.names if n not in in_kernel]
     return f"drift of {', '.join(outside)} ({why})" if outside else None

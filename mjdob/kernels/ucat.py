@@ -30,6 +30,7 @@ import math
 import numba
 import numpy as np
 
+from ..plants import ucat_flow
 from . import base, observe, perturb
 from .base import NOT_FINITE_INPUT, NOT_FINITE_STATE, OK, PLANT_FAILURE, STATE_BOUND
 from .jitcache import jit
@@ -39,6 +40,8 @@ _as_ptr = base.as_ptr()
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
 _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
 _drift_values = perturb.drift_values
+_current_velocity = jit(ucat_flow.current_velocity)
+_flow_wrench = jit(ucat_flow.flow_wrench)
 #: the true parameters drift can change in the kernel (m and Iz live in the MuJoCo model:
 #: their drift takes the generic loop)
 DRIFT_FIELDS = ("m", "Iz", "a11", "a22", "a33", "Xuu", "Yvv", "Nrr")
@@ -114,6 +117,20 @@ def plant_step(H, G, body, qpos, qvel, ctrl, qfrc, xfrc, u, F0, F1, F2, mj_step,
     if abs(qvel[0]) + abs(qvel[1]) > 1e3 or abs(qvel[2]) > 1e4:
         return FAIL_VELOCITY
     return 0
+
+
+@jit
+def add_current(CUR, n_cur, H, qpos, qvel, row):
+    """The water currents' wrench at the state now (DisturbanceSignals.add_state), added
+    to one physics step's disturbance row; CUR rows: speed, direction, centre X and Y,
+    width (0: uniform), in the scenario's order."""
+    for i in range(n_cur):
+        vx, vy = _current_velocity(CUR[i, 0], CUR[i, 1], CUR[i, 2], CUR[i, 3], CUR[i, 4],
+                                   qpos[0], qpos[1])
+        f0, f1, f2 = _flow_wrench(H[H_XUU], H[H_YVV], qpos[2], qvel[0], qvel[1], vx, vy)
+        row[0] += f0
+        row[1] += f1
+        row[2] += f2
 
 
 @jit
@@ -329,14 +346,16 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 z, w_hat, x_prev, u_app, u_prev, latched, coeffs, t_e, n_phys,
                 status, ticks, fail_kind, fail_t, fail_v,
                 r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref, r_event, r_plan, r_dev,
-                has_sens, S, SD, has_act, A, r_ucmd, has_drift, DR, target, PV, r_theta):
+                has_sens, S, SD, has_act, A, r_ucmd, has_drift, DR, target, PV, r_theta,
+                has_cur, CUR, n_cur):
     """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim.run_loop).
 
     buf[b] holds the addresses of member b's qpos, qvel, ctrl, qfrc_applied, xfrc_applied
     and its number of bodies. ``S``, ``A``: the members' SensorArrays and ActuatorArrays
     (mjdob/sensors, actuators), ``SD`` the sensor's uniforms of the chunk's ticks; ``DR``
     the drift schedules (mjdob/drift), ``target`` where each drifting parameter goes in
-    ``PV``, the members' true parameters in DRIFT_FIELDS order."""
+    ``PV``, the members' true parameters in DRIFT_FIELDS order; ``CUR`` (B, terms, 5) the
+    water currents (``n_cur[b]`` of them), added into ``D`` in place before each step."""
     n, rho = 6, 3
     k_obs = O.L.shape[1]
     x = np.empty(n)
@@ -428,6 +447,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 break
             if has_drift:                                # the drift of physics step k sub
                 drift_step(DR, target, b, k * sub * Hp[N_HYDRO], PV[b], rel, vals, Hp)
+            if has_cur:                                  # and its currents (recorded in d)
+                add_current(CUR[b], n_cur[b], Hp, qpos, qvel, Db[j * sub])
             r = row_of[k]
             if r >= 0:
                 r_t[b, r] = t
@@ -470,6 +491,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 if has_drift and s:
                     drift_step(DR, target, b, (k * sub + s) * Hp[N_HYDRO], PV[b], rel, vals,
                                Hp)
+                if has_cur and s:
+                    add_current(CUR[b], n_cur[b], Hp, qpos, qvel, Db[i])
                 failed = plant_step(Hp, Gb, bodyb, qpos, qvel, ctrl, qfrc, xfrc,
                                     a_app[s] if has_act else u,
                                     Db[i, 0], Db[i, 1], Db[i, 2], mj_step, mb, db)
@@ -516,7 +539,7 @@ def unsupported(parts, scenario) -> str | None:
     plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
                                       parts.controller, parts.reference)
     reason = perturb.live_unsupported(getattr(parts, "live", None), DRIFT_IN_KERNEL,
-                                      "MuJoCo's mass and inertia")
+                                      "MuJoCo's mass and inertia", state_terms=True)
     if reason is not None:
         return reason
     if _name(plant) != "UCATPlant" or _name(nominal) != "UCATModel":
@@ -576,6 +599,21 @@ def _pack_reference(ref) -> tuple[np.ndarray, np.ndarray]:
     for i, c in enumerate(dcs):
         dc[i, :len(c)] = c
     return row, dc
+
+
+def _stacked_currents(parts_list):
+    """(any current, CUR (B, terms, 5), n_cur (B,)): each member's water currents
+    (mjdob.disturbances.Current) as speed, direction, centre, width (0: uniform)."""
+    terms = [pt.disturbances.state_terms() for pt in parts_list]
+    B, most = len(parts_list), max([len(t) for t in terms] + [1])
+    CUR, n_cur = np.zeros((B, most, 5)), np.array([len(t) for t in terms], dtype=np.int64)
+    for b, member in enumerate(terms):
+        for i, (column, term) in enumerate(member):
+            if column != 0:
+                raise RuntimeError("ucat kernel: a current must enter the wrench channel")
+            CUR[b, i] = (term.speed, term.direction, term.center[0], term.center[1],
+                         term.width or 0.0)
+    return bool(n_cur.any()), CUR, n_cur
 
 
 class Group:
@@ -661,8 +699,12 @@ class Group:
         self.has_drift, self.DR, self.target = perturb.stacked_drift(parts_list, DRIFT_FIELDS)
         self.PV = np.array([[getattr(pl.p, f) for f in DRIFT_FIELDS] for pl in plants])
         self._no_theta = np.zeros((B, 1, 0))
+        self.has_cur, self.CUR, self.n_cur = _stacked_currents(parts_list)
 
     def run(self, k0, k1, D, N, rec):
+        if self.has_cur and not (D.flags.c_contiguous and D.dtype == np.float64):
+            raise RuntimeError("ucat kernel: the currents are added into the driver's "
+                               "disturbance block in place; it must be contiguous float64")
         D = np.ascontiguousarray(D, dtype=float)
         N = np.ascontiguousarray(N, dtype=float)
         a = rec.arrays
@@ -679,7 +721,8 @@ class Group:
             a.get("plan", self._no_plan), a.get("deviation", self._no_plan),
             self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, 6), self.has_act,
             self.A, a.get("u_cmd", self._no_ucmd), self.has_drift, self.DR, self.target,
-            self.PV, a.get("theta", self._no_theta), min_per_thread=1)
+            self.PV, a.get("theta", self._no_theta), self.has_cur, self.CUR, self.n_cur,
+            min_per_thread=1)
         for pt, n in zip(self.parts, self.n_phys):  # the plants' own step counters
             pt.plant.k = int(n)
             pt.plant.t = pt.plant.k * pt.plant.dt

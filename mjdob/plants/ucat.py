@@ -403,15 +403,10 @@ class UCATPlant(Plant):
         velocity relative to the water instead of on the velocity itself,
         ``F_body = (Xuu (u|u| - u_r|u_r|), Yvv (v|v| - v_r|v_r|))``, Mz = 0 (see
         :class:`mjdob.disturbances.Current`)."""
+        from .ucat_flow import flow_wrench
         d, p = self.data, self.p
-        Xd, Yd, _ = d.qvel
-        psi = d.qpos[2]
-        c, s = math.cos(psi), math.sin(psi)
-        uu, vv = c * Xd + s * Yd, -s * Xd + c * Yd
-        ur, vr = uu - (c * vc[0] + s * vc[1]), vv - (-s * vc[0] + c * vc[1])
-        f1 = p.Xuu * (uu * abs(uu) - ur * abs(ur))
-        f2 = p.Yvv * (vv * abs(vv) - vr * abs(vr))
-        return np.array([c * f1 - s * f2, s * f1 + c * f2, 0.0])
+        return np.array(flow_wrench(p.Xuu, p.Yvv, d.qpos[2], d.qvel[0], d.qvel[1],
+                                    vc[0], vc[1]))
 
     def nominal_disturbance(self, d):
         """The wrench as eq. (28)'s w: body-frame force over the true m11, m22, moment over
