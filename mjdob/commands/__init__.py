@@ -1,2 +1,4 @@
-"""The CLI's commands, one module per command group, each with ``register(sub)`` adding
-its subparsers (``set_defaults(fn=...)``); :mod:`mjdob.cli` builds the parser from them."""
+"""The commands of ``mjdob`` (see :mod:`mjdob.cli`), a module per group: each has
+``register(sub)``, which adds its subparsers with ``set_defaults(fn=cmd_...)``, and the
+``cmd_*`` functions, which take the parsed arguments and return the exit code.
+:mod:`mjdob.commands.common` holds what several of them use."""

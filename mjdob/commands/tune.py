@@ -1,24 +1,20 @@
 """``mjdob tune SPEC.toml --out DIR``: robust tuning with a certificate (:mod:`mjdob.tune`)."""
 from __future__ import annotations
 
-import sys
-
-
-def _note(text: str) -> None:
-    print(text, file=sys.stderr, flush=True)
+from ..errors import ConfigError
+from ..procpool import check_jobs
+from .common import note
 
 
 def cmd_tune(args) -> int:
-    from ..errors import ConfigError
     from ..tune import load_spec, run_tune
     spec = load_spec(args.spec)
     if args.cluster is not None and args.jobs is not None:
         raise ConfigError("--jobs: not with --cluster (the cluster's workers are the "
                           "processes)")
-    if args.jobs is not None and args.jobs < 1:
-        raise ConfigError(f"--jobs: expected a whole number >= 1, got {args.jobs}")
-    out = run_tune(spec, args.out, budget=args.budget, jobs=args.jobs, cluster=args.cluster,
-                   resume=args.resume, log=None if args.quiet else _note)
+    jobs = None if args.jobs is None else check_jobs(args.jobs)   # None: auto_jobs
+    out = run_tune(spec, args.out, budget=args.budget, jobs=jobs, cluster=args.cluster,
+                   resume=args.resume, log=None if args.quiet else note)
     print(f"wrote {out / 'certificate.json'}, {out / 'tuned.toml'}, {out / 'tune.json'} and "
           f"{out / 'report.md'}")
     return 0
