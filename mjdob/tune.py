@@ -7,12 +7,14 @@ uncertainty set, plus a ``[tune]`` table of design variables. The search:
   generation (common random numbers): draw r has the seed ``base seed + r`` and the
   random factors of replicate r of :func:`mjdob.sweep.expand` — the runs ``mjdob sweep``
   would make with ``replicates = N``.
-- **Objective** (smaller is better): CVaR at level ``alpha`` of the spec ratio (largest
-  value / bound over the requirements, :func:`mjdob.requirements.spec_ratio`), each run's
-  ratio capped at ``cap`` (a run that did not finish counts ``cap``). CVaR_alpha <= 1
-  implies that at most a 1 - alpha share of the training runs fail, and it keeps a slope
+- **Objective** (smaller is better), of the spec ratio of each run (largest value / bound
+  over the requirements, :func:`mjdob.requirements.spec_ratio`), capped at ``cap`` (a run
+  that did not finish counts ``cap``): ``cvar``, the CVaR at level ``alpha`` (CVaR_alpha
+  <= 1 implies that at most a 1 - alpha share of the training runs fail; it keeps a slope
   where the share of failures is flat, so the optimizer sees progress before P(fail)
-  moves.
+  moves), or ``soft``, the share of failures with each run's step softened to a logistic
+  in ln(ratio) of width ``width``: P(fail) itself as width -> 0, blind to runs far beyond
+  any design's reach (which a CVaR at a level above 1 - P(fail) looks at only).
 - **Optimizer**: CMA-ES (the ``cma`` package) in the unit box of the variables. For a few
   to ~10 bounded continuous variables and a noisy, non-smooth objective it is the
   standard: rank-based (only the order of the objective values matters, so the capped
@@ -248,11 +250,23 @@ def ratios(spec: TuneSpec, rows: list[dict]) -> list[float]:
 
 
 def objective(spec: TuneSpec, rows: list[dict]) -> float:
-    """CVaR_alpha of the capped spec ratios of a design's training rows (see the module)."""
+    """The objective of a design's training rows (see the module): ``cvar``, CVaR_alpha of
+    the capped spec ratios, or ``soft``, the mean of logistic(ln(ratio) / width)."""
     from .statistics import cvar
-    cap = spec.tune.cap
-    return cvar([min(cap, x) if not math.isnan(x) else cap for x in ratios(spec, rows)],
-                spec.tune.alpha)
+    t = spec.tune
+    capped = [min(t.cap, x) if not math.isnan(x) else t.cap for x in ratios(spec, rows)]
+    if t.objective == "soft":
+        return float(np.mean([soft_step(x, t.width) for x in capped]))
+    return cvar(capped, t.alpha)
+
+
+def soft_step(ratio: float, width: float) -> float:
+    """1 / (1 + exp(-ln(ratio) / width)): 1/2 at the bound, -> 1 above it, -> 0 below it
+    (the step of a failure, softened over a relative band ~ width around the bound)."""
+    if ratio <= 0.0:
+        return 0.0
+    z = -math.log(ratio) / width
+    return 1.0 / (1.0 + math.exp(z)) if z < 700 else 0.0
 
 
 def failures(spec: TuneSpec, rows: list[dict]) -> int:

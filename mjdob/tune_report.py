@@ -183,3 +183,18 @@ def report_lines(spec, hist: dict, cert: dict) -> list[str]:
 def load(out: str | Path) -> dict[str, Any]:
     """certificate.json of a finished tune folder."""
     return json.loads((Path(out) / "certificate.json").read_text())
+
+
+def headline_lines(folders) -> list[str]:
+    """docs/TUNING.md's headline table from finished tune folders (certificate.json):
+    per study the starting and the tuned design's validated P(fail) with eps."""
+    lines = ["| study | runs M | starting design: failed, eps | tuned design: failed, eps | "
+             "tuned settings |", "|---|---|---|---|---|"]
+    for f in folders:
+        c = load(f)
+        s, t = c["start"], c["tuned"]
+        same = t["design"] == s["design"]
+        lines.append(f"| {Path(f).name} | {t['n']} | {s['k']} ({s['p_hat']:.3f}), "
+                     f"{s['eps']:.3f} | {t['k']} ({t['p_hat']:.3f}), {t['eps']:.3f} | "
+                     f"{'the starting design (no candidate did better on the training draws)' if same else _design_words(t['design'])} |")
+    return lines

@@ -7,7 +7,10 @@ uncertainty set — and ``[[requirement]]``) without ``[grid]`` and ``replicates
     train = 32            # N training draws of [random], common random numbers
     validate = 200        # M validation draws, a separate seed stream
     beta = 0.05           # the certificate's confidence is 1 - beta
-    alpha = 0.8           # the objective: CVaR at level alpha of the spec ratio
+    objective = "cvar"    # "cvar": CVaR at level alpha of the spec ratio; "soft": the
+                          # share of failures with each run's step softened (width)
+    alpha = 0.8           # cvar: its level
+    width = 0.1           # soft: the logistic's width in ln(spec ratio)
     cap = 10.0            # the spec ratio counted at most this (a failed run counts cap)
     popsize = 8           # candidates per generation (one batch of popsize x train runs)
     sigma = 0.25          # CMA-ES initial step, in the unit box of the variables
@@ -36,8 +39,10 @@ from typing import Any, Mapping
 from .errors import ConfigError
 from .validation import check_known
 
-FIELDS = ("train", "validate", "beta", "alpha", "cap", "popsize", "sigma", "seed", "budget",
-          "margin", "vars")
+FIELDS = ("train", "validate", "beta", "objective", "alpha", "width", "cap", "popsize",
+          "sigma", "seed", "budget", "margin", "vars")
+#: the objectives: CVaR of the spec ratio, or the soft share of failures
+OBJECTIVES = ("cvar", "soft")
 #: the reference's speed: the only reference fields a design may change (its path and
 #: end points are the task)
 REFERENCE_SPEED = ("duration", "omega", "psi_duration")
@@ -113,7 +118,9 @@ class TuneSettings:
     train: int = 32
     validate: int = 200
     beta: float = 0.05
+    objective: str = "cvar"
     alpha: float = 0.8
+    width: float = 0.1
     cap: float = 10.0
     popsize: int = 8
     sigma: float = 0.25
@@ -124,7 +131,8 @@ class TuneSettings:
 
     def to_dict(self) -> dict:
         return {"train": self.train, "validate": self.validate, "beta": self.beta,
-                "alpha": self.alpha, "cap": self.cap, "popsize": self.popsize,
+                "objective": self.objective, "alpha": self.alpha, "width": self.width,
+                "cap": self.cap, "popsize": self.popsize,
                 "sigma": self.sigma, "seed": self.seed, "budget": self.budget,
                 "margin": list(self.margin), "vars": {v.path: v.to_dict() for v in self.vars}}
 
@@ -188,11 +196,17 @@ def parse(table: Any) -> TuneSettings:
     if not isinstance(margin, list) or not all(isinstance(m, str) and m for m in margin):
         raise ConfigError(f"tune.margin: expected a list of parameter names, got {margin!r}")
     t = table.get
+    objective = t("objective", "cvar")
+    if objective not in OBJECTIVES:
+        raise ConfigError(f"tune.objective: expected one of {', '.join(OBJECTIVES)}, got "
+                          f"{objective!r}")
     return TuneSettings(
         out, train=_whole("tune.train", t("train", 32), 1, 100_000),
         validate=_whole("tune.validate", t("validate", 200), 1, 100_000),
         beta=_number("tune.beta", t("beta", 0.05), 0.0, 1.0),
+        objective=objective,
         alpha=_number("tune.alpha", t("alpha", 0.8), 0.0, 1.0, open_low=False),
+        width=_number("tune.width", t("width", 0.1), 0.0),
         cap=_number("tune.cap", t("cap", 10.0), 1.0),
         popsize=_whole("tune.popsize", t("popsize", 8), 2),
         sigma=_number("tune.sigma", t("sigma", 0.25), 0.0, 1.0),

@@ -206,3 +206,19 @@ def test_cli_tune_writes_the_files_and_refuses_in_one_line(toy_base, tmp_path, c
                for f in ("tune.json", "certificate.json", "tuned.toml", "report.md"))
     assert not math.isnan(json.loads((tmp_path / "o" / "certificate.json").read_text())
                           ["tuned"]["eps"])
+
+
+def test_soft_objective_is_the_share_of_failures_as_the_width_shrinks(toy_base):
+    # rows with spec ratios 0.5, 0.99, 1.01, 3 and a run that did not finish
+    spec = _spec(toy_base, objective="soft", width=1e-4)
+    req = "iae_tracking_error.x1 [m s]"
+    rows = [{"status": "ok", req: 2.0 * r, "peak_input.u [N]": 0.0} for r in (0.5, 0.99, 1.01, 3)]
+    rows.append({"status": "failed"})
+    assert [round(x, 12) for x in tune.ratios(spec, rows)] == [0.5, 0.99, 1.01, 3.0, math.inf]
+    assert tune.objective(spec, rows) == pytest.approx(3 / 5, abs=1e-9)
+    # at the bound the step is 1/2; a ratio e^width above it counts 1 / (1 + e^-1)
+    assert tune.soft_step(1.0, 0.1) == 0.5
+    assert tune.soft_step(math.exp(0.1), 0.1) == pytest.approx(1 / (1 + math.exp(-1)))
+    assert tune.soft_step(0.0, 0.1) == 0.0
+    cvar = _spec(toy_base, alpha=0.6)     # the worst 2 of 5 capped ratios: (10 + 3) / 2
+    assert tune.objective(cvar, rows) == pytest.approx(6.5)
