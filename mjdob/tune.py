@@ -221,9 +221,13 @@ class Runner:
         """Per design, its rows on ``drawn`` (in draw order)."""
         from .scenario import apply_overrides
         from .sweep import CHUNK, RunPlan, _run_chunks, _toml
-        plans, scs = [], []
-        for values in designs:
-            sc = design_scenario(self.spec, self.base, values)
+        plans, scs, invalid = [], [], {}
+        for i, values in enumerate(designs):
+            try:
+                sc = design_scenario(self.spec, self.base, values)
+            except ConfigError as err:   # e.g. gains that are not Hurwitz: a failed design
+                invalid[i] = str(err)
+                continue
             for r, (seed, factors) in enumerate(drawn):
                 over = tuple(f"{k}={_toml(v)}" for k, v in factors.items()) + (f"seed={seed}",)
                 plans.append(RunPlan(len(plans), r, seed, factors, over))
@@ -231,7 +235,7 @@ class Runner:
         jobs = self.jobs
         if jobs is None:
             from .procpool import auto_jobs
-            jobs = 1 if self.cluster is not None else auto_jobs(scs)
+            jobs = 1 if self.cluster is not None or not scs else auto_jobs(scs)
         chunks = [list(range(i, min(i + CHUNK, len(plans)))) for i in range(0, len(plans), CHUNK)]
         got: dict[int, dict] = {}
         for chunk, rows in _run_chunks(chunks, scs, plans, jobs, None, self.cluster, self.log):
@@ -240,8 +244,16 @@ class Runner:
             if self.log is not None:
                 self.log(f"tune: {what}: {len(got)}/{len(plans)} runs")
         self.runs += len(plans)
-        n = len(drawn)
-        return [[got[i * n + r] for r in range(n)] for i in range(len(designs))]
+        out, k = [], 0
+        for i in range(len(designs)):
+            if i in invalid:
+                out.append([{"run": None, "replicate": r, "seed": seed, "status": "failed",
+                             "failure": f"invalid design: {invalid[i]}"}
+                            for r, (seed, _) in enumerate(drawn)])
+            else:
+                out.append([got[k + r] for r in range(len(drawn))])
+                k += len(drawn)
+        return out
 
 
 def ratios(spec: TuneSpec, rows: list[dict]) -> list[float]:

@@ -222,3 +222,20 @@ def test_soft_objective_is_the_share_of_failures_as_the_width_shrinks(toy_base):
     assert tune.soft_step(0.0, 0.1) == 0.0
     cvar = _spec(toy_base, alpha=0.6)     # the worst 2 of 5 capped ratios: (10 + 3) / 2
     assert tune.objective(cvar, rows) == pytest.approx(6.5)
+
+
+def test_a_candidate_that_is_no_valid_design_counts_as_failed_runs():
+    # q10 above q12 q11 = 120 x 4800: s^3 + q12 s^2 + q11 s + q10 is not Hurwitz, a
+    # ConfigError of the scenario; the search must go on with it counted as failing
+    spec = tune.spec_from_dict({
+        "base": "amb-paper",
+        "requirement": {"metric": "touchdowns", "bound": 0},
+        "tune": {"train": 2, "vars": {"controller.q1.0": {"low": 1e4, "high": 1e6}}}})
+    runner = tune.Runner(spec)
+    drawn = tune.draws(spec, runner.base, 2, validation=False)
+    [rows] = runner.rows([{"controller.q1.0": 6e5}], drawn)
+    assert [r["status"] for r in rows] == ["failed", "failed"]
+    assert rows[0]["failure"].startswith("invalid design: controller.q1: ")
+    assert "Hurwitz" in rows[0]["failure"] and runner.runs == 0
+    assert tune.objective(spec, rows) == spec.tune.cap
+    assert tune.failures(spec, rows) == 2
