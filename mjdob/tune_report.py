@@ -133,15 +133,31 @@ def _design_words(d: dict) -> str:
     return ", ".join(f"{k} = {_g(v) if isinstance(v, float) else v}" for k, v in d.items())
 
 
+def _table_words(table: dict, sep: str) -> str:
+    def value(v):
+        if isinstance(v, dict) and "dist" in v:   # a [random] distribution
+            return f"{v['dist']}({', '.join(f'{x:g}' for k, x in v.items() if k != 'dist')})"
+        return v
+    return ", ".join(f"{k} {sep} {value(v)}" for k, v in table.items()) or "none"
+
+
+def _objective_words(spec) -> str:
+    t = spec.tune
+    if t.objective == "soft":
+        return (f"the soft share of failures (each run's step a logistic of width {t.width:g} "
+                f"in ln(spec ratio), spec ratios capped at {t.cap:g})")
+    return f"CVaR at {t.alpha:g} of the spec ratio (value / bound, capped at {t.cap:g})"
+
+
 def report_lines(spec, hist: dict, cert: dict) -> list[str]:
     t, s = cert["tuned"], cert["start"]
     b = cert["tuned"]["beta"]
     lines = [f"# Tuning report: {cert['base']}", "",
-             f"Uncertainty set: {', '.join(f'{k} ~ {v}' for k, v in cert['uncertainty'].items()) or 'none'}; "
-             f"fixed: {', '.join(f'{k} = {v}' for k, v in cert['set'].items()) or 'none'}.", "",
-             f"Objective: CVaR at {spec.tune.alpha:g} of the spec ratio (value / bound, "
-             f"capped at {spec.tune.cap:g}) over {spec.tune.train} training draws (common "
-             f"random numbers); CMA-ES, {spec.tune.popsize} candidates per generation.", "",
+             f"Uncertainty set: {_table_words(cert['uncertainty'], '~')}; fixed: "
+             f"{_table_words(cert['set'], '=')}.", "",
+             f"Objective: {_objective_words(spec)} over {spec.tune.train} training draws "
+             f"(common random numbers); CMA-ES, {spec.tune.popsize} candidates per "
+             "generation.", "",
              "## Certificate", "",
              f"On {t['n']} validation draws (seeds {cert['validation_seeds'][0]} .. "
              f"{cert['validation_seeds'][1]}, a stream the optimizer never saw), "
@@ -193,8 +209,9 @@ def headline_lines(folders) -> list[str]:
     for f in folders:
         c = load(f)
         s, t = c["start"], c["tuned"]
-        same = t["design"] == s["design"]
+        words = ("the starting design (no candidate did better on the training draws)"
+                 if t["design"] == s["design"] else _design_words(t["design"]))
         lines.append(f"| {Path(f).name} | {t['n']} | {s['k']} ({s['p_hat']:.3f}), "
                      f"{s['eps']:.3f} | {t['k']} ({t['p_hat']:.3f}), {t['eps']:.3f} | "
-                     f"{'the starting design (no candidate did better on the training draws)' if same else _design_words(t['design'])} |")
+                     f"{words} |")
     return lines

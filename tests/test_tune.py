@@ -127,11 +127,16 @@ def test_bad_tune_tables_name_the_field():
     base = {"base": "hvac-paper",
             "requirement": {"metric": "steady_max_tracking_error", "label": "x2", "bound": 0.5}}
     ok = {"observer.bandwidth": {"low": 0.002, "high": 1.0, "log": True}}
-    cases = [({"vars": ok, "validate": 0}, "tune.validate: expected a whole number in 1 .. 100000"),
+    cases = [({"vars": ok, "validate": 0},
+              "tune.validate: expected a whole number in 1 .. 100000"),
              ({"vars": ok, "beta": 1.5}, "tune.beta: expected a number > 0 and < 1"),
-             ({"vars": {"observer.bandwidth": {"low": 2, "high": 1}}}, "tune.vars.observer.bandwidth: low must be < high"),
-             ({"vars": {"controller.nope": {"low": 1, "high": 2}}}, "tune.vars.controller.nope: no such field"),
-             ({"vars": ok, "popsize": 1}, "tune.popsize: expected a whole number >= 2")]
+             ({"vars": {"observer.bandwidth": {"low": 2, "high": 1}}},
+              "tune.vars.observer.bandwidth: low must be < high"),
+             ({"vars": {"controller.nope": {"low": 1, "high": 2}}},
+              "tune.vars.controller.nope: no such field"),
+             ({"vars": ok, "popsize": 1}, "tune.popsize: expected a whole number >= 2"),
+             ({"vars": ok, "objective": "mean"},
+              "tune.objective: expected one of cvar, soft, got 'mean'")]
     for table, words in cases:
         with pytest.raises(ConfigError, match="^" + words.replace(".", r"\.").replace("*", r"\*")):
             tune.spec_from_dict({**base, "tune": table})
