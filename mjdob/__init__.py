@@ -3,7 +3,7 @@
 After Kaldmäe & Kotta (2020), "A brief tutorial overview of disturbance observers for
 nonlinear systems: application to flatness-based control".
 """
-__version__ = "0.1.0"
+from .version import __version__  # noqa: E402,F401
 
 from .errors import ConfigError, PlantFailure, ResultError  # noqa: E402
 from .registry import (Component, register_controller, register_observer,  # noqa: E402

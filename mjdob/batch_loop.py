@@ -126,7 +126,7 @@ def _observe_each(M: _Members, k: int, Y, T: float, rho: int):
     """The observer tick member by member (after the batched one raised): the update is
     atomic, so row r of ``M.obs`` is member r before this tick. Returns the survivors'
     rows and their stacked estimate; ``M.obs`` holds their state after the tick."""
-    from .sim import _observe
+    from .loop_parts import observe as _observe
     rows, objs, ests = [], [], []
     for r, b in enumerate(M.alive):
         o = M.obs.take(r)
@@ -243,7 +243,9 @@ def run_loop_batch(scenarios: Sequence, parts_list: Sequence,
         run aliases it (:func:`mjdob.sim.finish`).
     """
     from .metrics import compute_all
-    from .sim import _check_noise, _check_state, finish, signals_of
+    from .loop_parts import check_noise as _check_noise
+    from .loop_parts import check_state as _check_state
+    from .loop_parts import finish, signals_of
     scenarios, parts_list = list(scenarios), list(parts_list)
     signals = [signals_of(p, sc) for p, sc in zip(parts_list, scenarios)]
     _check_members(scenarios, parts_list, signals)

@@ -65,7 +65,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from .version import __version__
     p = _Parser(prog="mjdob", description=DESCRIPTION)
     p.add_argument("--version", action="version", version=f"mjdob {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)

@@ -123,11 +123,11 @@ def touchdowns(res) -> tuple[int, float]:
     if extra is not None and {"touchdowns", "touchdown_time"} <= set(extra.labels):
         return (int(res.column("extra", "touchdowns")[-1]),
                 float(res.column("extra", "touchdown_time")[-1]))
-    from .metrics import _weights
+    from .rows import row_seconds
     touching = np.abs(res.column("x", "x1")) >= true_param(res, "clearance")
     landed = touching & ~np.r_[False, touching[:-1]]
     window = np.ones(len(touching), bool)
-    return int(landed.sum()), float(_weights(res, window) @ touching)
+    return int(landed.sum()), float(row_seconds(res, window) @ touching)
 
 
 # ---- the table -------------------------------------------------------------------------

@@ -522,6 +522,6 @@ def versions() -> dict[str, str]:
     import mujoco
     import scipy
 
-    from . import __version__
+    from .version import __version__
     return {"mjdob": __version__, "numpy": np.__version__, "scipy": scipy.__version__,
             "mujoco": mujoco.__version__}

@@ -10,7 +10,7 @@ import pytest
 
 import mjdob
 from mjdob import Result
-from mjdob.kernels import base, jitcache, select
+from mjdob.kernels import base, jitcache, libmujoco, select
 
 numba = pytest.importorskip("numba")
 
@@ -199,8 +199,8 @@ def test_mj_step_is_the_loaded_library_s_and_a_missing_one_is_named(monkeypatch)
                                                 "mujoco.dll")
                            for path in glob.glob(os.path.join(folder, pattern))))
     assert address == ctypes.cast(lib.mj_step, ctypes.c_void_p).value
-    monkeypatch.setattr(base, "_MJ_STEP", None)
-    monkeypatch.setattr(base, "_library_names", lambda v: (["libnothing.so.9"], ["libno*"]))
+    monkeypatch.setattr(libmujoco, "_MJ_STEP", None)
+    monkeypatch.setattr(libmujoco, "_library_names", lambda v: (["libnothing.so.9"], ["libno*"]))
     monkeypatch.setattr(ctypes, "CDLL", _NoGlobals(ctypes.CDLL))
     with pytest.raises(jitcache.KernelUnavailable) as caught:
         base.mj_step_address()

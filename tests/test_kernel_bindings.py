@@ -7,7 +7,7 @@ import pytest
 
 import mujoco
 import mjdob
-from mjdob.kernels import base, bindings
+from mjdob.kernels import base, bindings, libmujoco
 
 
 @pytest.fixture(autouse=True)
@@ -40,7 +40,8 @@ def test_the_installed_mujoco_passes():
 def test_a_wrong_mj_step_is_refused_with_one_line(monkeypatch):
     # mj_forward computes accelerations but does not integrate: the twin does not move
     forward = _address_of("mj_forward")
-    monkeypatch.setattr(base, "mj_step_address", lambda: forward)
+    monkeypatch.setattr(bindings, "_CHECKED", None)   # (finding it checked the real one)
+    monkeypatch.setattr(libmujoco, "mj_step_address", lambda: forward)
     with pytest.raises(bindings.BindingsError) as err:
         bindings.check()
     msg = str(err.value)
@@ -64,8 +65,10 @@ def test_a_run_on_a_mujoco_the_kernels_cannot_drive_takes_the_numpy_loop(monkeyp
     result, and one line on stderr saying why."""
     from mjdob.kernels import jitcache
     forward = _address_of("mj_forward")
-    monkeypatch.setattr(base, "_MJ_STEP", None)
-    monkeypatch.setattr(base, "_find_mj_step", lambda: (base._LIB, forward))
+    lib = libmujoco.library()
+    monkeypatch.setattr(bindings, "_CHECKED", None)   # (finding it checked the real one)
+    monkeypatch.setattr(libmujoco, "_MJ_STEP", None)
+    monkeypatch.setattr(libmujoco, "_find_mj_step", lambda: (lib, forward))
     monkeypatch.setattr(jitcache, "_TOLD", set())
     sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"), ["horizon=0.2"])
     res = mjdob.run(sc)
@@ -74,4 +77,5 @@ def test_a_run_on_a_mujoco_the_kernels_cannot_drive_takes_the_numpy_loop(monkeyp
     assert np.array_equal(res.x, mjdob.run(sc, engine="numpy").x)
     lines = [ln for ln in err.splitlines() if ln.startswith("mjdob: compiled kernels")]
     assert len(lines) == 1 and "does not step like mujoco.mj_step" in lines[0], err
-    assert base._MJ_STEP is None      # no address handed out for a failed check
+    with pytest.raises(bindings.BindingsError):   # no address handed out for a failed check
+        base.mj_step_address()

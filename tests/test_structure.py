@@ -204,6 +204,74 @@ def test_module_level_imports_have_no_cycle():
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
+#: import cycles that exist only through imports inside functions, each with its reason;
+#: empty is the goal (issue 24)
+LAZY_CYCLES_ALLOWED: dict[frozenset, str] = {
+    frozenset({"mjdob.cluster", "mjdob.sweep", "mjdob.sweep_files"}):
+        "pending: the sweep's parts and records are split after issue 21 lands",
+    frozenset({"mjdob.robust", "mjdob.robust_doc", "mjdob.viz.plots_robust"}):
+        "pending: the suite's documents are split after issues 20 and 21 land",
+    frozenset({"mjdob.baseline_files", "mjdob.baselines"}):
+        "pending: with the robust split",
+}
+
+
+def strongly_connected(graph: dict[str, set[str]]) -> list[frozenset]:
+    """The graph's cycles as strongly connected components of more than one module (or a
+    module importing itself), among the graph's own nodes (Tarjan, iterative)."""
+    index, low, on, stack, out, counter = {}, {}, set(), [], [], [0]
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = counter[0]
+        counter[0] += 1
+        stack.append(root)
+        on.add(root)
+        while work:
+            node, it = work[-1]
+            nxt = next((w for w in it if w in graph), None)
+            if nxt is None:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    comp = set()
+                    while True:
+                        w = stack.pop()
+                        on.discard(w)
+                        comp.add(w)
+                        if w == node:
+                            break
+                    if len(comp) > 1 or node in graph[node]:
+                        out.append(frozenset(comp))
+            elif nxt not in index:
+                index[nxt] = low[nxt] = counter[0]
+                counter[0] += 1
+                stack.append(nxt)
+                on.add(nxt)
+                work.append((nxt, iter(sorted(graph[nxt]))))
+            elif nxt in on:
+                low[node] = min(low[node], index[nxt])
+    return out
+
+
+def test_strongly_connected_finds_every_cycle():
+    g = {"a": {"b"}, "b": {"a", "c"}, "c": {"d"}, "d": {"c"}, "e": {"e"}, "f": {"a"}}
+    assert set(strongly_connected(g)) == {frozenset("ab"), frozenset("cd"), frozenset("e")}
+    assert strongly_connected({"a": {"b"}, "b": {"numpy"}}) == []
+
+
+def test_no_import_cycle_even_counting_imports_inside_functions():
+    """A lazy import hides a cycle from the interpreter, not from the reader: the modules
+    still depend on each other. Only the named exceptions above may remain."""
+    found = set(strongly_connected(import_graph(lazy=True)))
+    unexpected = [sorted(c) for c in found if c not in LAZY_CYCLES_ALLOWED]
+    assert not unexpected, f"import cycles through lazy imports: {unexpected}"
+    gone = [sorted(c) for c in LAZY_CYCLES_ALLOWED if c not in found]
+    assert not gone, f"allowed cycles that no longer exist (remove them): {gone}"
+
+
 def test_plant_modules_import_no_observer_controller_or_viz_module():
     assert violations(import_graph(), PLANTS, PLANTS_MUST_NOT_IMPORT, transitive=False) == []
 

@@ -134,7 +134,7 @@ def _reproduce_plant(wanted: list[str], out: Path, resume: bool = False, max_mem
 def _finished(folder: Path, sc):
     """The saved result of ``sc`` in ``folder`` if it is complete and of the same spec and
     mjdob version, else None."""
-    from .. import __version__
+    from ..version import __version__
     from ..results import Result
     if not (folder / "summary.json").is_file():
         return None

@@ -631,7 +631,7 @@ class Group:
         guarded controller, input and state checks) from the values the kernel saved."""
         from ..errors import PlantFailure
         from ..observers.base import NoEstimate
-        from ..sim import _check_state
+        from ..loop_parts import check_state as _check_state
         pt, k = self.parts[b], int(self.ticks[b])
         t = k * self.T
         obs, ctrl, kk = pt.observer, pt.controller, self.k_obs

@@ -24,15 +24,13 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import glob
 import os
-import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ..errors import one_line
+from . import bindings, libmujoco
 
 # failure codes a kernel stores in Group.status (failure_text turns them into words)
 OK, NOT_FINITE_STATE, STATE_BOUND, NOT_FINITE_INPUT, PLANT_FAILURE = 0, 1, 2, 3, 4
@@ -78,81 +76,13 @@ class Recording:
         return self.arrays[name]
 
 
-_MJ_STEP = None
-_LIB = None   # the loaded libmujoco (ctypes), found with mj_step
-
-
-def _library_names(version: str) -> tuple[list[str], list[str]]:
-    """File names of libmujoco on this platform: the installed version's exact name as
-    the wheels ship it, then patterns for any other layout."""
-    if sys.platform == "win32":
-        return ["mujoco.dll"], ["mujoco*.dll"]
-    if sys.platform == "darwin":
-        return [f"libmujoco.{version}.dylib", "libmujoco.dylib"], ["libmujoco*.dylib"]
-    return [f"libmujoco.so.{version}", "libmujoco.so"], ["libmujoco.so*"]
-
-
 def mj_step_address() -> int:
-    """Address of ``mj_step`` in the libmujoco that the ``mujoco`` bindings loaded.
-
-    ``import mujoco`` has loaded the library already; the bindings' extension modules link
-    it from their own folder (their rpath / loader path; mujoco >= 4 ships it in the
-    ``mujoco-core`` wheel, which installs into the same ``mujoco`` package folder). Opening
-    that file again gives the loaded library, not a second copy. Tried in turn: the
-    process's global symbols (a library loaded RTLD_GLOBAL or linked in), then the exact
-    file name of the installed version and a pattern, in the extension's folder and every
-    folder of the ``mujoco`` package; a file whose ``mj_versionString`` is not the
-    bindings' version is skipped (a call into another version's mj_step would crash).
-    Raises :class:`~.jitcache.KernelUnavailable` naming what was tried."""
-    global _MJ_STEP, _LIB
-    if _MJ_STEP is None:
-        lib, address = _find_mj_step()
-        from . import bindings
-        bindings.check(address)   # the kernels' use of the bindings holds for this release
-        _MJ_STEP, _LIB = address, lib
-    return _MJ_STEP
-
-
-def _find_mj_step() -> tuple:
-    import mujoco
-
-    from .jitcache import KernelUnavailable
-    version = mujoco.mj_versionString()
-    try:
-        lib = ctypes.CDLL(None)
-        return lib, _address(lib, version)
-    except (OSError, TypeError, AttributeError):   # not global (or Windows: no CDLL(None))
-        pass
-    extension = getattr(getattr(mujoco, "_functions", None), "__file__", mujoco.__file__)
-    folders = [os.path.dirname(extension), *getattr(mujoco, "__path__", ())]
-    folders = list(dict.fromkeys(os.path.abspath(f) for f in folders))
-    exact, patterns = _library_names(version)
-    tried = []
-    for folder in folders:
-        paths = [os.path.join(folder, n) for n in exact]
-        for pattern in patterns:
-            paths += sorted(glob.glob(os.path.join(folder, pattern)))
-        for path in dict.fromkeys(paths):
-            if not os.path.isfile(path):
-                continue
-            try:
-                lib = ctypes.CDLL(path)
-                return lib, _address(lib, version)
-            except (OSError, AttributeError) as err:
-                tried.append(f"{path} ({one_line(str(err))})")
-    looked = ", ".join(tried) if tried else (f"{' / '.join(exact + patterns)} in "
-                                              f"{', '.join(folders)}")
-    raise KernelUnavailable(f"MuJoCo {version}'s library (mj_step) not found: tried the "
-                            f"process's symbols and {looked}")
-
-
-def _address(lib, version: str) -> int:
-    """``mj_step``'s address in ``lib`` if it is MuJoCo ``version`` (else AttributeError)."""
-    lib.mj_versionString.restype = ctypes.c_char_p
-    found = lib.mj_versionString().decode()
-    if found != version:
-        raise AttributeError(f"MuJoCo {found}")
-    return ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+    """Address of ``mj_step`` in the libmujoco that the ``mujoco`` bindings loaded
+    (:func:`.libmujoco.mj_step_address`), after checking once per process that the
+    kernels' use of the bindings holds for this release (:func:`.bindings.check`)."""
+    address = libmujoco.mj_step_address()
+    bindings.check(address)
+    return address
 
 
 _TIMER_LOCK = threading.Lock()
@@ -178,7 +108,7 @@ def timer_off():
     except KernelUnavailable:   # no MuJoCo library to call: nothing steps it from here
         yield
         return
-    cb = ctypes.c_void_p.in_dll(_LIB, "mjcb_time")
+    cb = ctypes.c_void_p.in_dll(libmujoco.library(), "mjcb_time")
     with _TIMER_LOCK:
         if _TIMER_USERS == 0:
             _TIMER_SAVED, cb.value = cb.value, None
@@ -195,7 +125,7 @@ def timer_off():
 def mjcb_time() -> int | None:
     """The C global ``mjcb_time`` as an address (None when unset): what tests check."""
     mj_step_address()
-    return ctypes.c_void_p.in_dll(_LIB, "mjcb_time").value
+    return ctypes.c_void_p.in_dll(libmujoco.library(), "mjcb_time").value
 
 
 def _make_call2():

@@ -6,7 +6,7 @@ The MuJoCo kernels (``ucat``, ``amb``) rely on three things the bindings do not 
   ``mjData`` structs;
 * the numpy arrays ``MjData.qpos``, ``qvel``, ``ctrl``, ``qfrc_applied``, ``xfrc_applied``
   are views of that struct's buffers (what compiled code writes there, ``mj_step`` reads);
-* :func:`mjdob.kernels.base.mj_step_address` is the ``mj_step`` of the very library the
+* :func:`mjdob.kernels.libmujoco.mj_step_address` is the ``mj_step`` of the very library the
   bindings loaded (another copy would step a struct it does not know); it calls
   :func:`check` before it hands out an address.
 
@@ -50,7 +50,7 @@ def _prepare(mujoco, m):
 
 def check(address: int | None = None) -> None:
     """Raise :class:`BindingsError` when the kernels cannot drive this mujoco through the
-    ``mj_step`` at ``address`` (by default :func:`~.base.mj_step_address`; see the
+    ``mj_step`` at ``address`` (by default :func:`~.libmujoco.mj_step_address`; see the
     module); the result is remembered for the process."""
     global _CHECKED
     if _CHECKED == "ok":
@@ -59,7 +59,7 @@ def check(address: int | None = None) -> None:
         raise BindingsError(_CHECKED)
     try:
         if address is None:
-            from .base import mj_step_address
+            from .libmujoco import mj_step_address
             address = mj_step_address()
         _CHECKED = _why_not(address) or "ok"
     except Exception as exc:   # an attribute gone, a symbol missing, a library not found

@@ -27,7 +27,7 @@ def _noise_std(scenario, p: int) -> np.ndarray:
 def run_group(module, parts: list, scenarios: list, every: int = 1, progress=None,
               signals=None) -> list[Result]:
     """Every member of one group through ``module``'s kernel; see :mod:`.base`."""
-    from ..sim import signals_of
+    from ..loop_parts import signals_of
     sc0 = scenarios[0]
     B, sub, n_ticks = len(scenarios), sc0.substeps, sc0.n_ticks + 1
     sig = signals or signals_of(parts[0], sc0)

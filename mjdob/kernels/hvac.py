@@ -471,7 +471,7 @@ class Group:
         FloatingPointError (an overflow in the flatness map, a NaN made in the ESO), and
         this gives its exact words; otherwise the non-finite input as sim._loop says it."""
         from ..errors import PlantFailure
-        from ..sim import _observe
+        from ..loop_parts import observe as _observe
         pt, k = self.parts[b], int(self.ticks[b])
         obs, ctrl = pt.observer, pt.controller
         y = np.array([self.fail_v[b, 1]])
