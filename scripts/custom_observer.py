@@ -13,6 +13,12 @@ and reads the disturbance from the measured state increment, this observer track
 state estimate and needs one tuning knob, the bandwidth ``omega``. Its one pole is given
 as ``observer.poles = [-omega]``.
 
+It is written as two plain functions over its own arrays (``start`` and ``step`` below,
+in the subset of Python that numba compiles) and built as a
+:class:`mjdob.observers.compiled.CompiledObserver`, so it runs in U-CAT's compiled loop like
+the package's BDO (an observer written as an arbitrary class still works, in the generic
+loop).
+
 Run ``python scripts/custom_observer.py`` (``--horizon 20`` for a quick look): it runs
 ``ucat-paper`` three times — no disturbance estimate, the paper's BDO, this observer — and
 prints the RMS position error after the approach to the circle.
@@ -25,10 +31,10 @@ import numpy as np
 
 import mjdob
 from mjdob.errors import ConfigError
-from mjdob.observers.base import Observer
+from mjdob.observers.compiled import CompiledObserver
 from mjdob.observers.gains import check_poles
 from mjdob.observers.spec import ObserverSpec
-from mjdob.signals import Estimate, NominalModel, Signals
+from mjdob.signals import NominalModel
 
 NAME = "hgeso"
 SCENARIO = "ucat-paper"
@@ -39,69 +45,74 @@ SETTLED = 10.0
 POLE = -20.0
 
 
-class HighGainESO(Observer):
-    """The observer of the module docstring; exact over each tick for ``u`` held and ``y``
-    at the midpoint of the last two samples (the model is linear in the observer state).
+# ---- the observer's two functions: z = (x_hat, w_hat), N = n + rho --------------------
+# params = (Phi (N, N), G (N, 2n), w0 (rho)) row-major: one period of
+#   z <- Phi z + G (f(y_mid, u), y_mid),   y_mid = (y_prev + y) / 2
+def start(params, state, y, w, xh):
+    """z(0) = (y0, w0)."""
+    n, N = y.shape[0], state.shape[0]
+    for i in range(n):
+        state[i] = y[i]
+        xh[i] = y[i]
+    for a in range(N - n):
+        state[n + a] = params[N * N + 2 * n * N + a]
+        w[a] = state[n + a]
 
-    Parameters
-    ----------
-    nominal : NominalModel
-        Needs a constant ``g2`` (n x rho) of full column rank.
-    bandwidth : float
-        ``omega`` in 1/s: every error pole at ``-omega``.
-    w0 : array of rho, optional
-        Initial disturbance estimate (zeros when omitted).
-    """
 
-    def __init__(self, nominal: NominalModel, bandwidth: float, w0=None):
-        if nominal.g2 is None:
-            raise ConfigError(f"observer.type: {NAME!r} needs a nominal model with constant g2")
-        self.nominal = nominal
-        g2 = np.asarray(nominal.g2, float)
-        n, rho = g2.shape
-        pinv = np.linalg.pinv(g2)
-        if not np.allclose(pinv @ g2, np.eye(rho)):
-            raise ConfigError(f"observer: g2 must have full column rank {rho} for {NAME!r}")
-        l1, l2 = 2.0 * bandwidth, bandwidth**2
-        # z = (x_hat, w_hat):  z' = M z + B_f f(y, u) + B_y y
-        self.M = np.block([[-l1 * np.eye(n), g2], [-l2 * pinv, np.zeros((rho, rho))]])
-        self.B_f = np.vstack([np.eye(n), np.zeros((rho, n))])
-        self.B_y = np.vstack([l1 * np.eye(n), l2 * pinv])
-        self.n, self.rho = n, rho
-        self.w0 = np.zeros(rho) if w0 is None else np.asarray(w0, float)
-        if self.w0.shape != (rho,):
-            raise ConfigError(f"observer.x0: expected {rho} initial estimates, got {self.w0.size}")
-        d = nominal.disturbance
-        self.signals = Signals(tuple(f"{lab}_hat" for lab in d.labels), d.units)
-        self.state_signals = nominal.state
-        self._T = None
+def step(params, state, T, u, y_prev, y, f0, fm, f1, w, xh):
+    """One period, exact for u held and y at the midpoint (the model is linear in z)."""
+    n, N = y.shape[0], state.shape[0]
+    z = state.copy()
+    for p in range(N):
+        acc = 0.0
+        for q in range(N):
+            acc += params[p * N + q] * z[q]
+        g = N * N + p * 2 * n
+        for j in range(n):
+            acc += params[g + j] * fm[j] + params[g + n + j] * (0.5 * (y_prev[j] + y[j]))
+        state[p] = acc
+    for i in range(n):
+        xh[i] = state[i]
+    for a in range(N - n):
+        w[a] = state[n + a]
 
-    def _discretize(self, T: float) -> None:
-        import scipy.linalg
-        N = self.M.shape[0]
-        E = scipy.linalg.expm(np.block([[self.M * T, np.eye(N) * T],
-                                        [np.zeros((N, 2 * N))]]))
-        self.Phi, self.Gamma, self._T = E[:N, :N], E[:N, N:], T
 
-    def reset(self, y0, u0):
-        y0 = np.asarray(y0, float)
-        if y0.size != self.n:
-            raise ConfigError(f"observer.type: {NAME!r} needs the full state measured "
-                              f"({self.n} values), got {y0.size}")
-        self.z = np.concatenate([y0, self.w0])
-        self.y_prev = y0
+def discretized(g2: np.ndarray, bandwidth: float, w0: np.ndarray):
+    """``on_period(T)``: params for period T of z' = M z + B_f f + B_y y (module
+    docstring), by the matrix exponential of the augmented system."""
+    import scipy.linalg
+    n, rho = g2.shape
+    pinv = np.linalg.pinv(g2)
+    l1, l2 = 2.0 * bandwidth, bandwidth**2
+    M = np.block([[-l1 * np.eye(n), g2], [-l2 * pinv, np.zeros((rho, rho))]])
+    B = np.block([[np.eye(n), l1 * np.eye(n)], [np.zeros((rho, n)), l2 * pinv]])
+    N = n + rho
 
-    def update(self, y, u, dt):
-        if dt != self._T:
-            self._discretize(dt)
-        y = np.asarray(y, float)
-        y_mid = 0.5 * (self.y_prev + y)
-        f = self.nominal.dynamics(y_mid, u, np.zeros(self.rho))
-        self.z = self.Phi @ self.z + self.Gamma @ (self.B_f @ f + self.B_y @ y_mid)
-        self.y_prev = y
+    def on_period(T: float) -> np.ndarray:
+        E = scipy.linalg.expm(np.block([[M * T, np.eye(N) * T], [np.zeros((N, 2 * N))]]))
+        Phi, Gamma = E[:N, :N], E[:N, N:]
+        return np.concatenate([Phi.ravel(), (Gamma @ B).ravel(), w0])
 
-    def estimate(self) -> Estimate:
-        return Estimate(w=self.z[self.n:].copy(), x=self.z[:self.n].copy())
+    return on_period
+
+
+def HighGainESO(nominal: NominalModel, bandwidth: float, w0=None) -> CompiledObserver:
+    """The observer of the module docstring for ``nominal`` (constant g2 of full column
+    rank, the full state measured) and bandwidth ``omega`` (1/s, every error pole at
+    -omega); ``w0``: initial disturbance estimates (zeros when omitted)."""
+    if nominal.g2 is None:
+        raise ConfigError(f"observer.type: {NAME!r} needs a nominal model with constant g2")
+    g2 = np.asarray(nominal.g2, float)
+    n, rho = g2.shape
+    if not np.allclose(np.linalg.pinv(g2) @ g2, np.eye(rho)):
+        raise ConfigError(f"observer: g2 must have full column rank {rho} for {NAME!r}")
+    w0 = np.zeros(rho) if w0 is None else np.asarray(w0, float)
+    if w0.shape != (rho,):
+        raise ConfigError(f"observer.x0: expected {rho} initial estimates, got {w0.size}")
+    on_period = discretized(g2, bandwidth, w0)
+    params = np.concatenate([np.zeros((n + rho) * (n + rho) + 2 * n * (n + rho)), w0])
+    return CompiledObserver(nominal, start, step, params, state_size=n + rho, order=1,
+                            x_size=n, on_period=on_period)
 
 
 def build(spec: ObserverSpec, nominal: NominalModel) -> HighGainESO:

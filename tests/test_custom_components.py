@@ -116,3 +116,21 @@ def test_register_controller_refuses_a_shared_parameter_type(hvac_controllers):
     taken = hvac_controllers["flatness"]
     with pytest.raises(mjdob.ConfigError, match="already used by 'flatness'"):
         mjdob.register_controller("hvac", "copy", mjdob.Component(taken.params, taken.build))
+
+
+def test_the_custom_observer_runs_in_the_compiled_loop_as_in_the_generic_one(script):
+    """Its start / step functions, called through C pointers by U-CAT's kernel
+    (kernels/user), give the generic loop's run within the derived tolerance (bit for bit
+    here): the same functions, the same nominal drift at the same three points."""
+    import sys
+    sys.path.insert(0, str(Path(__file__).parent))
+    from equivalence import assert_same_run
+    sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"), [
+        "horizon=4", f"observer.type={script.NAME}", f"observer.poles=[{script.POLE}]",
+        "observer.order=1", "mismatch.a22=0.2"])
+    got = mjdob.run(sc)
+    ref = mjdob.run(sc, engine="numpy")
+    assert got.engine == "kernel" and ref.engine == "numpy"
+    assert_same_run(got, ref, sc, "compiled user observer",
+                    runner=lambda s: mjdob.run(s, engine="numpy"))
+    assert np.any(got.x_hat != 0) and np.any(got.w_hat != 0)

@@ -172,8 +172,45 @@ def _make_as_ptr():
     return as_ptr
 
 
+def _make_call_ptrs(arity: int):
+    """``call(fn, a_1, ..., a_arity)``: call the C function ``void fn(void*, ...)`` at
+    address ``fn`` with ``arity`` addresses (a user component's cfunc, :mod:`.user`)."""
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
+
+    def codegen(context, builder, signature, args):
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr] * arity)
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(a, ptr) for a in args[1:]])
+        return context.get_dummy_value()
+
+    sig = types.void(*([types.uintp] * (arity + 1)))
+    if arity == 5:
+        @intrinsic
+        def call(typingctx, fn, a1, a2, a3, a4, a5):
+            return sig, codegen
+    elif arity == 10:
+        @intrinsic
+        def call(typingctx, fn, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10):
+            return sig, codegen
+    else:
+        raise ValueError(f"no intrinsic for {arity} pointers")
+    return call
+
+
 _CALL2 = None
 _AS_PTR = None
+_CALLS: dict[int, object] = {}
+
+
+def call_ptrs(arity: int):
+    """The compiled ``call`` intrinsic for ``arity`` pointers (5 or 10; see
+    :func:`_make_call_ptrs`)."""
+    if arity not in _CALLS:
+        _CALLS[arity] = _make_call_ptrs(arity)
+    return _CALLS[arity]
 
 
 def as_ptr():

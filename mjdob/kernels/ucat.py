@@ -30,12 +30,14 @@ import math
 import numba
 import numpy as np
 
+from ..observers.compiled import CompiledObserver
 from ..plants import ucat_flow
-from . import base, observe, perturb
+from . import base, observe, perturb, user
 from .base import NOT_FINITE_INPUT, NOT_FINITE_STATE, OK, PLANT_FAILURE, STATE_BOUND
 from .jitcache import jit
 
 _call2 = base.call2()
+_call5, _call10 = base.call_ptrs(5), base.call_ptrs(10)
 _as_ptr = base.as_ptr()
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
 _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
@@ -338,6 +340,30 @@ def flatness_step(H, q, use, R, x, w_obs, wz, u):
     flat_input(H, x[0], x[1], x[2], x[3], x[4], x[5], v0, v1, v2, w, u)
 
 
+# ---- a user's compiled observer (observers/compiled, kernels/user) ---------------------
+@jit
+def user_tick(addr, P, S, X, Hn, T, k, y, u, x_prev, w_hat, f0, fm, f1, xm, cu):
+    """CompiledObserver.reset / update through its C wrappers at ``addr`` (start, step):
+    the nominal drift at the last and the new measurement and at their midpoint."""
+    if k == 0:
+        _call5(addr[0], P.ctypes.data, S.ctypes.data, y.ctypes.data, w_hat.ctypes.data,
+               X.ctypes.data)
+    else:
+        nominal_drift(Hn, x_prev, u, f0)
+        for i in range(x_prev.shape[0]):
+            xm[i] = 0.5 * (x_prev[i] + y[i])
+        nominal_drift(Hn, xm, u, fm)
+        nominal_drift(Hn, y, u, f1)
+        cu[0] = T
+        for a in range(u.shape[0]):
+            cu[1 + a] = u[a]
+        _call10(addr[1], P.ctypes.data, S.ctypes.data, cu.ctypes.data, x_prev.ctypes.data,
+                y.ctypes.data, f0.ctypes.data, fm.ctypes.data, f1.ctypes.data,
+                w_hat.ctypes.data, X.ctypes.data)
+    for i in range(y.shape[0]):
+        x_prev[i] = y[i]
+
+
 # ---- the loop over members and ticks ---------------------------------------------------
 @jit
 def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_kind, has_obs,
@@ -347,7 +373,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 status, ticks, fail_kind, fail_t, fail_v,
                 r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref, r_event, r_plan, r_dev,
                 has_sens, S, SD, has_act, A, r_ucmd, has_drift, DR, target, PV, r_theta,
-                has_cur, CUR, n_cur):
+                has_cur, CUR, n_cur, user_obs, UP, US, UX, UA, r_xhat):
     """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim.run_loop).
 
     buf[b] holds the addresses of member b's qpos, qvel, ctrl, qfrc_applied, xfrc_applied
@@ -355,7 +381,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
     (mjdob/sensors, actuators), ``SD`` the sensor's uniforms of the chunk's ticks; ``DR``
     the drift schedules (mjdob/drift), ``target`` where each drifting parameter goes in
     ``PV``, the members' true parameters in DRIFT_FIELDS order; ``CUR`` (B, terms, 5) the
-    water currents (``n_cur[b]`` of them), added into ``D`` in place before each step."""
+    water currents (``n_cur[b]`` of them), added into ``D`` in place before each step;
+    ``user_obs``: the members' observers are compiled user observers (kernels/user: params
+    ``UP``, states ``US``, state estimates ``UX``, start / step addresses ``UA``)."""
     n, rho = 6, 3
     k_obs = O.L.shape[1]
     x = np.empty(n)
@@ -366,6 +394,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
     wz = np.zeros(3)
     R = np.empty((R_ORDER + 1, 3))
     f0, f1, s_n, s_rho = np.empty(n), np.empty(n), np.empty(n), np.empty(rho)
+    fm, xm, cu = np.empty(n), np.empty(n), np.empty(4)
     s_k = np.empty((k_obs, rho))
     pd, e, dp = np.empty(3), np.empty(3), np.empty(3)
     yr = np.empty((3, 3))
@@ -403,7 +432,10 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
             else:
                 for i in range(n):
                     y[i] = x[i] + Nb[j, i]               # sensor noise
-            if has_obs:                                  # BDO (4): reset / update
+            if has_obs and user_obs:                     # a user's compiled observer
+                user_tick(UA[b], UP[b], US[b], UX[b], Hn, T, k, y, ub, xpb, whb, f0, fm, f1,
+                          xm, cu)
+            elif has_obs:                                # BDO (4): reset / update
                 if k == 0:
                     observe.bdo_start(O.L[b], O.w0[b], y, zb, whb, xpb)
                 else:                                    # nominal drift at both ends
@@ -471,6 +503,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                     for i in range(k_obs):
                         for a in range(rho):
                             r_what[b, r, i * rho + a] = whb[i, a]
+                    for i in range(r_xhat.shape[2]):     # a user observer's state estimate
+                        r_xhat[b, r, i] = UX[b, i]
                 for a in range(3):
                     r_z[b, r, a] = qpos[a]
                     r_yref[b, r, a] = R[0, a]
@@ -533,7 +567,7 @@ def supports(parts, scenario) -> bool:
 
 def unsupported(parts, scenario) -> str | None:
     """Why the kernel cannot run this (None: it can). It runs UCATPlant + UCATModel, a
-    BDO (any order, either form and hold) or no observer, EventFlatness (any estimate use
+    BDO (any order, either form and hold), a user's CompiledObserver or no observer, EventFlatness (any estimate use
     and minimum dwell) or FeedbackLinearization (18), the circle reference, and any sensor
     and actuator model (mjdob/sensors, actuators)."""
     plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
@@ -552,6 +586,9 @@ def unsupported(parts, scenario) -> str | None:
     if scenario.observer.type == "none":
         if obs is not None:
             return f"the observer {_name(obs)}"
+    elif isinstance(obs, CompiledObserver):
+        if obs.nominal is not nominal or (obs.n, obs.rho, obs.m) != (6, 3, 3):
+            return f"the compiled observer {scenario.observer.type!r} of another model"
     elif scenario.observer.type == "bdo":
         if _name(obs) != "BDO" or obs.nominal is not nominal or (obs.n, obs.rho) != (6, 3):
             return f"the observer {_name(obs)}"
@@ -652,7 +689,11 @@ class Group:
         obs0 = parts_list[0].observer
         self.has_obs = obs0 is not None
         k_obs = obs0.k if self.has_obs else 1
-        self.O = observe.stacked([pt.observer for pt in parts_list], k_obs, 3, 6, self.T)
+        observers = [pt.observer for pt in parts_list]
+        self.O = observe.stacked([o if _name(o) == "BDO" else None for o in observers],
+                                 k_obs, 3, 6, self.T)
+        self.U = user.UserObservers(observers, self.T)
+        self._no_xhat = np.zeros((B, 1, 0))
         # controller
         ctrls = [pt.controller for pt in parts_list]
         self.ctrl_kind = CTRL_EVENT if _name(ctrls[0]) == "EventFlatness" else CTRL_FLATNESS
@@ -722,7 +763,8 @@ class Group:
             self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, 6), self.has_act,
             self.A, a.get("u_cmd", self._no_ucmd), self.has_drift, self.DR, self.target,
             self.PV, a.get("theta", self._no_theta), self.has_cur, self.CUR, self.n_cur,
-            min_per_thread=1)
+            self.U.any, self.U.P, self.U.S, self.U.X, self.U.addr,
+            a.get("x_hat", self._no_xhat), min_per_thread=1)
         for pt, n in zip(self.parts, self.n_phys):  # the plants' own step counters
             pt.plant.k = int(n)
             pt.plant.t = pt.plant.k * pt.plant.dt
