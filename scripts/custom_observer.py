@@ -26,6 +26,7 @@ prints the RMS position error after the approach to the circle.
 from __future__ import annotations
 
 import argparse
+import functools
 
 import numpy as np
 
@@ -77,23 +78,23 @@ def step(params, state, T, u, y_prev, y, f0, fm, f1, w, xh):
         w[a] = state[n + a]
 
 
-def discretized(g2: np.ndarray, bandwidth: float, w0: np.ndarray):
-    """``on_period(T)``: params for period T of z' = M z + B_f f + B_y y (module
-    docstring), by the matrix exponential of the augmented system."""
+@functools.lru_cache(maxsize=32)   # one matrix exponential per design and period
+def discretized(g2: tuple, bandwidth: float, w0: tuple, T: float) -> np.ndarray:
+    """The params for period T of z' = M z + B_f f + B_y y (module docstring), by the
+    matrix exponential of the augmented system; ``g2`` and ``w0`` as tuples (hashable)."""
     import scipy.linalg
+    g2 = np.array(g2, float)
     n, rho = g2.shape
     pinv = np.linalg.pinv(g2)
     l1, l2 = 2.0 * bandwidth, bandwidth**2
     M = np.block([[-l1 * np.eye(n), g2], [-l2 * pinv, np.zeros((rho, rho))]])
     B = np.block([[np.eye(n), l1 * np.eye(n)], [np.zeros((rho, n)), l2 * pinv]])
     N = n + rho
-
-    def on_period(T: float) -> np.ndarray:
-        E = scipy.linalg.expm(np.block([[M * T, np.eye(N) * T], [np.zeros((N, 2 * N))]]))
-        Phi, Gamma = E[:N, :N], E[:N, N:]
-        return np.concatenate([Phi.ravel(), (Gamma @ B).ravel(), w0])
-
-    return on_period
+    E = scipy.linalg.expm(np.block([[M * T, np.eye(N) * T], [np.zeros((N, 2 * N))]]))
+    Phi, Gamma = E[:N, :N], E[:N, N:]
+    out = np.concatenate([Phi.ravel(), (Gamma @ B).ravel(), w0])
+    out.flags.writeable = False
+    return out
 
 
 def HighGainESO(nominal: NominalModel, bandwidth: float, w0=None) -> CompiledObserver:
@@ -109,7 +110,8 @@ def HighGainESO(nominal: NominalModel, bandwidth: float, w0=None) -> CompiledObs
     w0 = np.zeros(rho) if w0 is None else np.asarray(w0, float)
     if w0.shape != (rho,):
         raise ConfigError(f"observer.x0: expected {rho} initial estimates, got {w0.size}")
-    on_period = discretized(g2, bandwidth, w0)
+    key = (tuple(map(tuple, g2)), float(bandwidth), tuple(w0))
+    on_period = functools.partial(discretized, *key)   # T -> params
     params = np.concatenate([np.zeros((n + rho) * (n + rho) + 2 * n * (n + rho)), w0])
     return CompiledObserver(nominal, start, step, params, state_size=n + rho, order=1,
                             x_size=n, on_period=on_period)
