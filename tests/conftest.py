@@ -23,7 +23,7 @@ def rng():
 #: (``pytest -m numeric_path``), so a tolerance tuned to one machine shows up there.
 NUMERIC_PATH = ("test_kernel_hvac", "test_kernel_amb", "test_kernel_ucat", "test_batch",
                 "test_batch_loop", "test_observers", "test_observer_forms_edges",
-                "test_kernel_bindings", "test_filters")
+                "test_kernel_bindings", "test_filters", "test_bdo_tick")
 
 
 def pytest_collection_modifyitems(config, items):
