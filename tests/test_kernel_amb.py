@@ -256,11 +256,36 @@ def test_drift_of_the_flux_constants_matches_the_generic_loop(generic, sets):
     assert np.ptp(got.arrays["theta"], axis=0).min() > 0
 
 
-def test_drift_of_the_rotor_mass_takes_the_generic_loop():
-    for p in ("m", "unbalance_mass", "spin_speed"):
+def test_drift_of_the_unbalance_and_spin_takes_the_generic_loop():
+    for p in ("unbalance_mass", "spin_speed"):
         sc = scenario("amb-unbalance", 0.01, f"drift.0.param={p}", "drift.0.amount=0.1")
         reason = amb.unsupported(sim.build(sc), sc)
         assert reason is not None and p in reason
+
+
+@pytest.mark.parametrize("name, sets", [
+    ("amb-paper", ("drift.0.param=m", "drift.0.shape=ramp", "drift.0.start=0.01",
+                   "drift.0.duration=0.02", "drift.0.amount=0.5")),
+    ("amb-unbalance", ("drift.0.param=m", "drift.0.amount=0.2", "drift.0.start=0.005",
+                       "drift.1.param=R", "drift.1.amount=0.01", "drift.1.start=0.02")),
+    ("amb-paper", ("params.engine=ode", "drift.0.param=m", "drift.0.shape=sine",
+                   "drift.0.period=0.01", "drift.0.amount=0.3")),
+], ids=["rotor m ramp", "unbalanced rotor, m step and R", "ode, m sine"])
+def test_drift_of_the_rotor_mass_matches_the_generic_loop(generic, name, sets):
+    """m in the MuJoCo rotor's own model copy (m - unbalance_mass, mj_setConst,
+    stat.meaninertia from compiled code: kernels/mjconst) and in eq. (24)'s theta1; the
+    copy gets its built mass back after the run."""
+    sc = scenario(name, 0.04, *sets)
+    parts = sim.build(sc)
+    assert amb.unsupported(parts, sc) is None
+    got, = kernel([sc], parts=[parts])
+    ref = generic(sc)
+    assert ref.ok and got.engine == "kernel"
+    assert_matches(got, ref, sc, str(sets))
+    assert np.ptp(got.arrays["theta"], axis=0).min() > 0
+    if sc.params.engine != "ode":
+        pl = parts.plant
+        assert pl.model.body_mass[pl._rotor] == pl.p.m - pl.p.unbalance_mass
 
 
 @pytest.mark.parametrize("sets", [

@@ -77,8 +77,8 @@ def test_the_bound_is_per_state(monkeypatch):
 
 
 @pytest.mark.parametrize("name, sets, reason", [
-    ("ucat-paper", ["drift.0.param=m", "drift.0.amount=0.1"],
-     "drift of m (MuJoCo's mass and inertia)"),
+    ("amb-unbalance", ["drift.0.param=unbalance_mass", "drift.0.amount=0.1"],
+     "drift of unbalance_mass (the MuJoCo rotor's unbalance and spin)"),
     ("hvac-paper", ["observer.form=current"], "observer.form 'current'"),
 ])
 def test_a_run_leaving_the_compiled_loop_says_why_once(monkeypatch, capsys, name, sets,
@@ -87,11 +87,12 @@ def test_a_run_leaving_the_compiled_loop_says_why_once(monkeypatch, capsys, name
     nothing with --quiet's switch off."""
     from mjdob.kernels import jitcache
     monkeypatch.setattr(jitcache, "_TOLD", set())
-    horizon = "horizon=0.1" if name.startswith("ucat") else "horizon=600"
+    horizon = {"ucat": "horizon=0.1", "amb": "horizon=0.01"}.get(name[:4].rstrip("-"),
+                                                                  "horizon=600")
     sc = mjdob.apply_overrides(mjdob.get_scenario(name), [horizon, *sets])
     assert mjdob.run(sc).engine == "numpy" and mjdob.run(sc).engine == "numpy"
     lines = [ln for ln in capsys.readouterr().err.splitlines() if "generic loop" in ln]
-    slower = "30x slower" if name.startswith("ucat") else "700x slower"
+    slower = "10x slower" if name.startswith("amb") else "700x slower"
     assert len(lines) == 1 and reason in lines[0] and slower in lines[0], lines
     monkeypatch.setattr(jitcache, "_TOLD", set())
     monkeypatch.setattr(jitcache, "compile_notices", False)

@@ -297,11 +297,31 @@ def test_a_batch_of_members_drifting_different_parameters():
     assert all(kernel.supports(pt, sc) for pt, sc in zip(parts, scs + [other]))
 
 
-def test_drift_of_mass_or_inertia_takes_the_generic_loop():
-    for p in ("m", "Iz"):
-        sc = scenario("ucat-paper", 1.0, f"drift.0.param={p}", "drift.0.amount=0.1")
-        reason = kernel.unsupported(build(sc), sc)
-        assert reason is not None and p in reason and "MuJoCo" in reason
+@pytest.mark.parametrize("sets", [
+    ("drift.0.param=m", "drift.0.shape=ramp", "drift.0.start=0.5", "drift.0.duration=1",
+     "drift.0.amount=0.3"),
+    ("drift.0.param=Iz", "drift.0.shape=step", "drift.0.start=1", "drift.0.amount=-0.4",
+     "drift.1.param=a22", "drift.1.amount=0.5", "drift.1.start=0.5"),
+], ids=["m ramp", "Iz step with a22"])
+def test_drift_of_mass_or_inertia_matches_the_generic_loop(sets):
+    """The rigid body's m and Iz in the member's own MuJoCo model copy, mj_setConst and
+    stat.meaninertia from compiled code (kernels/ucat.rigid_body, as
+    UCATPlant.set_true_params); the shared model is left as it was, and the copy gets
+    its built values back after the run."""
+    from mjdob.paths import shared_model  # noqa: F401  (the cache the plants share)
+    sc = scenario("ucat-paper", 3.0, *sets)
+    parts = build(sc)
+    assert kernel.unsupported(parts, sc) is None
+    shared = parts.plant.model
+    before = shared.body_mass.copy()
+    k, = run_group(kernel, [parts], [sc])
+    g = mjdob.run(sc)
+    assert g.ok and k.engine == "kernel"
+    assert_matches(k, g, sc, str(sets))
+    assert np.ptp(k.arrays["theta"], axis=0).min() > 0
+    np.testing.assert_array_equal(shared.body_mass, before)
+    own = parts.plant.model
+    assert own is not shared and own.body_mass[parts.plant.body] == parts.plant.p.m
 
 
 #: the BDO's forms and holds (observers/bdo_tick, one tick for every kernel) and the event

@@ -21,7 +21,8 @@ import numba
 import numpy as np
 
 from ..plants.amb import SPIN_ANGLE0  # the ODE plant's constant spin angle
-from . import base, observe, perturb
+from .. import drift
+from . import base, mjconst, observe, perturb
 from .jitcache import jit
 
 _call2 = base.call2()
@@ -29,15 +30,16 @@ _as_ptr = base.as_ptr()
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
 _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
 _drift_values = perturb.drift_values
-#: the true parameters eq. (24)'s constants are made of, the kernel's order; all but m can
-#: drift in the kernel (m and the unbalance live in the MuJoCo model: the generic loop)
+#: the true parameters eq. (24)'s constants are made of, the kernel's order; m lives in
+#: the MuJoCo rotor too (the member's own model copy, kernels/mjconst); the unbalance and
+#: the spin take the generic loop
 DRIFT_FIELDS = ("s0", "R", "N", "mu0", "A", "kf", "m")
-DRIFT_IN_KERNEL = DRIFT_FIELDS[:6]
 
 # ---- packed columns ----------------------------------------------------------------------
 # true plant (both engines; unused columns stay 0)
-P_KFORCE, P_TH1, P_TH2, P_TH3, P_M, P_N, P_INVN, P_H, P_CLEAR, P_MUE, P_HAS_UNB = range(11)
-N_P = 11
+P_KFORCE, P_TH1, P_TH2, P_TH3, P_M, P_N, P_INVN, P_H, P_CLEAR, P_MUE, P_HAS_UNB, \
+    P_UNB_MASS = range(12)
+N_P = 12
 # nominal model (24): theta1..3, m, N
 NOM_TH1, NOM_TH2, NOM_TH3, NOM_M, NOM_N = range(5)
 # controller (18), (25)-(26): gains, setpoints, guard, estimate use
@@ -66,15 +68,23 @@ def rhs24(th1, th2, th3, m, N, x1, x2, x3, x4, u1, u2, w):
 
 
 @jit
-def drift_step(DR, target, b, t, pv, rel, vals, pp):
+def drift_step(DR, target, b, t, pv, rel, vals, pp, rb, set_const, model, mi):
     """Member b's drifting true parameters at time t (drift.drift_values) into its
     parameter vector ``pv`` (DRIFT_FIELDS order) and eq. (24)'s constants in its row
-    (as AMBParams.theta1..3 and the plant compute them)."""
+    (as AMBParams.theta1..3 and the plant compute them). A new m also goes into the
+    MuJoCo rotor's own model copy as m - unbalance_mass (``rb``: its kernels/mjconst
+    row, zero for the ODE engine; ``mi``: scratch of 1), as AMBRotorPlant.set_true_params
+    does."""
     _drift_values(DR.param[b], DR.shape[b], DR.start[b], DR.amount[b], DR.duration[b],
                   DR.period[b], DR.base[b], t, rel, vals)
+    m_old = pv[6]
     for i in range(vals.shape[0]):
         if target[b, i] >= 0:
             pv[target[b, i]] = vals[i]
+    pp[P_M] = pv[6]
+    if pv[6] != m_old and rb[mjconst.SCRATCH] != 0:
+        mi[0] = pv[6] - pp[P_UNB_MASS]
+        mjconst.write_and_refresh(rb, mi, set_const, model)
     s0, R, N, mu0, A, kf, m = pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6]
     pp[P_KFORCE] = kf / (mu0 * A)
     pp[P_TH1] = kf / (mu0 * m * A)
@@ -280,7 +290,7 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                 lim_hi, bound, yref, z, w_hat, x_prev, fail_pre, y0, status, ticks, fail_x,
                 fail_y, fail_u, rec_t, rec_x, rec_y, rec_u, rec_sat, rec_w, rec_w_hat, rec_z,
                 rec_yref, rec_extra, has_sens, S, SD, has_act, A, rec_ucmd, has_drift, DR,
-                target, PV, rec_theta):
+                target, PV, rec_theta, RB, set_const):
     """Ticks k0 <= k < k1 of the running members lo_b <= b < hi_b (sim._loop per member):
     measure, observe, control, check, record, then ``sub`` physics steps with the chunk's
     disturbance rows ``D[b, (k - k0) * sub + j]``. ``ode``: eq. (24) plant instead of
@@ -295,7 +305,7 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
     y = np.empty(4)
     u = np.empty(2)
     sat = np.zeros(2, dtype=np.uint8)
-    f0, f1, s_n, s_rho = np.empty(4), np.empty(4), np.empty(4), np.empty(1)
+    f0, f1, s_n, s_rho, mi = np.empty(4), np.empty(4), np.empty(4), np.empty(1), np.empty(1)
     s_k = np.empty((max(z.shape[1], 1), 1))
     extra = np.empty(6)
     nobs = z.shape[1]
@@ -348,7 +358,8 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                 break
             d0 = D[b, j0, 0]  # held over the tick's first physics step
             if has_drift:                                # the drift of physics step k sub
-                drift_step(DR, target, b, k * sub * pb[P_H], PV[b], rel, vals, pb)
+                drift_step(DR, target, b, k * sub * pb[P_H], PV[b], rel, vals, pb, RB[b],
+                           set_const, model, mi)
             if has_act:                                  # range, rate, delay
                 _command(A.low[b], A.high[b], A.step[b], A.back[b], A.hist[b], A.r[b], a_app,
                          a_sat, A.delayed[b], k, u)
@@ -384,7 +395,8 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
             u1, u2 = u[0], u[1]
             for j in range(sub):
                 if has_drift and j:
-                    drift_step(DR, target, b, (k * sub + j) * pb[P_H], PV[b], rel, vals, pb)
+                    drift_step(DR, target, b, (k * sub + j) * pb[P_H], PV[b], rel, vals, pb,
+                               RB[b], set_const, model, mi)
                 p1, p2 = (a_app[j, 0], a_app[j, 1]) if has_act else (u1, u2)
                 if ode:
                     ode_physics_step(xode[b], pb, istb, p1, p2, D[b, j0 + j, 0])
@@ -455,8 +467,9 @@ def unsupported(parts, scenario) -> str | None:
     from ..observers.bdo import BDO
     from ..plants.amb import AMBModel, AMBODEPlant, AMBPlant
     plant, obs = parts.plant, parts.observer
-    reason = perturb.live_unsupported(getattr(parts, "live", None), DRIFT_IN_KERNEL,
-                                      "the MuJoCo rotor's mass and spin")
+    in_kernel = DRIFT_FIELDS if mjconst.available() else DRIFT_FIELDS[:6]
+    reason = perturb.live_unsupported(getattr(parts, "live", None), in_kernel,
+                                      "the MuJoCo rotor's unbalance and spin")
     if reason is not None:
         return reason
     if type(plant) not in (AMBPlant, AMBODEPlant) or type(parts.nominal) is not AMBModel:
@@ -540,6 +553,9 @@ class Group:
         self.fail_y = np.zeros((B, 4))
         self.fail_u = np.zeros((B, 2))
         self.y0 = np.zeros((B, 4))
+        for pt in parts_list:   # a drifting mass writes into the member's own model copy
+            if not self.ode and "m" in perturb.drifting(pt):
+                drift.writable_model(pt.plant)
         for b, (pt, sc) in enumerate(zip(parts_list, scenarios)):
             plant, obs = pt.plant, pt.observer
             plant.reset()  # as the generic loop does before tick 0
@@ -552,6 +568,7 @@ class Group:
             row[P_H], row[P_CLEAR] = plant.dt, p.clearance
             row[P_MUE] = p.unbalance_mass * p.unbalance_radius
             row[P_HAS_UNB] = 0.0 if p.unbalance_mass == 0 else 1.0
+            row[P_UNB_MASS] = p.unbalance_mass
             self.ist[b] = (plant.k, plant.touchdowns, plant.contact_steps,
                            int(plant.in_contact))
             if self.ode:
@@ -596,6 +613,11 @@ class Group:
         self.PV = np.array([[getattr(pt.plant.p, f) for f in DRIFT_FIELDS]
                             for pt in parts_list], dtype=float)
         self._no_theta = np.zeros((self.B, 1, 0))
+        self.RB = np.zeros((self.B, mjconst.WIDTH), dtype=np.int64)
+        for b, pt in enumerate(parts_list):
+            if getattr(pt.plant, "_own_model", False):
+                self.RB[b] = mjconst.row_of(pt.plant, [("body_mass", pt.plant._rotor, 0)])
+        self.set_const = mjconst.set_const_address(self.RB)
 
     def run(self, k0, k1, D, N, rec):
         D = np.ascontiguousarray(D, dtype=float)
@@ -611,7 +633,7 @@ class Group:
             a["u"], a["saturated"], a["w"], a["w_hat"], a["z"], a["y_ref"], a["extra"],
             self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, 4), self.has_act,
             self.A, a.get("u_cmd", self._no_ucmd), self.has_drift, self.DR, self.target,
-            self.PV, a.get("theta", self._no_theta))
+            self.PV, a.get("theta", self._no_theta), self.RB, self.set_const)
         self._write_back()
 
     def _write_back(self) -> None:
@@ -676,4 +698,10 @@ class Group:
                f"validity bound at t = {t:.6g} s"
 
     def close(self) -> None:
-        """Nothing to release: the plants belong to the caller."""
+        """The plants belong to the caller; a member's own model copy gets its built rotor
+        mass back (the kernel drifted it there; plant.p holds the built values)."""
+        for pt in self.parts:
+            pl = pt.plant
+            if getattr(pl, "_own_model", False):
+                pl.model.body_mass[pl._rotor] = pl.p.m - pl.p.unbalance_mass
+                drift.refresh_constants(pl)

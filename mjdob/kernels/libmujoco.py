@@ -89,3 +89,34 @@ def _address(lib, version: str) -> int:
     if found != version:
         raise AttributeError(f"MuJoCo {found}")
     return ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+
+
+def function_address(name: str) -> int:
+    """Address of the C function ``name`` (e.g. ``mj_setConst``) in the same library."""
+    return ctypes.cast(getattr(library(), name), ctypes.c_void_p).value
+
+
+_MEANINERTIA = "unknown"
+
+
+def meaninertia_offset() -> int | None:
+    """Where ``mjModel.stat.meaninertia`` sits in the C struct, in doubles from its start
+    (None: not found). The bindings give no address for it; a drifting mass needs it,
+    since ``mj_setConst`` leaves it as it was (:func:`mjdob.drift.refresh_constants`). It
+    is found once, on a small model, as the one double that follows two different values
+    written through the bindings; the struct holds some 2,000 fields, all of them before
+    its arrays, so the 1,024 doubles read are inside it."""
+    global _MEANINERTIA
+    if _MEANINERTIA == "unknown":
+        import mujoco
+        m = mujoco.MjModel.from_xml_string(
+            "<mujoco><worldbody><body><joint type='slide'/><geom size='.1'/></body>"
+            "</worldbody></mujoco>")
+        found = None
+        for value in (1.234567891e-77, -9.87654321e-66):
+            m.stat.meaninertia = value
+            words = (ctypes.c_double * 1024).from_address(m._address)
+            hits = {i for i in range(1024) if words[i] == value}
+            found = hits if found is None else found & hits
+        _MEANINERTIA = found.pop() if found and len(found) == 1 else None
+    return _MEANINERTIA

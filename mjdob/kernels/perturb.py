@@ -103,6 +103,13 @@ def stacked_drift(parts_list, fields: tuple[str, ...]):
             drift.DriftArrays(ints, shape, *floats, base), target)
 
 
+def drifting(parts) -> set[str]:
+    """The true parameters a run's drift schedule changes (empty without one)."""
+    live = getattr(parts, "live", None)
+    schedule = live.schedule if live is not None else None
+    return set(schedule.names) if schedule is not None else set()
+
+
 def live_unsupported(live, in_kernel: tuple[str, ...], why: str,
                      state_terms: bool = False) -> str | None:
     """Why a kernel cannot run this run's live truth (None: it can): a state-dependent

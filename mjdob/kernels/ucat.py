@@ -31,8 +31,9 @@ import numba
 import numpy as np
 
 from ..observers.compiled import CompiledObserver
+from .. import drift
 from ..plants import ucat_flow
-from . import base, observe, perturb, user
+from . import base, mjconst, observe, perturb, user
 from .base import NOT_FINITE_INPUT, NOT_FINITE_STATE, OK, PLANT_FAILURE, STATE_BOUND
 from .jitcache import jit
 
@@ -44,10 +45,10 @@ _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.a
 _drift_values = perturb.drift_values
 _current_velocity = jit(ucat_flow.current_velocity)
 _flow_wrench = jit(ucat_flow.flow_wrench)
-#: the true parameters drift can change in the kernel (m and Iz live in the MuJoCo model:
-#: their drift takes the generic loop)
+#: the true parameters drift can change in the kernel; m and Iz live in the MuJoCo model
+#: too (the member's own copy, then mj_setConst, as UCATPlant.set_true_params does)
 DRIFT_FIELDS = ("m", "Iz", "a11", "a22", "a33", "Xuu", "Yvv", "Nrr")
-DRIFT_IN_KERNEL = DRIFT_FIELDS[2:]
+
 
 # ---- packed per-member numbers: column indices ----------------------------------------
 # eq. (28) parameters (true ones for the plant, nominal ones for observer and controller)
@@ -136,17 +137,24 @@ def add_current(CUR, n_cur, H, qpos, qvel, row):
 
 
 @jit
-def drift_step(DR, target, b, t, pv, rel, vals, H):
+def drift_step(DR, target, b, t, pv, rel, vals, H, rb, set_const, model, mi):
     """Member b's drifting true parameters at time t (drift.drift_values) into its
     parameter vector ``pv`` (DRIFT_FIELDS order) and its eq. (28) row ``H`` (the sums
-    m11 = m + a11, m22 = m + a22, m33 = Iz + a33 as UCATParams computes them)."""
+    m11 = m + a11, m22 = m + a22, m33 = Iz + a33 as UCATParams computes them). A new m or
+    Iz also goes into the member's own MuJoCo model (``rb``: its kernels/mjconst row;
+    ``mi``: scratch of 2), as UCATPlant.set_true_params does."""
     _drift_values(DR.param[b], DR.shape[b], DR.start[b], DR.amount[b], DR.duration[b],
                   DR.period[b], DR.base[b], t, rel, vals)
+    m_old, iz_old = pv[0], pv[1]
     for i in range(vals.shape[0]):
         if target[b, i] >= 0:
             pv[target[b, i]] = vals[i]
+    if pv[0] != m_old or pv[1] != iz_old:
+        mi[0], mi[1] = pv[0], pv[1]
+        mjconst.write_and_refresh(rb, mi, set_const, model)
     H[H_M11], H[H_M22], H[H_M33] = pv[0] + pv[2], pv[0] + pv[3], pv[1] + pv[4]
     H[H_XUU], H[H_YVV], H[H_NRR] = pv[5], pv[6], pv[7]
+    H[H_M], H[H_IZ] = pv[0], pv[1]
 
 
 @jit
@@ -373,7 +381,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 status, ticks, fail_kind, fail_t, fail_v,
                 r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref, r_event, r_plan, r_dev,
                 has_sens, S, SD, has_act, A, r_ucmd, has_drift, DR, target, PV, r_theta,
-                has_cur, CUR, n_cur, user_obs, UP, US, UX, UA, r_xhat):
+                has_cur, CUR, n_cur, user_obs, UP, US, UX, UA, r_xhat, RB, set_const):
     """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim.run_loop).
 
     buf[b] holds the addresses of member b's qpos, qvel, ctrl, qfrc_applied, xfrc_applied
@@ -394,7 +402,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
     wz = np.zeros(3)
     R = np.empty((R_ORDER + 1, 3))
     f0, f1, s_n, s_rho = np.empty(n), np.empty(n), np.empty(n), np.empty(rho)
-    fm, xm, cu = np.empty(n), np.empty(n), np.empty(4)
+    fm, xm, cu, mi = np.empty(n), np.empty(n), np.empty(4), np.empty(2)
     s_k = np.empty((k_obs, rho))
     pd, e, dp = np.empty(3), np.empty(3), np.empty(3)
     yr = np.empty((3, 3))
@@ -478,7 +486,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                     fail_v[b, i] = x[i]
                 break
             if has_drift:                                # the drift of physics step k sub
-                drift_step(DR, target, b, k * sub * Hp[N_HYDRO], PV[b], rel, vals, Hp)
+                drift_step(DR, target, b, k * sub * Hp[N_HYDRO], PV[b], rel, vals, Hp,
+                           RB[b], set_const, mb, mi)
             if has_cur:                                  # and its currents (recorded in d)
                 add_current(CUR[b], n_cur[b], Hp, qpos, qvel, Db[j * sub])
             r = row_of[k]
@@ -524,7 +533,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 i = j * sub + s
                 if has_drift and s:
                     drift_step(DR, target, b, (k * sub + s) * Hp[N_HYDRO], PV[b], rel, vals,
-                               Hp)
+                               Hp, RB[b], set_const, mb, mi)
                 if has_cur and s:
                     add_current(CUR[b], n_cur[b], Hp, qpos, qvel, Db[i])
                 failed = plant_step(Hp, Gb, bodyb, qpos, qvel, ctrl, qfrc, xfrc,
@@ -572,8 +581,10 @@ def unsupported(parts, scenario) -> str | None:
     and actuator model (mjdob/sensors, actuators)."""
     plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
                                       parts.controller, parts.reference)
-    reason = perturb.live_unsupported(getattr(parts, "live", None), DRIFT_IN_KERNEL,
-                                      "MuJoCo's mass and inertia", state_terms=True)
+    in_kernel = DRIFT_FIELDS if mjconst.available() else DRIFT_FIELDS[2:]
+    reason = perturb.live_unsupported(getattr(parts, "live", None), in_kernel,
+                                      "MuJoCo's stat.meaninertia not found",
+                                      state_terms=True)
     if reason is not None:
         return reason
     if _name(plant) != "UCATPlant" or _name(nominal) != "UCATModel":
@@ -638,6 +649,18 @@ def _pack_reference(ref) -> tuple[np.ndarray, np.ndarray]:
     return row, dc
 
 
+def _rigid_bodies(plants):
+    """(kernels/mjconst rows, mj_setConst's address): for members with their own model
+    copy (a drifting m or Iz) the hull's body_mass and body_inertia[., 2]; zero rows for
+    the others, whose drift never writes there."""
+    RB = np.zeros((len(plants), mjconst.WIDTH), dtype=np.int64)
+    for b, pl in enumerate(plants):
+        if getattr(pl, "_own_model", False):
+            RB[b] = mjconst.row_of(pl, [("body_mass", pl.body, 0),
+                                        ("body_inertia", pl.body, 2)])
+    return RB, mjconst.set_const_address(RB)
+
+
 def _stacked_currents(parts_list):
     """(any current, CUR (B, terms, 5), n_cur (B,)): each member's water currents
     (mjdob.disturbances.Current) as speed, direction, centre, width (0: uniform)."""
@@ -663,6 +686,9 @@ class Group:
         self.parts, self.scenarios = parts_list, scenarios
         self.T, self.sub, self.n_ticks = sc0.dt_control, sc0.substeps, sc0.n_ticks + 1
         plants = [pt.plant for pt in parts_list]
+        for pt in parts_list:   # a drifting mass writes into the member's own model copy
+            if perturb.drifting(pt) & {"m", "Iz"}:
+                drift.writable_model(pt.plant)
         for pl in plants:
             pl.reset()
         self.mj_step = np.uint64(base.mj_step_address())
@@ -741,6 +767,7 @@ class Group:
         self.PV = np.array([[getattr(pl.p, f) for f in DRIFT_FIELDS] for pl in plants])
         self._no_theta = np.zeros((B, 1, 0))
         self.has_cur, self.CUR, self.n_cur = _stacked_currents(parts_list)
+        self.RB, self.set_const = _rigid_bodies(plants)
 
     def run(self, k0, k1, D, N, rec):
         if self.has_cur and not (D.flags.c_contiguous and D.dtype == np.float64):
@@ -764,7 +791,7 @@ class Group:
             self.A, a.get("u_cmd", self._no_ucmd), self.has_drift, self.DR, self.target,
             self.PV, a.get("theta", self._no_theta), self.has_cur, self.CUR, self.n_cur,
             self.U.any, self.U.P, self.U.S, self.U.X, self.U.addr,
-            a.get("x_hat", self._no_xhat), min_per_thread=1)
+            a.get("x_hat", self._no_xhat), self.RB, self.set_const, min_per_thread=1)
         for pt, n in zip(self.parts, self.n_phys):  # the plants' own step counters
             pt.plant.k = int(n)
             pt.plant.t = pt.plant.k * pt.plant.dt
@@ -792,4 +819,11 @@ class Group:
         return ""
 
     def close(self):
-        pass
+        """A member's own model copy gets its built mass and inertia back (the kernel
+        drifted them there; plant.p still holds the built values)."""
+        for pt in self.parts:
+            pl = pt.plant
+            if getattr(pl, "_own_model", False):
+                pl.model.body_mass[pl.body] = pl.p.m
+                pl.model.body_inertia[pl.body, 2] = pl.p.Iz
+                drift.refresh_constants(pl)
