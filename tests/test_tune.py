@@ -244,3 +244,20 @@ def test_a_candidate_that_is_no_valid_design_counts_as_failed_runs():
     assert "Hurwitz" in rows[0]["failure"] and runner.runs == 0
     assert tune.objective(spec, rows) == spec.tune.cap
     assert tune.failures(spec, rows) == 2
+
+
+def test_the_shipped_tune_studies_load_and_start_at_the_paper_design():
+    from pathlib import Path
+    folder = Path(tune.__file__).parent / "suites" / "tune"
+    names = sorted(p.stem for p in folder.glob("*.toml"))
+    assert names == ["amb-20", "amb-50", "hvac-20", "hvac-50", "ucat-20", "ucat-50"]
+    for name in names:
+        spec = tune.load_spec(folder / f"{name}.toml")
+        base = tune.base_scenario(spec)
+        start = tune.start_values(spec, base)
+        assert tune.generations(spec) >= 4
+        # the starting point, encoded and decoded, is the paper's own setting (inside the box)
+        for v in spec.tune.vars:
+            assert v.decode(v.encode(start[v.path])) == pytest.approx(start[v.path], rel=1e-9)
+        spread = {float(d["high"]) for d in spec.sweep.random.values()}
+        assert spread == {0.2 if name.endswith("20") else 0.5}
