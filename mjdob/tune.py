@@ -384,9 +384,23 @@ def run_tune(spec: TuneSpec, out: str | Path, budget: int | None = None, jobs: i
                               "seeds": [s for s, _ in valid],
                               "tuned": tuned_rows, "start": start_rows}
         tune_report.write_history(hist_path, hist)
-    margins = tune_report.margins(spec, base, best_design, say)
-    tune_report.write_outputs(out, spec, hist, base, margins)
+    tuned = design_scenario(spec, base, best_design)
+    tune_report.write_outputs(out, spec, hist, base, tuned, overrides(spec, base, best_design),
+                              margins(spec, base, tuned, say))
     say(f"tune: wrote {out / 'certificate.json'}, tuned.toml, tune.json, report.md")
+    return out
+
+
+def margins(spec: TuneSpec, base, tuned, say: Callable[[str], None]) -> list[dict]:
+    """``mjdob margin`` of each ``tune.margin`` parameter for the tuned and the starting
+    design (nominal plant, the base scenario's seed)."""
+    from .margin import FromRows, search
+    out = []
+    for p in spec.tune.margin:
+        for name, sc in (("tuned", tuned), ("start", base)):
+            say(f"tune: margin of {p}, {name} design")
+            m = search(sc, p, FromRows(spec.sweep.requirements))
+            out.append({"param": p, "design": name, **m.to_dict()})
     return out
 
 

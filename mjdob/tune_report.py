@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from .errors import ConfigError
 
@@ -58,19 +58,19 @@ def best(stored: list[dict]) -> tuple[list[float], dict, float]:
 
 # ---- the certificate ---------------------------------------------------------------------
 def certificate(spec, rows: list[dict], design: dict) -> dict:
-    from .requirements import table
+    from .requirements import lost, table
     from .statistics import clopper_pearson_upper
-    from .tune import failures
-    m, k = len(rows), failures(spec, rows)
+    m, k = len(rows), sum(lost(spec.sweep.requirements, r) for r in rows)
     beta = spec.tune.beta
     return {"n": m, "k": k, "beta": beta, "confidence": 1.0 - beta, "p_hat": k / m,
             "eps": clopper_pearson_upper(k, m, beta), "design": design,
             "per_requirement": table(spec.sweep.requirements, rows, "exact", 1.0 - 2 * beta)}
 
 
-def certificates(spec, hist: dict, base) -> dict:
+def certificates(spec, hist: dict, base, tuned_overrides) -> dict:
+    """Both designs' certificates; ``tuned_overrides``: the --set overrides of the tuned
+    design (the starting design is the base scenario itself)."""
     from .results import versions
-    from .tune import overrides
     v = hist["validation"]
     start = {p: x for p, x in hist["generations"][0]["designs"][0].items()}
     return {"statement": CERTIFICATE_WORDS, "base": base.name,
@@ -79,36 +79,21 @@ def certificates(spec, hist: dict, base) -> dict:
             "requirement": spec.to_dict()["requirement"],
             "validation_seeds": [v["seeds"][0], v["seeds"][-1]],
             "tuned": {**certificate(spec, v["tuned"], v["design"]),
-                      "overrides": list(overrides(spec, base, v["design"]))},
+                      "overrides": list(tuned_overrides)},
             "start": {**certificate(spec, v["start"], start),
                       "overrides": []},
             "versions": versions()}
 
 
-# ---- margins of the tuned design -------------------------------------------------------
-def margins(spec, base, design: dict, say: Callable[[str], None]) -> list[dict]:
-    """``mjdob margin`` of each ``tune.margin`` parameter for the tuned and the starting
-    design (nominal plant, the base scenario's seed)."""
-    from .margin import FromRows, search
-    from .tune import design_scenario
-    out = []
-    for p in spec.tune.margin:
-        for name, sc in (("tuned", design_scenario(spec, base, design)), ("start", base)):
-            say(f"tune: margin of {p}, {name} design")
-            m = search(sc, p, FromRows(spec.sweep.requirements))
-            out.append({"param": p, "design": name, **m.to_dict()})
-    return out
-
-
 # ---- the files ---------------------------------------------------------------------------
-def write_outputs(out: Path, spec, hist: dict, base, margins: list[dict]) -> None:
+def write_outputs(out: Path, spec, hist: dict, base, tuned, tuned_overrides,
+                  margins: list[dict]) -> None:
+    """The four files; ``tuned``: the tuned design's scenario, made by ``tuned_overrides``."""
     from .results import atomic_write_bytes
     from .scenario import apply_overrides, save_toml
-    from .tune import design_scenario
-    cert = certificates(spec, hist, base)
+    cert = certificates(spec, hist, base, tuned_overrides)
     atomic_write_bytes(out / "certificate.json",
                        json.dumps(cert, indent=1, default=str).encode())
-    tuned = design_scenario(spec, base, hist["validation"]["design"])
     tuned = apply_overrides(tuned, [f'name="{base.name}-tuned"',
                                     'description="' + _description(spec, cert) + '"'])
     save_toml(tuned, out / "tuned.toml")
