@@ -131,8 +131,8 @@ def poles(scenario) -> np.ndarray:
 
 def abscissa(scenario, param: str, rel: float) -> float:
     """Rightmost real part of the poles with ``param`` off by ``rel``, 1/s."""
-    from .scenario import apply_overrides
-    sc = apply_overrides(scenario, [f"mismatch.{param}={float(rel)!r}"])
+    from .scenario import with_values
+    sc = with_values(scenario, {f"mismatch.{param}": float(rel)})
     return float(poles(sc)[-1].real)
 
 

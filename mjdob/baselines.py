@@ -116,12 +116,12 @@ def paper_scenarios(overrides: dict | None = None, which: str = "paper") -> dict
 
 def _perturbed(sc):
     """``sc`` with its first nonzero float parameter 1e-12 relative off (in the truth)."""
-    from .scenario import apply_overrides
+    from .scenario import with_values
     for f in dataclasses.fields(sc.params):
         v = getattr(sc.params, f.name)
         if isinstance(v, float) and v != 0.0:
             m = sc.mismatch.get(f.name, 0.0)
-            return apply_overrides(sc, [f"mismatch.{f.name}={(1.0 + m) * (1 + 1e-12) - 1.0!r}"])
+            return with_values(sc, {f"mismatch.{f.name}": (1.0 + m) * (1 + 1e-12) - 1.0})
     return sc
 
 
@@ -129,11 +129,11 @@ def _perturbed_design(sc):
     """``sc`` with its first nonzero float parameter 1e-12 relative off in the nominal
     model and the truth alike: the gains designed from it move by a rounding-sized
     amount, as another BLAS's placement would move them."""
-    from .scenario import apply_overrides
+    from .scenario import with_values
     for f in dataclasses.fields(sc.params):
         v = getattr(sc.params, f.name)
         if isinstance(v, float) and v != 0.0:
-            return apply_overrides(sc, [f"params.{f.name}={v * (1 + 1e-12)!r}"])
+            return with_values(sc, {f"params.{f.name}": v * (1 + 1e-12)})
     return sc
 
 

@@ -133,11 +133,11 @@ def pareto(scenario, eps_values, K_values) -> list[dict]:
     equal events *and* a smaller or equal error, one of them strictly). The grid runs as
     one batch."""
     from .batch import run_batch
-    from .scenario import apply_overrides
+    from .scenario import with_values
     pairs = [(float(e), float(k)) for e in eps_values for k in K_values]
     n_out = len(np.atleast_1d(scenario.controller.K))
-    scs = [apply_overrides(scenario, [f"controller.eps={e!r}",
-                                      f"controller.K={[k] * n_out!r}"]) for e, k in pairs]
+    scs = [with_values(scenario, {"controller.eps": e, "controller.K": [k] * n_out})
+           for e, k in pairs]
     rows = []
     for (e, k), res in zip(pairs, run_batch(scs)):
         if not res.ok:

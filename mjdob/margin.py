@@ -356,10 +356,10 @@ def replicate_margin(scenario, param: str, req, replicates: int = 8, level: floa
     pts = {d: [d * x for x in scan_points(step, growth, abs(lims[d]))] for d in (-1, 1)}
     values = [0.0] + pts[-1] + pts[1]
     scs = []
-    from .scenario import apply_overrides
+    from .scenario import with_values
     for v in values:
-        sc = apply_overrides(scenario, [f"mismatch.{param}={float(v)!r}"])
-        scs += [apply_overrides(sc, [f"seed={scenario.seed + r}"]) for r in range(replicates)]
+        sc = with_values(scenario, {f"mismatch.{param}": float(v)})
+        scs += [with_values(sc, {"seed": scenario.seed + r}) for r in range(replicates)]
     res = _batch(scs)
     fails = [sum(not req.holds(r) for r in res[i * replicates:(i + 1) * replicates])
              for i in range(len(values))]
@@ -394,8 +394,8 @@ def _check_param(scenario, param: str) -> None:
 
 
 def _run(base, param: str, rel: list[float]) -> list:
-    from .scenario import apply_overrides
-    return _batch([apply_overrides(base, [f"mismatch.{param}={float(v)!r}"]) for v in rel])
+    from .scenario import with_values
+    return _batch([with_values(base, {f"mismatch.{param}": float(v)}) for v in rel])
 
 
 def _batch(scs) -> list:

@@ -88,9 +88,9 @@ def spec_of(plant: str) -> SamplingSpec:
 
 def with_period(scenario, k: int):
     """The scenario at ``dt_control = k * dt_physics``, one row per tick."""
-    from .scenario import apply_overrides
+    from .scenario import with_values
     h = k * scenario.dt_physics
-    return apply_overrides(scenario, [f"dt_control={h!r}", f"record_period={h!r}"])
+    return with_values(scenario, {"dt_control": h, "record_period": h})
 
 
 def measure(scenario, k: int) -> tuple[bool, float, str]:
@@ -365,7 +365,7 @@ def check_options(scenario, forms, k_min: int, k_max: int) -> None:
     """The options of :func:`period_table` (``mjdob period``), before any work: whole
     ``1 <= k_min <= k_max`` with ``k_max dt_physics`` within the horizon, and forms that
     the scenario's observer takes."""
-    from .scenario import apply_overrides
+    from .scenario import with_values
     for name, k in (("--k-min", k_min), ("--k-max", k_max)):
         if isinstance(k, bool) or not isinstance(k, int) or k < 1:
             raise ConfigError(f"period {name}: expected a whole number of physics steps "
@@ -383,7 +383,7 @@ def check_options(scenario, forms, k_min: int, k_max: int) -> None:
     for entry in forms:
         form, _, hold = str(entry).partition(":")
         try:
-            apply_overrides(scenario, [f"observer.form={form!r}", f"observer.hold={hold!r}"])
+            with_values(scenario, {"observer.form": form, "observer.hold": hold})
         except ConfigError as err:
             raise ConfigError(f"period --forms: {entry!r}: {err}") from None
 
@@ -391,14 +391,14 @@ def check_options(scenario, forms, k_min: int, k_max: int) -> None:
 def period_table(scenario, forms=("predictive", "current:zoh", "current:foh"), k_max: int = 60,
                  log=None, k_min: int = 1) -> list[dict]:
     """One row per observer form: measured and predicted h* (s) with their brackets."""
-    from .scenario import apply_overrides
+    from .scenario import with_values
     check_options(scenario, forms, k_min, k_max)
     spec = spec_of(scenario.plant)
     w = operating_disturbance(scenario, k_min)
     rows = []
     for entry in forms:
         form, _, hold = entry.partition(":")
-        sc = apply_overrides(scenario, [f"observer.form='{form}'", f"observer.hold='{hold}'"])
+        sc = with_values(scenario, {"observer.form": form, "observer.hold": hold})
         if log:
             log(f"{form}: measured ({spec.text})")
         meas = measured_h_star(sc, k_max, log, k_min)

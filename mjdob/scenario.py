@@ -442,6 +442,21 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
     return from_spec(d)
 
 
+def with_values(scenario: Scenario, values: dict[str, Any]) -> Scenario:
+    """The scenario with the fields named by dotted keys set to Python values, e.g.
+    ``with_values(sc, {"mismatch.R": 0.05, "observer.poles": [-30.0]})``: what the package
+    uses inside (sweeps, margins, the suite, baselines, sampling), so no value is written
+    as text to be parsed back; ``apply_overrides`` is the same for ``--set`` strings.
+    Checked like any scenario (``from_spec``); keys as in ``--set``."""
+    from .validation import to_plain
+    d = scenario.to_dict()
+    for key, value in values.items():
+        if not isinstance(key, str):
+            raise ConfigError(f"with_values: keys are dotted field names, got {show(key)}")
+        _assign(d, key.strip(), to_plain(value))
+    return from_spec(d)
+
+
 def _assign(d: dict, key: str, value: Any) -> None:
     parts = key.split(".")
     if not key or any(not p for p in parts):

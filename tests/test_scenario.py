@@ -1,5 +1,6 @@
 """Scenario spec: registry, TOML round trip, --set overrides and the errors for bad input."""
 import math
+import numpy as np
 
 import pytest
 
@@ -115,3 +116,22 @@ def test_ticks_and_substeps():
     sc = from_spec({**spec(), "horizon": 10.0, "dt_control": 0.5, "dt_physics": 0.1})
     assert sc.substeps == 5 and sc.n_ticks == 20
     assert math.isclose(sc.dt_control / sc.dt_physics, 5)
+
+
+def test_with_values_is_apply_overrides_without_the_text():
+    """The typed form the package uses inside: the same scenario as the --set strings, for
+    floats, lists, strings and a new list item; the same checks and errors."""
+    from mjdob.scenario import with_values
+    sc = mjdob.get_scenario("ucat-paper")
+    values = {"mismatch.a22": 0.1 / 3, "observer.poles": [-7.25], "observer.form": "current",
+              "seed": 7, "disturbances.1": {"kind": "constant", "channel": "wrench",
+                                            "value": [0.1, 0.0, 0.0]}}
+    sets = ["mismatch.a22=0.03333333333333333", "observer.poles=[-7.25]",
+            "observer.form='current'", "seed=7",
+            "disturbances.1={kind='constant', channel='wrench', value=[0.1, 0.0, 0.0]}"]
+    assert with_values(sc, values) == mjdob.apply_overrides(sc, sets)
+    assert with_values(sc, {"mismatch.a22": np.float64(0.5)}).mismatch["a22"] == 0.5
+    with pytest.raises(ConfigError, match="unknown field 'nope'"):
+        with_values(sc, {"nope": 1})
+    with pytest.raises(ConfigError, match="observer.form"):
+        with_values(sc, {"observer.form": "sideways"})
