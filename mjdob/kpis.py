@@ -1,7 +1,7 @@
-"""Plant-specific key performance indicators of a run, keyed by plant kind name.
+"""Plant-specific key performance indicators of a run: each plant kind's ``kpis`` hook.
 
-:func:`compute` gives the KPIs of ``res.spec["plant"]`` (none for a kind without an entry
-in :data:`KPIS`), each labelled with its unit like the metrics of :mod:`mjdob.metrics`,
+:func:`compute` gives the KPIs of ``res.spec["plant"]`` (none for a kind without the hook:
+U-CAT), each labelled with its unit like the metrics of :mod:`mjdob.metrics`,
 which adds them to every run's summary. They read only the recorded truth (``x``, ``u``,
 ``extra``, ``y_ref``) and the spec's true parameters (nominal times ``1 + mismatch``).
 
@@ -28,8 +28,9 @@ AMB
   physics step, dt = dt_physics) when recorded, else from the recorded rows (dt the row
   weights of :mod:`mjdob.metrics`).
 
-Settling bands (:data:`SETTLING_BANDS`, used by :func:`mjdob.metrics.settling_time`): the
-half-width, per controlled output, within which a run counts as settled. HVAC x2: 0.5 K
+Settling bands (each plant kind's ``settling_bands`` hook, registered with the plant; used
+by :func:`mjdob.metrics.settling_time`): the half-width, per controlled output, within
+which a run counts as settled. HVAC x2: 0.5 K
 (comfort grade, as in the issue's example margin); AMB x1: 20 um (a tenth of the
 touchdown clearance), x4: 2e-5 Wb (2 % of the paper's 1e-3 Wb); U-CAT X, Y: 0.05 m (the
 event threshold eps of the paper scenarios), psi: 0.1 rad. A kind or output without an
@@ -41,12 +42,6 @@ import numpy as np
 
 from .results import Count, Labelled
 
-#: half-width of the settling band per plant kind and controlled output (units of the output)
-SETTLING_BANDS = {
-    "hvac": {"x2": 0.5},
-    "amb": {"x1": 2e-5, "x4": 2e-5},
-    "ucat": {"X": 0.05, "Y": 0.05, "psi": 0.1},
-}
 #: fallback band: this share of the largest |tracking error| of the run
 RELATIVE_BAND = 0.02
 #: HVAC comfort band: the reference's final value +- this, K
@@ -54,12 +49,23 @@ COMFORT_HALF_WIDTH = 1.0
 J_PER_KWH = 3.6e6
 
 
+def _kind(plant):
+    from .registry import PLANTS
+    return PLANTS.get(plant)
+
+
+def settling_bands(plant) -> dict[str, float]:
+    """The plant kind's settling bands per controlled output (its PlantKind hook)."""
+    kind = _kind(plant)
+    return dict(kind.settling_bands) if kind is not None else {}
+
+
 def settling_band(res) -> np.ndarray:
     """The settling band of each controlled output of ``res``, (q,)."""
     e = np.abs(res.arrays["z"] - res.arrays["y_ref"])
     sig = res.signals.get("z")
     labels = sig.labels if sig is not None else ()
-    bands = SETTLING_BANDS.get(res.spec.get("plant"), {})
+    bands = settling_bands(res.spec.get("plant"))
     with np.errstate(invalid="ignore"):
         rel = RELATIVE_BAND * (np.nanmax(e, axis=0) if len(e) else np.zeros(e.shape[1]))
     out = np.array(rel, dtype=float)
@@ -130,27 +136,26 @@ def touchdowns(res) -> tuple[int, float]:
     return int(landed.sum()), float(row_seconds(res, window) @ touching)
 
 
-# ---- the table -------------------------------------------------------------------------
-def _hvac(res) -> dict:
+# ---- each plant's KPIs (their PlantKind hook) -------------------------------------------
+def hvac_kpis(res) -> dict:
     return {"tdis_tot": Labelled([tdis_tot(res)], ("x1",), ("K h",)),
             "ener_tot": Labelled([ener_tot(res)], ("u",), ("kWh",))}
 
 
-def _amb(res) -> dict:
+def amb_kpis(res) -> dict:
     n, secs = touchdowns(res)
     return {"touchdowns": Count(n, "touchdowns", "1"),
             "touchdown_time": Labelled([secs], ("x1",), ("s",))}
 
 
-#: plant kind -> function(result) -> {KPI name: labelled value}
-KPIS = {"hvac": _hvac, "amb": _amb}
 #: every KPI name those functions return (a baseline naming another is refused on load)
 NAMES = ("tdis_tot", "ener_tot", "touchdowns", "touchdown_time")
 
 
 def compute(res) -> dict:
     """The plant-specific KPIs of ``res`` (empty for a kind without an entry)."""
-    fn = KPIS.get(res.spec.get("plant"))
+    kind = _kind(res.spec.get("plant"))
+    fn = kind.kpis if kind is not None else None
     if fn is None:
         return {}
     with np.errstate(over="ignore", invalid="ignore"):

@@ -78,6 +78,16 @@ class PlantKind:
     #: plant's own 3D layers (None: the generic MJCF view). Import viz code inside the hook,
     #: so that importing the plant module does not import meshcat.
     view: Callable[..., Any] | None = None
+    #: half-width of the settling band per controlled output label, in its units
+    #: (:func:`mjdob.kpis.settling_band`; an output without one: a share of its error)
+    settling_bands: dict[str, float] = field(default_factory=dict)
+    #: ``kpis(result) -> {name: labelled value}``: the plant's own KPIs (mjdob.kpis)
+    kpis: Callable[[Any], dict] | None = None
+    #: the specification h* is measured against (a mjdob.sampling.SamplingSpec), or None
+    sampling: Any = None
+    #: the module of the plant's compiled loop (``unsupported``, ``group_key``, ``Group``;
+    #: mjdob/kernels/base.py), or None: its runs take the generic loop
+    kernel: str | None = None
 
 
 PLANTS: dict[str, PlantKind] = {}

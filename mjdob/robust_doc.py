@@ -528,11 +528,11 @@ LIMITS = """\
 def _band(summary: dict, plant: str, label: str) -> float:
     """The bound of a plant's steady max tracking requirement on ``label`` (from the
     summary; the kpis settling band when that plant is not in it)."""
-    from .kpis import SETTLING_BANDS
+    from .kpis import settling_bands
     for p in summary["plants"]:
         if p["plant"] == plant:
-            return p.get("bands", {}).get(label, SETTLING_BANDS[plant][label])
-    return SETTLING_BANDS[plant][label]
+            return p.get("bands", {}).get(label, settling_bands(plant)[label])
+    return settling_bands(plant)[label]
 
 
 def write_doc(summary: dict, out: Path, doc: Path) -> list[Path]:

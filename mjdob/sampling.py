@@ -4,7 +4,7 @@ nominal closed loop around its operating point (``mjdob period NAME``, docs/SAMP
 
 Measured: ``dt_control = k * dt_physics`` for whole k (the plant's step stays fixed, so only
 the controller's period changes). The loop is run on a coarse geometric grid of k until the
-first period that misses the plant's specification (:data:`SPECS`), then bisected between
+first period that misses the plant's specification (its PlantKind ``sampling`` hook), then bisected between
 the last grid period that met it and that one. h* is the largest period found to meet the
 specification with every grid period below it meeting it too: the specification is not
 monotone in h (a limit cycle may happen to stay small at a longer period), so a pass far
@@ -48,42 +48,15 @@ class SamplingSpec:
     unit: str
 
 
-def _hvac_value(res) -> float:
-    H = 3600.0
-    t = res.t
-    last = t >= t[-1] - 8 * H
-    return float(np.max(np.abs(res.column("x", "x1")[last] - 20.0)))
-
-
-def _amb_value(res) -> float:
-    t = res.t
-    last = t >= t[-1] - 1.0
-    return float(np.max(np.abs(res.column("x", "x1")[last])))
-
-
-def _ucat_value(res) -> float:
-    t = res.t
-    last = t >= 0.5 * t[-1]
-    z, r = np.asarray(res.z, float)[last, :2], np.asarray(res.y_ref, float)[last, :2]
-    return float(np.max(np.linalg.norm(z - r, axis=1)))
-
-
-#: the specification each plant's h* is measured against
-SPECS = {
-    "hvac": SamplingSpec(_hvac_value, 0.5, "last 8 h: max |x1 - 20| < 0.5 K", "K"),
-    "amb": SamplingSpec(_amb_value, 20e-6, "last 1 s: peak |x1| < 20 um", "m"),
-    # the paper's rate (100 Hz) gives 0.032 m; up to 12 Hz the error wanders between 0.035
-    # and 0.05 m with the event times, so the bound sits above that scatter
-    "ucat": SamplingSpec(_ucat_value, 0.1,
-                         "second half: max position tracking error < 0.1 m", "m"),
-}
-
-
 def spec_of(plant: str) -> SamplingSpec:
-    if plant not in SPECS:
+    """The plant kind's specification for h* (its PlantKind ``sampling`` hook)."""
+    from .registry import PLANTS
+    kind = PLANTS.get(plant)
+    if kind is None or kind.sampling is None:
+        known = sorted(k for k, v in PLANTS.items() if v.sampling is not None)
         raise ConfigError(f"period: no sampling specification for plant {plant!r}; "
-                          f"known: {', '.join(sorted(SPECS))}")
-    return SPECS[plant]
+                          f"known: {', '.join(known)}")
+    return kind.sampling
 
 
 def with_period(scenario, k: int):

@@ -98,3 +98,19 @@ def test_a_run_leaving_the_compiled_loop_says_why_once(monkeypatch, capsys, name
     monkeypatch.setattr(jitcache, "compile_notices", False)
     mjdob.run(sc)
     assert "generic loop" not in capsys.readouterr().err
+
+
+def test_the_kernel_is_the_plant_kinds_hook(monkeypatch):
+    """module_for reads PlantKind.kernel, not a module named after the plant: a kind whose
+    hook is None has no compiled loop, and the hook may name any module."""
+    import dataclasses
+
+    from mjdob.kernels import select
+    from mjdob.registry import PLANTS
+    assert select.module_for("hvac").__name__ == "mjdob.kernels.hvac"
+    monkeypatch.setitem(PLANTS, "hvac", dataclasses.replace(PLANTS["hvac"], kernel=None))
+    assert select.module_for("hvac") is None
+    monkeypatch.setitem(PLANTS, "hvac", dataclasses.replace(PLANTS["hvac"],
+                                                            kernel="mjdob.kernels.amb"))
+    assert select.module_for("hvac").__name__ == "mjdob.kernels.amb"
+    assert select.module_for("no-such-plant") is None

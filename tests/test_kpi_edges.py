@@ -233,7 +233,8 @@ def test_compute_labels_and_units_per_kind():
     assert (a["touchdown_time"].labels, a["touchdown_time"].units) == (("x1",), ("s",))
     assert kpis.compute(result([0.0, 1.0], plant="ucat")) == {}
     assert kpis.compute(result([0.0, 1.0], plant="toy")) == {}
-    assert set(kpis.KPIS) == {"hvac", "amb"}
+    from mjdob.registry import PLANTS
+    assert {k for k, v in PLANTS.items() if v.kpis is not None} >= {"hvac", "amb"}
 
 
 def quiet_compute(res):

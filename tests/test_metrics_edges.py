@@ -140,7 +140,7 @@ def test_settling_time_band_given_per_column_or_broadcast():
 
 
 def test_settling_time_default_band():
-    """Without ``band``: a kind without an entry in kpis.SETTLING_BANDS gets 2 % of each
+    """Without ``band``: a kind without a settling_bands hook gets 2 % of each
     output's largest |e| (here 0.08 and 0.02); HVAC's x2 has the fixed 0.5 K."""
     e = np.array([[4, 1], [0.125, 0.015625], [0.0625, 0.03125], [0, 0], [0.0625, 0]])
     t = T * np.arange(5)

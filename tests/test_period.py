@@ -16,7 +16,7 @@ from mjdob.plants.hvac import HOUR
 
 
 def last8h(res):
-    return sampling.SPECS["hvac"].value(res)
+    return sampling.spec_of("hvac").value(res)
 
 
 #: hvac-paper at a 60-s period with the plant at 10-s RK4 steps: the continuous design

@@ -12,7 +12,7 @@ import pytest
 import mjdob
 from mjdob import robust, sweep
 from mjdob.cli import main
-from mjdob.kpis import SETTLING_BANDS
+from mjdob.kpis import settling_bands
 
 
 @pytest.mark.parametrize("size", robust.SIZES)
@@ -130,7 +130,7 @@ def test_pfail_is_the_requirement_read_off_the_rows(hvac_quick):
     out, _ = hvac_quick
     suite = robust.load_plant("hvac", "quick")
     summary = json.loads((out / "robust.json").read_text())["plants"][0]
-    band = SETTLING_BANDS["hvac"]["x2"]
+    band = settling_bands("hvac")["x2"]
     for s, ss in zip(suite.studies, summary["studies"]):
         rows = sweep.read_runs(out / "hvac" / s.name / "runs.csv")
         for d in suite.designs:
@@ -164,7 +164,7 @@ def test_the_margin_edges_against_plain_runs(hvac_quick):
     m = p["margins"]["continuous"]["C2"]
     assert m["nominal_holds"] and not p["margins"]["none"]["C2"]["nominal_holds"]
     tol, limit = p["margin_settings"]["tol"], p["margin_settings"]["limit"]
-    band = SETTLING_BANDS["hvac"]["x2"]
+    band = settling_bands("hvac")["x2"]
 
     def holds(rel):
         sc = mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"), [f"mismatch.C2={rel!r}"])

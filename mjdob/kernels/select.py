@@ -16,10 +16,12 @@ _BROKEN: dict[str, BaseException] = {}
 
 
 def module_for(plant: str):
-    """The kernel module of a plant kind, or None when there is none (or it cannot be
-    imported: see :func:`kernel_for`)."""
-    name = f"{__package__}.{plant}"
-    if name in _BROKEN or importlib.util.find_spec(name) is None:
+    """The kernel module of a plant kind (its PlantKind ``kernel`` hook), or None when it
+    has none (or it cannot be imported: see :func:`kernel_for`)."""
+    from ..registry import PLANTS
+    kind = PLANTS.get(plant)
+    name = kind.kernel if kind is not None else None
+    if name is None or name in _BROKEN or importlib.util.find_spec(name) is None:
         return None
     try:
         return importlib.import_module(name)
@@ -33,7 +35,9 @@ def kernel_for(parts, scenario):
     if not kernels_enabled():
         return None
     module = module_for(scenario.plant)
-    broken = _BROKEN.get(f"{__package__}.{scenario.plant}")
+    from ..registry import PLANTS
+    kind = PLANTS.get(scenario.plant)
+    broken = _BROKEN.get(kind.kernel) if kind is not None and kind.kernel else None
     if broken is not None:
         jitcache.unavailable(scenario.plant, broken)
     if module is None:

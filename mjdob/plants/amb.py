@@ -522,7 +522,16 @@ def _view(result, model, qpos_fn, speed, fps, max_frames):
     return amb_view(result, model, qpos_fn, speed, fps, max_frames)
 
 
+def _sampling_value(res) -> float:
+    """h*'s specification (mjdob.sampling): the last 1 s's peak |x1|."""
+    t = res.t
+    last = t >= t[-1] - 1.0
+    return float(np.max(np.abs(res.column("x", "x1")[last])))
+
+
 def _register():
+    from ..kpis import amb_kpis
+    from ..sampling import SamplingSpec
     register_plant(PlantKind(
         "amb", AMBParams, plant=build_plant, nominal=AMBModel,
         controllers={"flatness": Component(AMBFlatnessParams, _build_controller,
@@ -531,7 +540,11 @@ def _register():
                                           "constant x1 and x4 references")},
         doc="active magnetic bearing, eq. (24): MuJoCo rotor + flux side model",
         scene=("amb", "scene.xml"), qpos_from_result=qpos_from_result, check=check,
-        view=_view))
+        view=_view,
+        # x1 within 20 um (a tenth of the touchdown clearance), x4 within 2 % of 1e-3 Wb
+        settling_bands={"x1": 2e-5, "x4": 2e-5}, kpis=amb_kpis,
+        sampling=SamplingSpec(_sampling_value, 20e-6, "last 1 s: peak |x1| < 20 um", "m"),
+        kernel="mjdob.kernels.amb"))
 
 
 _register()

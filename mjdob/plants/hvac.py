@@ -283,14 +283,27 @@ def _view(result, model, qpos_fn, speed, fps, max_frames):
     return hvac_view(result, model, qpos_fn, speed, fps, max_frames)
 
 
+def _sampling_value(res) -> float:
+    """h*'s specification (mjdob.sampling): the last 8 h's max |x1 - 20 degC|."""
+    t = res.t
+    last = t >= t[-1] - 8 * 3600.0
+    return float(np.max(np.abs(res.column("x", "x1")[last] - 20.0)))
+
+
 def _register():
+    from ..kpis import hvac_kpis
+    from ..sampling import SamplingSpec
     register_plant(PlantKind(
         "hvac", HVACParams, plant=HVACPlant, nominal=HVACModel,
         controllers={"flatness": Component(HVACFlatnessParams, _build_controller,
                                            "feedback linearization (18) on y = x2")},
         references={"quintic": Component(HVACQuinticParams, _build_reference,
                                          "rest-to-rest quintic for x2")},
-        doc="one-zone HVAC, eq. (21), ODE side model", check=check, view=_view))
+        doc="one-zone HVAC, eq. (21), ODE side model", check=check, view=_view,
+        # x2 within 0.5 K: comfort grade
+        settling_bands={"x2": 0.5}, kpis=hvac_kpis,
+        sampling=SamplingSpec(_sampling_value, 0.5, "last 8 h: max |x1 - 20| < 0.5 K", "K"),
+        kernel="mjdob.kernels.hvac"))
 
 
 _register()

@@ -482,7 +482,16 @@ def _view(result, model, qpos_fn, speed, fps, max_frames):
     return ucat_view(result, model, qpos_fn, speed, fps, max_frames)
 
 
+def _sampling_value(res) -> float:
+    """h*'s specification (mjdob.sampling): the second half's max position error."""
+    t = res.t
+    last = t >= 0.5 * t[-1]
+    z, r = np.asarray(res.z, float)[last, :2], np.asarray(res.y_ref, float)[last, :2]
+    return float(np.max(np.linalg.norm(z - r, axis=1)))
+
+
 def _register():
+    from ..sampling import SamplingSpec
     register_plant(PlantKind(
         "ucat", UCATParams, plant=UCATPlant, nominal=UCATModel,
         controllers={
@@ -493,7 +502,14 @@ def _register():
         references={"circle": Component(CircleParams, Circle,
                                         "circle for (X, Y), quintic for psi")},
         doc="U-CAT underwater robot, eq. (28), MuJoCo with exact added mass",
-        scene=("ucat", "scene.xml"), qpos_from_result=qpos_from_result, view=_view))
+        scene=("ucat", "scene.xml"), qpos_from_result=qpos_from_result, view=_view,
+        # X, Y within the paper's event threshold eps = 0.05 m, psi within 0.1 rad
+        settling_bands={"X": 0.05, "Y": 0.05, "psi": 0.1},
+        # the paper's rate (100 Hz) gives 0.032 m; up to 12 Hz the error wanders between
+        # 0.035 and 0.05 m with the event times, so the bound sits above that scatter
+        sampling=SamplingSpec(_sampling_value, 0.1,
+                              "second half: max position tracking error < 0.1 m", "m"),
+        kernel="mjdob.kernels.ucat"))
 
 
 _register()
