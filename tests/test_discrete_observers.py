@@ -329,11 +329,11 @@ def test_bad_forms_are_config_errors(sets, match):
 
 
 def test_kernels_take_the_forms_they_implement():
-    """The BDO's tick (observers/bdo_tick) runs both forms in the U-CAT and AMB kernels;
-    the HVAC kernel's ESO runs the default form and hold only."""
+    """The BDO's tick (observers/bdo_tick) runs both forms in the U-CAT and AMB kernels,
+    the ESO's (observers/eso_tick) every form and hold in the HVAC kernel."""
     from importlib import import_module
-    for name, sets, takes in [("hvac-paper", ["observer.form='current'"], False),
-                              ("hvac-paper", ["observer.hold='foh'"], False),
+    for name, sets, takes in [("hvac-paper", ["observer.form='current'"], True),
+                              ("hvac-paper", ["observer.hold='foh'"], True),
                               ("amb-paper", ["observer.form='current'"], True),
                               ("ucat-paper", ["observer.form='current'"], True),
                               ("ucat-paper", ["observer.hold='zoh'"], True)]:

@@ -77,13 +77,15 @@ def test_a_drift_of_zero_changes_no_bit():
         zero = [{"param": param, "shape": "step", "amount": 0.0},
                 {"param": param, "shape": "ramp", "amount": 0.0, "duration": 0.1 * horizon},
                 {"param": param, "shape": "sine", "amount": 0.0, "period": 0.1 * horizon}]
-        a = run(spec(name, horizon, zero))
-        b = run(spec(name, horizon, []), engine="numpy")
-        assert "theta" not in b.arrays
-        for k, v in b.arrays.items():
-            assert np.array_equal(a.arrays[k], v, equal_nan=True), f"{name}: {k} differs"
-        true = getattr(spec(name, horizon, []).true_params(), param)
-        assert np.all(a.theta == true)
+        for engine in ("auto", "numpy"):     # each engine against itself
+            a = run(spec(name, horizon, zero), engine=engine)
+            b = run(spec(name, horizon, []), engine=engine)
+            assert "theta" not in b.arrays and a.engine == b.engine
+            for k, v in b.arrays.items():
+                assert np.array_equal(a.arrays[k], v, equal_nan=True), \
+                    f"{name} ({a.engine}): {k} differs"
+            true = getattr(spec(name, horizon, []).true_params(), param)
+            assert np.all(a.theta == true)
 
 
 def test_drifting_runs_are_deterministic_and_run_batch_gives_the_same_bits():
@@ -102,13 +104,13 @@ def test_drifting_runs_are_deterministic_and_run_batch_gives_the_same_bits():
 
 
 @pytest.mark.parametrize("name, param, kernel", [
-    ("ucat-paper", "m", False), ("ucat-paper", "a22", True),    # m: MuJoCo's mass
-    ("amb-paper", "m", False), ("amb-paper", "s0", True),       # m: the MuJoCo rotor
-    ("hvac-paper", "cp", True),
+    ("ucat-paper", "m", True), ("ucat-paper", "a22", True),     # m: MuJoCo's mass too
+    ("amb-paper", "m", True), ("amb-paper", "s0", True),        # m: the MuJoCo rotor too
+    ("amb-unbalance", "unbalance_mass", False), ("hvac-paper", "cp", True),
 ])
 def test_which_drift_the_kernels_run_and_the_batch_loop_leaves(name, param, kernel):
-    """The kernels run drift of the numbers they hold (issue 24), not of a MuJoCo model's
-    mass; the numpy lockstep loop runs none."""
+    """The kernels run drift of the numbers they hold and of a MuJoCo model's mass (issue
+    24), not the AMB's unbalance; the numpy lockstep loop runs none."""
     sc = spec(name, 10 * mjdob.get_scenario(name).dt_control, [{"param": param,
                                                                "amount": 0.1}])
     parts = build(sc)
@@ -128,8 +130,8 @@ def test_a_mixed_batch_keeps_the_kernel_for_members_without_drift(monkeypatch):
         on_kernel.extend(sc.name + (" drifting" if sc.drift else "") for sc in scs)
         return run_group(module, parts, scs, *args, **kw)
     monkeypatch.setattr(driver, "run_group", spy)
-    plain = spec("ucat-paper", 0.4, [])
-    drifting = spec("ucat-paper", 0.4, UCAT_DRIFT)
+    plain = spec("amb-unbalance", 0.004, [])
+    drifting = spec("amb-unbalance", 0.004, [{"param": "unbalance_mass", "amount": 0.5}])
     a, b = run_batch([plain, drifting])
     assert on_kernel == [plain.name]
     assert np.array_equal(a.x, run(plain).x)             # the kernel's bits

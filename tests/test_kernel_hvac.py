@@ -328,3 +328,33 @@ def test_a_batch_of_members_with_different_drift_schedules():
                  "drift.1.amount=-0.1", "drift.1.start=150", "drift.2.param=R",
                  "drift.2.amount=0.05", "seed=2")]
     assert_matches_generic(scs)
+
+
+#: the ESO's discrete forms (observers/eso_tick) in the compiled loop; "current" designed
+#: in s (z = exp(s T)) and in z, zero- and first-order holds
+FORMS = {
+    "predictive zoh": ("observer.hold='zoh'",),
+    "predictive foh": ("observer.hold='foh'",),
+    "current zoh": ("observer.form='current'",),
+    "current foh, poles_z": ("observer.form='current'", "observer.hold='foh'",
+                             "observer.poles_z=[0.2, 0.3, 0.4]"),
+    "current, order 2": ("observer.form='current'", "observer.order=2",
+                         "observer.poles=[-0.01, -0.012, -0.014, -0.016]",
+                         "observer.x0=[20, 20, 0, 0]"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(FORMS))
+def test_observer_forms_match_the_generic_loop(case):
+    sc = short("hvac-paper", 3 * 3600.0, *FORMS[case])
+    (got,), (want,) = assert_matches_generic([sc])
+    assert got.engine == "kernel" and want.engine == "numpy"
+    base, = kernel_runs([short("hvac-paper", 3 * 3600.0)])
+    assert not np.array_equal(got.w_hat, base.w_hat)     # the form did change the estimate
+
+
+def test_a_batch_of_members_in_different_forms():
+    scs = [short("hvac-paper", 3600.0), short("hvac-paper", 3600.0, "observer.hold='foh'"),
+           short("hvac-paper", 3600.0, "observer.form='current'", "mismatch.R=0.1"),
+           short("hvac-paper", 3600.0, "observer.form='current'", "observer.hold='foh'")]
+    assert_matches_generic(scs)

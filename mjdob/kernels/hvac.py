@@ -30,7 +30,8 @@ import math
 
 import numpy as np
 
-from . import base, perturb
+from ..observers import eso_tick
+from . import base, observe, perturb
 from .jitcache import jit
 
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
@@ -185,7 +186,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                 P, M, Rf, Phi, Gamma, L, xh0,
                 x, xh, y_prev, u_prev, status, ticks, fail_t, fail_v,
                 r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_xhat, r_z, r_yref,
-                has_sens, S, SD, has_act, A, r_ucmd, has_drift, DR, target, PV, r_theta):
+                has_sens, S, SD, has_act, A, r_ucmd, has_drift, DR, target, PV, r_theta,
+                form, B1, EL, Lc, Cm):
     """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim._loop).
 
     The running members go BLOCK at a time, tick by tick: first each member's
@@ -196,8 +198,11 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
     own run, whatever the block. ``S``, ``A``: the members' SensorArrays and
     ActuatorArrays (mjdob/sensors, actuators), ``SD`` the sensor's uniforms; ``DR`` the
     drift schedules (mjdob/drift), ``target`` where each drifting parameter goes in ``PV``,
-    the members' true parameters in DRIFT_FIELDS order."""
+    the members' true parameters in DRIFT_FIELDS order. ``form``: each member's ESO form
+    (observers/eso_tick), with its ``B1``, gains ``EL`` (N, 1), ``Lc`` and ``Cm``."""
     N = xh.shape[1]
+    g0, g1, gm, v, xp = np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N)
+    e, ypa, ya = np.empty(1), np.empty(1), np.empty(1)
     rel, vals = np.empty(DR.base.shape[1]), np.empty(DR.base.shape[1])
     x1s = np.empty((BLOCK, 1))                   # sensor: true output, sample, per member
     ys = np.empty((BLOCK, 1))
@@ -232,6 +237,13 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
                 if k == 0:
                     for i in range(N):
                         xn[m, i] = xh0[b, i]
+                elif form[b] != eso_tick.MIDPOINT:     # the other forms (eso_tick)
+                    g0[0] = eso_g0(M, b, yp, u)
+                    g1[0] = eso_g0(M, b, y, u)
+                    gm[0] = eso_g0(M, b, 0.5 * (yp + y), u)
+                    ypa[0], ya[0] = yp, y
+                    observe.eso_step(form[b], Phi[b], Gamma[b], B1[b], EL[b], Lc[b], Cm[b],
+                                     xh[b], g0, g1, gm, ypa, ya, v, xp, e, xn[m])
                 elif N == 3:
                     eso_update_order1(M, Phi, Gamma, L, b, xh, xn, m, 0.5 * (yp + y), u)
                 else:
@@ -326,7 +338,7 @@ def supports(parts, scenario) -> bool:
 
 def unsupported(parts, scenario) -> str | None:
     """Why the kernel cannot run this (None: it can). It runs HVACPlant + HVACModel + ESO
-    (any order, the predictive form) + the HVAC flatness controller + Quintic, and any
+    (any order, every form and hold) + the HVAC flatness controller + Quintic, and any
     sensor and actuator model (mjdob/sensors, actuators)."""
     hvac, ESO, FL, Quintic = _components()
     obs, ctrl = parts.observer, parts.controller
@@ -338,8 +350,7 @@ def unsupported(parts, scenario) -> str | None:
                              (ctrl, FL, "controller"), (parts.reference, Quintic, "reference")):
         if type(have) is not want:
             return f"the {what} {type(have).__name__}"
-    if getattr(obs, "form", "predictive") != "predictive" or \
-            getattr(obs, "hold", "midpoint") != "midpoint":
+    if (getattr(obs, "form", None), getattr(obs, "hold", None)) not in eso_tick.KINDS:
         return f"observer.form {obs.form!r} / hold {obs.hold!r}"
     if len(parts.plant.extra_signals()) or np.asarray(scenario.noise).size not in (0, 1):
         return "extra plant signals or a noise of another size"
@@ -391,6 +402,9 @@ def _discretize_all(observers, T) -> None:
     computed once per distinct A - LC: members that differ only in the true plant share it."""
     done = {}
     for obs in observers:
+        if obs.form != "predictive" or obs.hold != "midpoint":
+            obs.discretize(T)     # Phi, Gamma (B0), B1, Lc of its own form
+            continue
         if obs._T == T:
             continue
         key = (obs.ALC.shape, obs.ALC.tobytes())
@@ -417,6 +431,7 @@ class Group:
         self.Gamma = np.stack([pt.observer.Gamma for pt in parts_list])
         self.L = np.stack([pt.observer.L[:, 0] for pt in parts_list])
         self.xh0 = np.stack([pt.observer.x0 for pt in parts_list]).astype(float)
+        self._pack_forms([pt.observer for pt in parts_list])
         self.x = np.array([pt.plant.p.x0 for pt in parts_list], dtype=float).reshape(B, 2)
         self.xh = self.xh0.copy()
         self.y_prev = np.zeros(B)
@@ -447,7 +462,22 @@ class Group:
             a["w"], a["w_hat"], a["x_hat"], a["z"], a["y_ref"],
             self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, 1), self.has_act,
             self.A, a.get("u_cmd", self._no_ucmd), self.has_drift, self.DR, self.target,
-            self.PV, a.get("theta", self._no_theta))
+            self.PV, a.get("theta", self._no_theta), self.form, self.B1, self.EL, self.Lc,
+            self.Cm)
+
+    def _pack_forms(self, observers) -> None:
+        """Each member's ESO form (observers/eso_tick.KINDS) and the matrices it needs."""
+        B, N = len(observers), self.Phi.shape[1]
+        self.form = np.array([eso_tick.KINDS[(o.form, o.hold)] for o in observers],
+                             dtype=np.int64)
+        self.B1, self.Lc = np.zeros((B, N, N)), np.zeros((B, N, 1))
+        self.EL = np.ascontiguousarray(self.L.reshape(B, N, 1))
+        self.Cm = np.stack([np.asarray(o.sys.C, float).reshape(1, N) for o in observers])
+        for b, o in enumerate(observers):
+            if getattr(o, "B1", None) is not None and o.hold == "foh":
+                self.B1[b] = o.B1
+            if o.form == "current":
+                self.Lc[b] = np.asarray(o.Lc, float).reshape(N, 1)
 
     def failure_text(self, b) -> str:
         code, t = int(self.status[b]), float(self.fail_t[b])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba.extending import register_jitable
 
-from ..observers import bdo_tick
+from ..observers import bdo_tick, eso_tick
 from .jitcache import jit
 
 # bdo_predictive and bdo_current call these plain helpers: registered so that the jitted
@@ -15,6 +15,8 @@ bdo_start = jit(bdo_tick.bdo_start)
 bdo_predictive = jit(bdo_tick.bdo_predictive)
 bdo_current = jit(bdo_tick.bdo_current)
 stacked = bdo_tick.stacked
+register_jitable(eso_tick._mat_vec_add)
+eso_step = jit(eso_tick.eso_step)
 
 
 @jit

@@ -119,6 +119,12 @@ class ESO(Batchable, Observer):
         new._T = None
         return new
 
+    def discretize(self, T: float) -> None:
+        """The matrices of its form for period T (what :meth:`update` computes on its
+        first step of that period; a compiled loop asks for them before the run)."""
+        if T != self._T:
+            self._discretize(T)
+
     def _discretize(self, T: float) -> None:
         # imported here, not at the top: scipy.linalg costs ~0.5 s, too much for `import mjdob`
         import scipy.linalg
