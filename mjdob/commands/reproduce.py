@@ -39,6 +39,11 @@ def cmd_reproduce(args) -> int:
     # the most work first, so the shorter tasks fill in beside it
     plants = sorted(by_plant, key=lambda p: -len(by_plant[p]))
     jobs = min(check_jobs(args.jobs), len(plants))
+    from ..viz import meshcat_missing
+    missing_viz = meshcat_missing("reproduce: the 3D view of each run (view.html)")
+    if missing_viz and _reproduce_views in _REPRODUCE_HOOKS:
+        print(f"{missing_viz}; the runs, figures and tables are made without them",
+              file=sys.stderr)
     t0 = time.perf_counter()
     outcomes, problems, reported, missing = [], [], set(), set()
     tasks = [(by_plant[p], out, args.resume, args.max_memory) for p in plants]
@@ -178,6 +183,9 @@ def _reports(wanted, out: Path, skip=(), results=None,
 
 
 def _reproduce_views(results, out) -> list[Path]:
+    from ..viz import meshcat_missing
+    if meshcat_missing("the 3D views"):   # a core install: said once, by cmd_reproduce
+        return []
     from ..viz.view import reproduce_views
     return reproduce_views(results, out, quiet=True)
 

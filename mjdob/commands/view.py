@@ -14,6 +14,8 @@ def cmd_view(args) -> int:
     if (args.scenario is None) == (args.result is None):
         raise ConfigError("view: give a scenario name / .toml file, or --result DIR "
                           "(one of the two)")
+    from ..viz import require_meshcat
+    require_meshcat("view")
     if args.html:
         from ..preflight import check_output_file
         check_output_file("--html", args.html)
