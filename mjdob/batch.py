@@ -85,11 +85,17 @@ def run_batch(scenarios: Iterable[Scenario], *, engine: str = "auto",
     out: list[Result | None] = [None] * len(scs)
     total = sum(sc.n_ticks + 1 for sc in scs)
     done = [0]
+    from . import progress as bar  # a command's current bar counts runs, in fractions
+    per_run, counted = total / max(1, len(scs)), [0.0]
 
     def tick(n: int) -> None:
         done[0] += n
         if progress is not None:
             progress(done[0], total)
+        if bar.active():
+            step = min(n / per_run, len(scs) - counted[0])
+            counted[0] += step
+            bar.runs_done(step)
 
     for members in groups.values():
         for chunk in _split(members, scs, MAX_METRICS_RECORD_BYTES if metrics_only
@@ -97,6 +103,7 @@ def run_batch(scenarios: Iterable[Scenario], *, engine: str = "auto",
             for i, res in zip(chunk, _run_group([scs[i] for i in chunk], engine, tick,
                                                 max_memory)):
                 out[i] = _strip(res) if metrics_only else res
+    bar.runs_done(len(scs) - counted[0])   # members that ended early: whole runs
     return out  # type: ignore[return-value]
 
 
@@ -141,14 +148,20 @@ def _run_group(scs: list[Scenario], engine: str, tick, max_memory=None) -> list[
         modules = {kernel_for(p, sc) if engine == "auto" else None
                    for p, sc in zip(parts, scs)}
         module = modules.pop() if len(modules) == 1 else None
-        results = None if module is None else run_kernel(module, parts, scs)
+        seen = [0]
+
+        def kernel_ticks(k: int, n: int) -> None:   # k ticks so far, of every member
+            tick(len(scs) * (k - seen[0]))
+            seen[0] = k
+        results = None if module is None else run_kernel(module, parts, scs, kernel_ticks)
         if module is not None and results is None:   # not compiled: fresh parts, numpy
+            kernel_ticks(0, 0)                        # (its ticks so far are undone)
             for p in parts:
                 p.plant.close()
             parts.clear()
             build_all()
         if results is not None:
-            tick(sum(sc.n_ticks + 1 for sc in scs))
+            tick(sum(sc.n_ticks + 1 for sc in scs) - len(scs) * seen[0])
         elif len(scs) >= MIN_NUMPY_BATCH and _numpy_batchable(parts):
             from .batch_loop import run_loop_batch
             results = run_loop_batch(scs, parts)

@@ -68,6 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     p = _Parser(prog="mjdob", description=DESCRIPTION)
     p.add_argument("--version", action="version", version=f"mjdob {__version__}")
+    p.add_argument("-v", "--verbose", action="count", default=0,
+                   help="more messages (the 'mjdob' logger at DEBUG)")
+    p.add_argument("-q", dest="less", action="count", default=0,
+                   help="only warnings and errors: no progress, no notes (as a "
+                        "command's --quiet)")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for group in COMMAND_GROUPS:
         group.register(sub)
@@ -92,21 +97,44 @@ def _quiet_stdout() -> None:
         pass
 
 
+def _line_buffered(stream):
+    """Make a text stream line-buffered (a pipe or file is block-buffered); returns the
+    function that puts it back."""
+    was = getattr(stream, "line_buffering", None)
+    try:
+        if was is False:
+            stream.reconfigure(line_buffering=True)
+    except (AttributeError, ValueError, OSError):
+        return lambda: None
+    return lambda: was is False and _reconfigure(stream, was)
+
+
+def _reconfigure(stream, line_buffering: bool) -> None:
+    try:
+        stream.reconfigure(line_buffering=line_buffering)
+    except (AttributeError, ValueError, OSError):
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exit_:   # --help, --version, or a usage error (one line, code 2)
         return exit_.code if isinstance(exit_.code, int) else 0
     from .kernels import jitcache
+    from .log import cli_logging
+    verbosity = args.verbose - args.less - bool(getattr(args, "quiet", False))
+    args.quiet = verbosity < 0   # -q is a command's --quiet (no progress either)
     notices = jitcache.compile_notices   # --quiet: no compile notice either, for this call
-    jitcache.compile_notices = notices and not getattr(args, "quiet", False)
+    jitcache.compile_notices = notices and verbosity >= 0
+    lines = _line_buffered(sys.stdout)   # "wrote ..." lines reach a log as they are printed
     previous = None
     try:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     except ValueError:   # not the main thread (an embedding program): leave signals alone
         pass
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), cli_logging(verbosity):
             warnings.showwarning = _show_warning
             # a library's deprecation is for its developers, not for a user of the CLI
             warnings.filterwarnings("ignore", category=DeprecationWarning)
@@ -139,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         jitcache.compile_notices = notices
+        lines()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 

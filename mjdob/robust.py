@@ -296,32 +296,6 @@ def margin_tasks(suite: PlantSuite) -> list[tuple]:
     return out
 
 
-class Progress:
-    """Finished tasks on stderr with an ETA from the measured seconds per run of each
-    plant (margin searches count as their probes, about 24 runs each)."""
-
-    def __init__(self, total: dict[str, int], jobs: int, stream=None, label="robust"):
-        import sys
-        self.total, self.jobs, self.label = dict(total), max(1, jobs), label
-        self.stream = stream or sys.stderr
-        self.done = {p: 0 for p in total}
-        self.secs = {p: 0.0 for p in total}
-        self.t0 = time.perf_counter()
-
-    def __call__(self, plant: str, runs: int, seconds: float, what: str) -> None:
-        self.done[plant] += runs
-        self.secs[plant] += seconds
-        known = [self.secs[p] / self.done[p] for p in self.done if self.done[p]]
-        mean = sum(known) / len(known)
-        left = sum((self.total[p] - self.done[p]) *
-                   (self.secs[p] / self.done[p] if self.done[p] else mean) for p in self.total)
-        el = time.perf_counter() - self.t0
-        done, total = sum(self.done.values()), sum(self.total.values())
-        self.stream.write(f"{self.label}: {done}/{total} runs ({100 * done / total:4.1f}%), "
-                          f"{el:6.1f} s elapsed, ~{left / self.jobs:6.1f} s left  [{what}]\n")
-        self.stream.flush()
-
-
 #: margin searches: runs per search, for the ETA (nominal + the 2 x 13 scan points + 2
 #: sides x ~2 rounds x 8 probes)
 MARGIN_RUNS = 1 + 2 * 13 + 2 * 2 * 8
@@ -349,13 +323,16 @@ def run_suite(plant_names: list[str], size: str, out: str | Path, pool=None, job
         total[t[0].plant] += _n_runs(t[0])
     for t in mtasks:
         total[t[0]] += MARGIN_RUNS
-    prog = Progress(total, jobs if pool is not None else 1, stream) if progress else None
+    from .progress import bar
+    prog = bar("robust", sum(total.values()), stream=stream, enabled=progress)
     cached = _cached_margins(out, mtasks) if resume else {}
     todo_m = [t for t in mtasks if _mkey(t) not in cached]
     margins = list(cached.values())
     items = [("study", t) for t in tasks] + [("margin", t) for t in todo_m]
     timing = _load_json(out / "timing.json") if resume else {}
-    worked = _run_tasks(pool, items, out, mtasks, margins, timing, prog) or bool(todo_m)
+    # in-process runs count on the bar as they go; a task from a worker when it ends
+    with prog, prog.current():
+        worked = _run_tasks(pool, items, out, mtasks, margins, timing, prog) or bool(todo_m)
     _save_margins(out, mtasks, margins)
     # wall time over every invocation that worked on this folder (a resume adds its own)
     timing["_wall"] = timing.get("_wall", 0.0) + time.perf_counter() - t0
@@ -399,7 +376,7 @@ def _run_tasks(pool, items, out: Path, mtasks, margins: list, timing: dict, prog
     """Run the study and margin tasks, keeping each result in ``out`` as it comes (a study's
     time in ``timing``, a margin in ``margins``); True if a study did any work."""
     from .results import atomic_write_bytes
-    worked = False
+    worked, done = False, 0.0
     for kind, res in _unordered(pool, _task, items):
         if kind == "study":
             plant, name, runs, secs = res
@@ -407,14 +384,18 @@ def _run_tasks(pool, items, out: Path, mtasks, margins: list, timing: dict, prog
                 worked = True
                 timing[f"{plant}/{name}"] = secs
                 atomic_write_bytes(out / "timing.json", json.dumps(timing, indent=1).encode())
-            if prog:
-                prog(plant, runs, secs or 0.0, f"{plant}/{name}")
+            done += runs
+            prog.note(f"{plant}/{name}")
         else:
             margins.append(res)
             _save_margins(out, mtasks, margins)
-            if prog:
-                prog(res["plant"], MARGIN_RUNS, res["seconds"],
-                     f"{res['plant']} margin {res['param']} ({res['design']})")
+            # the search's real count of runs replaces its estimate in the total
+            ran = res.get("runs", MARGIN_RUNS) + res.get("replicated", {}).get("runs", 0)
+            if prog.total is not None:
+                prog.set_total(prog.total + ran - MARGIN_RUNS)
+            done += ran
+            prog.note(f"{res['plant']} margin {res['param']} ({res['design']})")
+        prog.to(done)
     return worked
 
 

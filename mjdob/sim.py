@@ -187,15 +187,19 @@ def run(scenario: Scenario, progress: Progress | None = None, engine: str = "aut
     parts = build(scenario, max_memory)
     try:
         module = kernel_for(parts, scenario) if engine == "auto" else None
+        res = None
         if module is not None:
             res = run_kernel(module, [parts], [scenario], progress)
-            if res is not None:
-                return finish(res[0], parts)
-            parts.plant.close()
-            parts = build(scenario, max_memory)
-        return finish(run_loop(scenario, parts, progress), parts)
+            if res is None:
+                parts.plant.close()
+                parts = build(scenario, max_memory)
+        res = finish(res[0], parts) if res is not None else \
+            finish(run_loop(scenario, parts, progress), parts)
     finally:
         parts.plant.close()
+    from .progress import runs_done
+    runs_done(1)   # a command's progress bar, if one is current (mjdob.progress)
+    return res
 
 
 def run_kernel(module, parts: list[Parts], scenarios: list[Scenario], progress=None):

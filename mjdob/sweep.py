@@ -33,6 +33,7 @@ import csv
 import io
 import itertools
 import json
+import logging
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -43,6 +44,8 @@ import numpy as np
 
 from .errors import ConfigError
 from .validation import check_known
+
+_log = logging.getLogger(__name__)
 
 SPEC_FIELDS = ("base", "replicates", "set", "grid", "random", "requirement", "interval")
 #: distributions of random factors and their parameters
@@ -246,6 +249,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, jobs: int | None = 1, resume: bo
     these runs (:func:`mjdob.procpool.auto_jobs`)."""
     from . import sweep_files as sf
     jobs = sf.check_arguments(jobs, resume, progress, keep_results, log)
+    log = log if log is not None else _log.info     # the mjdob.sweep logger (mjdob.log)
     if not isinstance(spec, SweepSpec):
         spec = spec_from_dict(spec)
     if cluster is not None:

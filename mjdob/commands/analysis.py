@@ -6,6 +6,8 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..log import get
+from ..progress import bar
 from .common import load_scenario, number
 
 
@@ -22,12 +24,12 @@ def cmd_period(args) -> int:
             check_output_file(f"--{flag}", getattr(args, flag))
     if args.plot:
         _check_figure_name("--plot", args.plot)
-    log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     if args.statespace:   # the linearization at the scenario's own period (python-control)
         from ..statespace import all_systems, save_npz
         save_npz(args.statespace, all_systems(sc))
-    rows = period_table(sc, forms=forms, k_max=args.k_max, log=log,
-                        k_min=args.k_min)
+    with bar("period", enabled=not args.quiet) as runs, runs.current():
+        rows = period_table(sc, forms=forms, k_max=args.k_max, log=get("period").info,
+                            k_min=args.k_min)
     text = markdown(sc, rows)
     print(text, end="")
     if args.out:
@@ -55,9 +57,9 @@ def cmd_compare_observers(args) -> int:
     from ..preflight import check_output_dir
     sc = load_scenario(args.scenario, args.set)
     check_output_dir("--out", Path(args.out))
-    log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
-    result = compare(sc, sigma=args.noise, noise_on=args.noise_on, step=args.step,
-                     t_from=args.t_from, log=log)
+    with bar("compare-observers", enabled=not args.quiet) as runs, runs.current():
+        result = compare(sc, sigma=args.noise, noise_on=args.noise_on, step=args.step,
+                         t_from=args.t_from, log=get("compare").info)
     print(markdown(result), end="")
     for path in write(result, args.out):
         print(f"wrote {path}", file=sys.stderr)

@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError
-from .common import load_scenario, scenario_args
+from ..progress import bar
+from .common import load_scenario, log, scenario_args
 
 
 def cmd_check(args) -> int:
@@ -28,9 +29,11 @@ def cmd_check(args) -> int:
         bl.load(name, folder)
     moved_any = False
     for name in names:
-        print(f"check: {name}: rerunning its scenarios (this takes a while)",
-              file=sys.stderr, flush=True)
-        rows = bl.check(name, folder, overrides or None)
+        log.info(f"check: {name}: rerunning its scenarios (this takes a while)")
+        stored = bl.load(name, folder)
+        total = len(stored["entries"]) if stored["kind"] == "scenarios" else None
+        with bar(f"check {name}", total, enabled=not args.quiet) as runs, runs.current():
+            rows = bl.check(name, folder, overrides or None)
         moved = [r for r in rows if r["moved"]]
         moved_any |= bool(moved)
         entries = sorted({r["entry"] for r in rows})
@@ -71,12 +74,14 @@ def cmd_margin(args) -> int:
     sc = load_scenario(args.scenario, args.set)
     _check_margin_options(sc, args)
     req = Requirement(args.array, args.label, args.bound, args.target, args.t_from)
-    print(f"margin: {sc.name}: {args.param}, a nominal run and a scan outward from nominal "
-          f"(first step {100 * args.step:g} %, x{args.growth:g} per step) in one batch, then "
-          "rounds of 8 runs per side until the first holding/failing pair is narrower than "
-          "--tol", file=sys.stderr, flush=True)
-    res = search(sc, args.param, req, limit=args.limit, tol=args.tol, step=args.step,
-                 growth=args.growth)
+    log.info(f"margin: {sc.name}: {args.param}, a nominal run and a scan outward from "
+             f"nominal (first step {100 * args.step:g} %, x{args.growth:g} per step) in one "
+             "batch, then rounds of 8 runs per side until the first holding/failing pair is "
+             "narrower than --tol")
+    # the number of runs depends on where the requirement is lost: counted, no ETA
+    with bar("margin", enabled=not args.quiet) as runs, runs.current():
+        res = search(sc, args.param, req, limit=args.limit, tol=args.tol, step=args.step,
+                     growth=args.growth)
     print(res.sentence(sc.name))
     if not res.nominal_holds:
         return 1

@@ -4,9 +4,9 @@ on stderr."""
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import sys
-import time
 from pathlib import Path
 
 from ..errors import ConfigError
@@ -20,38 +20,23 @@ def load_scenario(ref: str, overrides: list[str] | None = None):
     return apply_overrides(sc, overrides or [])
 
 
-class ProgressLine:
-    """A one-line progress report on stderr: percentage, elapsed and remaining time."""
-
-    def __init__(self, label: str, stream=sys.stderr):
-        self.label, self.stream, self.t0 = label, stream, time.perf_counter()
-        self.tty = getattr(stream, "isatty", lambda: False)()
-        self.last = -1.0
-
-    def __call__(self, done: int, total: int) -> None:
-        el = time.perf_counter() - self.t0
-        # a terminal gets a live line twice a second; a log file a line every ~10 s
-        if done < total and el - self.last < (0.5 if self.tty else 10.0):
-            return
-        self.last = el
-        eta = el / done * (total - done) if done else 0.0
-        end = "\n" if done >= total or not self.tty else ""
-        self.stream.write(f"{chr(13) if self.tty else ''}{self.label}: {100 * done / total:5.1f}%  {el:6.1f} s elapsed, "
-                          f"~{eta:5.1f} s left{end}")
-        self.stream.flush()
-
-
 def run_one(sc, out: Path, quiet: bool = False, max_memory=None):
-    from ..sim import run
-    res = run(sc, progress=None if quiet else ProgressLine(sc.name), max_memory=max_memory)
+    """Run ``sc`` (its ticks on a progress line unless ``quiet``) and save it in ``out``."""
+    res = run_ticks(sc, quiet, max_memory)
     res.save(out)
     return res
 
 
-def note(text: str) -> None:
-    """A line of its own on stderr, also under a live progress line (which redraws)."""
-    tty = getattr(sys.stderr, "isatty", lambda: False)()
-    error_line(f"\r\033[K{text}" if tty else text)
+def run_ticks(sc, quiet: bool = False, max_memory=None):
+    """:func:`mjdob.run` with its controller ticks on a progress line unless ``quiet``."""
+    from ..progress import bar
+    from ..sim import run
+    with bar(sc.name, unit="tick", enabled=not quiet) as ticks:
+        return run(sc, progress=None if quiet else ticks, max_memory=max_memory)
+
+
+#: the CLI's notes (on stderr through mjdob.log's handler; -q silences them)
+log = logging.getLogger("mjdob.cli")
 
 
 class NothingToShow(Exception):

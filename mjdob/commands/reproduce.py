@@ -9,6 +9,7 @@ from pathlib import Path
 from ..errors import ConfigError, ResultError
 from ..procpool import check_jobs
 from ..procpool import pool as worker_pool
+from ..progress import FolderWatch, bar, write_line
 from . import common
 from .common import error, memory_arg
 
@@ -47,13 +48,20 @@ def cmd_reproduce(args) -> int:
     t0 = time.perf_counter()
     outcomes, problems, reported, missing = [], [], set(), set()
     tasks = [(by_plant[p], out, args.resume, args.max_memory) for p in plants]
+    kept = [0]
+
+    def finished() -> int:   # runs saved since the start (a worker's too), and those kept
+        return kept[0] + sum(_saved_since(out / n, t0) for n in wanted)
     try:
-        with worker_pool(jobs) as pool:
+        with bar("reproduce", len(wanted), enabled=not args.quiet) as runs_bar, \
+                FolderWatch(runs_bar, finished), worker_pool(jobs) as pool:
             for runs, paths, reps, probs, lost in pool.imap(_reproduce_task, tasks):
                 for name, status, failure, secs in runs:
                     how = "kept (--resume)" if secs is None else f"in {secs:.1f} s"
-                    print(f"{name}: {status}{' (' + failure + ')' if failure else ''} {how}",
-                          file=sys.stderr)
+                    write_line(f"{name}: {status}{' (' + failure + ')' if failure else ''} "
+                               f"{how}")
+                kept[0] += sum(secs is None for *_, secs in runs)
+                runs_bar.to(finished())
                 outcomes += runs
                 problems += probs
                 missing |= set(lost)
@@ -71,7 +79,7 @@ def cmd_reproduce(args) -> int:
         return 130
     except BrokenProcessPool:
         error(f"reproduce: a worker process died (out of memory?); the finished scenarios' "
-               f"files stay in {out}; try --jobs 1, or --resume")
+              f"files stay in {out}; try --jobs 1, or --resume")
         return 1
     print(f"reproduce: {len(wanted)} runs in {time.perf_counter() - t0:.1f} s on {jobs} "
           f"process(es)", file=sys.stderr)
@@ -80,6 +88,15 @@ def cmd_reproduce(args) -> int:
         print("failed:\n  " + "\n  ".join(failed), file=sys.stderr)
         return 1
     return 0
+
+
+def _saved_since(folder: Path, t0: float) -> bool:
+    """``folder`` holds a result saved after ``t0`` (perf_counter time): a finished run."""
+    try:
+        age = time.time() - (folder / "summary.json").stat().st_mtime
+    except OSError:
+        return False
+    return age <= time.perf_counter() - t0 + 1.0
 
 
 def _plant_of(name: str) -> str:

@@ -8,7 +8,7 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..procpool import check_jobs
 from ..procpool import pool as worker_pool
-from .common import ProgressLine, note
+from ..progress import bar
 
 
 def cmd_sweep(args) -> int:
@@ -19,10 +19,11 @@ def cmd_sweep(args) -> int:
         raise ConfigError("--jobs: not with --cluster (the cluster's workers are the "
                           "processes)")
     jobs = None if args.jobs is None else check_jobs(args.jobs)   # None: auto_jobs
-    path = run_sweep(spec, args.out, jobs=jobs, resume=args.resume,
-                     progress=None if args.quiet else ProgressLine("sweep"),
-                     cluster=args.cluster, keep_results=args.keep_results,
-                     log=None if args.quiet else note)
+    # in-process runs count on the bar as their ticks go; chunks from workers as they end
+    with bar("sweep", enabled=not args.quiet, first_is_kept=True) as runs, runs.current():
+        path = run_sweep(spec, args.out, jobs=jobs, resume=args.resume,
+                         progress=None if args.quiet else runs, cluster=args.cluster,
+                         keep_results=args.keep_results)
     print(f"wrote {path} and {Path(args.out) / 'sweep.json'}")
     return 0
 
