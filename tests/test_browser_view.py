@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import colorsys
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -151,3 +152,120 @@ def test_every_geom_type_is_drawn_in_the_browser(capsys):
     r, g, b = px.T
     blue = np.sum((b > 100) & (r < 0.16 * b) & (g > 0.12 * b) & (g < 0.32 * b))
     assert yellow > 500 and blue > 30, (yellow, blue)
+
+
+# ---- what is drawn against what the readout says, while the recording plays -------------
+def probe(browser: str, html: Path, budget_ms: int = 8000) -> list[dict]:
+    """The page's ``#probe`` rows (after each drawn frame: animator time, readout text,
+    probed nodes' colour and scale) from a headless Chromium playing ``html``."""
+    import html as html_lib
+    import json
+    with tempfile.TemporaryDirectory() as profile:
+        cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--use-gl=swiftshader",
+               "--enable-unsafe-swiftshader", "--no-first-run", "--disable-extensions",
+               "--disable-dev-shm-usage", f"--user-data-dir={profile}",
+               "--window-size=800,600", f"--virtual-time-budget={budget_ms}", "--dump-dom",
+               f"{html.resolve().as_uri()}#probe"]
+        proc = subprocess.run(cmd, capture_output=True, timeout=180, text=True)
+    found = list(re.finditer(r"<pre id=\"mjdob-probe\">(.*?)</pre>", proc.stdout, re.S))[-1:]
+    found = found[0] if found else None
+    assert found, f"no probe in the page: {proc.stderr[-2000:]}"
+    return json.loads(html_lib.unescape(found.group(1)))
+
+
+def readout(row: dict, label: str) -> str:
+    for line in row["text"].splitlines():
+        if line.startswith(label + " = "):
+            return line[len(label) + 3:]
+    raise AssertionError(f"no readout {label!r} in {row['text']!r}")
+
+
+def frame_of(view, row) -> float:
+    return row["time"] * view.replay.fps
+
+
+def playing(rows: list[dict], view) -> list[dict]:
+    """Rows drawn while the recording played (past frame 1, before the last)."""
+    n = view.replay.rows.size
+    out = [r for r in rows if 1 < frame_of(view, r) < n - 2]
+    assert len({round(frame_of(view, r)) for r in out}) >= 3, \
+        f"the recording did not play: frames {[frame_of(view, r) for r in rows][:20]}"
+    return out
+
+
+def test_hvac_colours_match_the_readout_while_playing(capsys):
+    """The issue-22 bug: during playback the room was drawn at 18 degC under a readout of
+    26.91 degC (the readout was set by a timer, the picture by the animation frame). Now:
+    in every probed frame the readout text is the one of the frame drawn, and the air's
+    and the walls' colours are temperature_rgb of the temperatures it prints (within the
+    colour change of one frame, the animation interpolating between keyframes)."""
+    from mjdob.viz.numbers import readout_texts
+    from mjdob.viz.overlays import Room, temperature_rgb
+    browser = chromium()
+    view = build_view(mjdob.run(mjdob.get_scenario("hvac-paper")))
+    ARTIFACTS.mkdir(exist_ok=True)
+    html = write_html(view, ARTIFACTS / "hvac-paper-probe.html")
+    room = next(layer for layer in view.layers if isinstance(layer, Room))
+    # the colour scale the legend states
+    scale = next(re.search(r"colour blue (\S+) degC .* red (\S+) degC", line)
+                 for line in view.legend if "colour blue" in line)
+    lo, hi = float(scale.group(1)), float(scale.group(2))
+    rows = playing(probe(browser, html, 15000), view)
+    texts = {lab: readout_texts(v, unit) for lab, unit, v in view.readouts}
+    worst = 0.0
+    for row in rows:
+        f = frame_of(view, row)
+        lab_air, lab_wall = "air x1", "walls x2"
+        # the text shown is the text of the frame drawn (within the frame being crossed)
+        near = {int(np.floor(f)), int(np.ceil(f))}
+        assert readout(row, lab_air) in {texts[lab_air][k] for k in near}, (f, row["text"])
+        for node, lab, rgb in (("mjdob/room/air", lab_air, room.air),
+                               ("mjdob/room/wall_n", lab_wall, room.walls)):
+            shown = float(readout(row, lab).split()[0])
+            want = temperature_rgb(np.array([shown]), lo, hi)[0]
+            err = float(np.max(np.abs(np.array(row["nodes"][node]["color"]) - want)))
+            worst = max(worst, err)
+            # the keyframes interpolate: allow the colour change across this frame
+            step = float(np.max(np.abs(rgb[max(near)] - rgb[min(near)])))
+            assert err <= step + 0.01, (f, lab, shown, row["nodes"][node]["color"], want)
+    with capsys.disabled():
+        print(f"\n  hvac: {len(rows)} frames probed while playing, colour vs readout within "
+              f"{worst:.4f}")
+
+
+@pytest.mark.parametrize("name, overrides", [("ucat-paper", ["horizon=12"]),
+                                             ("amb-paper", ["horizon=0.3"])])
+def test_force_and_estimate_arrows_match_their_readouts_while_playing(name, overrides, capsys):
+    """U-CAT and AMB: the red arrow of the injected force and the blue one of the estimate
+    are k x |F| long (k the stated m per N) where the readout prints |F|, in every probed
+    frame of the playing recording."""
+    from mjdob.viz.overlays import ForceArrow
+    browser = chromium()
+    res = mjdob.run(mjdob.apply_overrides(mjdob.get_scenario(name), overrides))
+    view = build_view(res)
+    ARTIFACTS.mkdir(exist_ok=True)
+    html = write_html(view, ARTIFACTS / f"{name}-probe.html")
+    arrows = {layer.root.rsplit("/", 1)[1]: layer for layer in view.layers
+              if isinstance(layer, ForceArrow)}
+    assert {"force", "estimate"} <= set(arrows), arrows
+    labels = {"force": "|force|" if name == "ucat-paper" else "force",
+              "estimate": "|estimate|" if name == "ucat-paper" else "estimate"}
+    rows = playing(probe(browser, html), view)
+    checked = 0
+    for row in rows:
+        for key, arrow in arrows.items():
+            node = row["nodes"][f"mjdob/overlay/{key}/shaft"]
+            value = abs(float(readout(row, labels[key]).split()[0]))
+            unit = readout(row, labels[key]).split()[1]
+            value *= {"N": 1.0, "mN": 1e-3, "uN": 1e-6, "kN": 1e3}[unit]
+            if value * arrow.k <= 0.2 * arrow.r:      # drawn hidden below that length
+                continue
+            # lengths change between frames: allow the change over one frame
+            L = np.linalg.norm(arrow.forces, axis=1) * arrow.k
+            step = float(np.max(np.abs(np.diff(L)))) if L.size > 1 else 0.0
+            assert abs(node["scale"][1] - value * arrow.k) <= step + 2e-3 * L.max(), \
+                (name, key, frame_of(view, row), node["scale"], value * arrow.k)
+            checked += 1
+    assert checked >= 3
+    with capsys.disabled():
+        print(f"\n  {name}: {checked} arrow lengths checked against their readouts")

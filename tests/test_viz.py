@@ -636,3 +636,29 @@ def test_sweep_figures_are_conditional_categorical_as_points_and_cells_show_n(tm
     lo, hi = rq.interval(2, 2)
     assert f"1.00\n2/2\n[{lo:.2f}, {hi:.2f}]" in texts and "0.00\n0/2\n[0.00, " + \
         f"{rq.interval(0, 2)[1]:.2f}]" in texts
+
+
+# ---- numbers in the views -------------------------------------------------------------
+def test_readouts_in_one_prefix_per_signal_with_a_numerical_zero_as_zero():
+    from mjdob.viz.numbers import plain_number, readout_texts
+    # AMB printed "force = -9.797e-17 N": the force of that run peaks at 0.2 N
+    assert readout_texts([-9.797e-17, 0.1234, -0.2], "N") == ["0.0 mN", "123.4 mN",
+                                                               "-200.0 mN"]
+    assert readout_texts([18.2, 26.91], "degC") == ["18.20 degC", "26.91 degC"]  # no prefix
+    assert readout_texts([0.0, 0.0], "N") == ["0 N", "0 N"]
+    assert readout_texts([3.0, 12], "") == ["3.00", "12.00"]       # one number of decimals
+    # HVAC printed "8.64e+04 s" and "1.44e+03x"
+    assert [plain_number(v) for v in (86400, 1440, 0.1, 12.345)] == ["86400", "1440", "0.1",
+                                                                      "12.3"]
+    assert plain_number(86400.0, 4) == "86400" and plain_number(2.5e-5) == "2.5e-05"
+
+
+def test_hvac_legend_and_speed_read_plainly(tmp_path):
+    from mjdob.cli import main
+    sc = mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"), [])
+    view = build_view(mjdob.run(sc))
+    assert view.legend[0].startswith("hvac-paper: 86400 s (24 h) recorded")
+    out = tmp_path / "h.html"
+    assert main(["view", "hvac-paper", "--html", str(out)]) == 0
+    text = out.read_text()
+    assert "1440x real time" in text and "e+0" not in "".join(view.legend)

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError, ResultError
-from .common import NothingToShow, ProgressLine, load_scenario, memory_arg, number
+from .common import NothingToShow, load_scenario, memory_arg, number, run_ticks
 
 
 def cmd_view(args) -> int:
@@ -26,9 +26,8 @@ def cmd_view(args) -> int:
             from ..results import Result
             res = Result.load(Path(args.result))
         else:
-            from ..sim import run
             sc = load_scenario(args.scenario, args.set)
-            res = run(sc, progress=ProgressLine(sc.name), max_memory=args.max_memory)
+            res = run_ticks(sc, max_memory=args.max_memory)
         if res.t.size == 0:
             raise NothingToShow(f"{res.name or 'the run'}: the run failed before recording "
                                  f"a row ({res.failure or 'no failure text'}); nothing to show")
@@ -45,8 +44,9 @@ def cmd_view(args) -> int:
             # a saved folder whose columns are not those of its plant (foreign or edited)
             raise ResultError(f"{args.result}: cannot be shown: its columns are not those "
                               f"of a {res.spec.get('plant')!r} run ({err})") from None
+        from ..viz.numbers import plain_number
         print(f"playing {res.name}: {view.replay.rows.size} frames at "
-              f"{view.replay.speed:.3g}x real time", file=sys.stderr)
+              f"{plain_number(view.replay.speed)}x real time", file=sys.stderr)
         return view
 
     if args.html:

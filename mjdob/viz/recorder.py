@@ -20,6 +20,7 @@ import numpy as np
 import umsgpack
 
 from ..results import atomic_write_bytes
+from .numbers import plain_number, readout_texts
 
 VIEWER_JS = Path(meshcat.__file__).resolve().parent / "viewer" / "dist" / "main.min.js"
 
@@ -114,18 +115,47 @@ if (mjdobAt && viewer.animator.actions.length) {{
   viewer.animator.seek((parseFloat(mjdobAt[1]) - mjdobTime.t0) / mjdobTime.speed);
   viewer.animator.display_progress(viewer.animator.actions[0].time);
 }}
-setInterval(function () {{
+// the clock and readouts of the moment drawn: set in the same animation frame as the
+// picture (after the animator moves, before the render). Set from a timer, they lagged
+// the picture whenever frames and timer ticks interleaved (the HVAC room was drawn at
+// 18 degC under a readout of 26.91 degC)
+function mjdobFrame() {{ return Math.round(viewer.animator.time * mjdobTime.fps); }}
+function mjdobShow() {{
   var t = mjdobTime.t0 + viewer.animator.time * mjdobTime.speed;
   var text = "t = " + t.toFixed(mjdobTime.digits) + " s" +
     (mjdobTime.hours ? " = " + (t / 3600).toFixed(2) + " h" : "") +
     "  (playing at " + mjdobTime.speed_text + ")";
-  var i = Math.round(viewer.animator.time * mjdobTime.fps);
+  var i = mjdobFrame();
   mjdobTime.readouts.forEach(function (r) {{
-    var v = r.values[Math.max(0, Math.min(r.values.length - 1, i))];
-    text += "\\n" + r.label + " = " + v + (r.unit ? " " + r.unit : "");
+    text += "\\n" + r.label + " = " + r.text[Math.max(0, Math.min(r.text.length - 1, i))];
   }});
   document.getElementById("mjdob-time").textContent = text;
-}}, 100);
+}}
+var mjdobAnimatorUpdate = viewer.animator.update.bind(viewer.animator);
+viewer.animator.update = function () {{ mjdobAnimatorUpdate(); mjdobShow(); }};
+mjdobShow();
+// "#...&probe": after every drawn frame, what is on screen (each probed node's colour,
+// scale and visibility, the readout text) into the pre element "mjdob-probe" (for
+// tests/test_browser_view.py, which reads it with --dump-dom)
+if (/probe/.test(window.location.hash)) {{
+  var mjdobProbe = [], mjdobPre = document.createElement("pre");
+  mjdobPre.id = "mjdob-probe";
+  document.body.appendChild(mjdobPre);
+  (function probe() {{
+    var row = {{time: viewer.animator.time,
+               text: document.getElementById("mjdob-time").textContent, nodes: {{}}}};
+    mjdobTime.probes.forEach(function (path) {{
+      var node = viewer.scene_tree.find(["meshcat"].concat(path.split("/")));
+      var o = node.object, mesh = null;
+      o.traverse(function (c) {{ if (!mesh && c.material) mesh = c; }});
+      row.nodes[path] = {{color: mesh ? mesh.material.color.toArray() : null,
+                          scale: o.scale.toArray(), visible: o.visible}};
+    }});
+    if (mjdobProbe.length < 600) mjdobProbe.push(row);
+    mjdobPre.textContent = JSON.stringify(mjdobProbe);
+    requestAnimationFrame(probe);
+  }})();
+}}
 window.mjdobReady = true;
 </script>
 </body>
@@ -134,18 +164,18 @@ window.mjdobReady = true;
 
 
 def html_page(window: RecordingWindow, title: str, legend: list[str], t0: float = 0.0,
-              speed: float = 1.0, fps: float = 30.0, readouts=()) -> str:
+              speed: float = 1.0, fps: float = 30.0, readouts=(), probes=()) -> str:
     """The self-contained page: viewer script, scene commands, a legend, a clock and
-    ``readouts`` ((label, unit, one value per frame) shown under the clock)."""
+    ``readouts`` ((label, unit, one value per frame) shown under the clock); ``probes``:
+    node paths under /meshcat whose drawn colour and scale ``#probe`` reports."""
     cmds = [base64.b64encode(c).decode("ascii") for c in window.commands()]
     digits = 3 if speed < 0.5 else 2 if speed < 10 else 0
-    speed_text = "real time" if speed == 1.0 else f"{speed:.3g}x real time"
-    reads = [{"label": lab, "unit": unit,
-              "values": [float(f"{v:.4g}") for v in np.asarray(vals, dtype=float)]}
+    speed_text = "real time" if speed == 1.0 else f"{plain_number(speed)}x real time"
+    reads = [{"label": lab, "unit": unit, "text": readout_texts(vals, unit)}
              for lab, unit, vals in readouts]
     time_js = json.dumps({"t0": float(t0), "speed": float(speed), "digits": digits,
                           "speed_text": speed_text, "fps": float(fps), "readouts": reads,
-                          "hours": speed >= 100})
+                          "hours": speed >= 100, "probes": list(probes)})
     return _PAGE.format(title=html.escape(title),
                         legend="<br>".join(html.escape(line) for line in legend),
                         viewer_js=VIEWER_JS.read_text(), commands=json.dumps(cmds),

@@ -239,6 +239,8 @@ class View:
     has_floor: bool = False
     #: values shown under the legend of a recording, per frame: (label, unit, values)
     readouts: list = field(default_factory=list)
+    #: node paths (under /meshcat) whose drawn colour and scale a page's #probe reports
+    probes: list = field(default_factory=list)
 
     def draw(self, vis) -> None:
         for layer in self.layers:

@@ -22,6 +22,7 @@ from ..registry import PLANTS, plant_kind
 from ..results import Result
 from . import overlays as ov
 from .live import LiveServer, play_live, serve  # the live viewer, re-exported
+from .numbers import plain_number
 from .recorder import html_page, offline_visualizer, write_page
 from .scene import AnimationSink, ModelLayer, Replay, View, moving_bodies, world_points
 
@@ -94,8 +95,9 @@ def time_line(rep: Replay) -> str:
     r = rep.result
     status = "" if r.status == "ok" else f" — run FAILED: {r.failure}"
     span = float(r.t[-1] - r.t[0]) if r.t.size else 0.0
-    hours = f" ({span / 3600:.3g} h)" if span >= 7200 else ""
-    return f"{r.name or 'run'}: {span:.4g} s{hours} recorded, {rep.rows.size} frames{status}"
+    hours = f" ({plain_number(span / 3600)} h)" if span >= 7200 else ""
+    return (f"{r.name or 'run'}: {plain_number(span, 4)} s{hours} recorded, "
+            f"{rep.rows.size} frames{status}")
 
 
 def body_id(model: mujoco.MjModel, name: str) -> int:
@@ -123,21 +125,41 @@ def force_columns(result: Result) -> np.ndarray | None:
 
 
 def add_force_arrow(view: View, body: int, size: float, where: str = "",
-                    lift: float = 0.0) -> None:
-    """Arrow of the injected force at ``body``, scaled so the largest is ``size`` m long."""
+                    lift: float = 0.0) -> float | None:
+    """Arrow of the injected force at ``body``, scaled so the largest is ``size`` m long;
+    returns its m per N (None: no force to draw)."""
     rep = view.replay
     F = force_columns(rep.result)
     if F is None or body < 0:
-        return
+        return None
     F = F[rep.rows]
     peak = float(np.max(np.linalg.norm(F, axis=1)))
     if not np.isfinite(peak) or peak <= 0:
-        return
+        return None
     k = nice_down(size / peak)  # m per N: the largest force is about `size` long
     origins = rep.body_T[:, body, :3, 3] + [0.0, 0.0, lift]
     view.layers.append(ov.ForceArrow("force", origins, F, k, radius=size * 0.025))
-    view.legend.append(f"red arrow: injected disturbance force{where}, {k:.3g} m per N "
-                       f"(largest {peak:.3g} N)")
+    view.legend.append(f"red arrow: injected disturbance force{where}, "
+                       f"{plain_number(k)} m per N (largest {plain_number(peak)} N)")
+    view.readouts.append(("|force|", "N", np.linalg.norm(F, axis=1)))
+    view.probes.append(f"{ov.ROOT}/overlay/force/shaft")
+    return k
+
+
+def add_estimate_arrow(view: View, origins: np.ndarray, F_hat: np.ndarray, k: float,
+                       radius: float, how: str) -> None:
+    """The observer's estimate as a blue force arrow beside the red injected one, at the
+    same ``k`` m per N, so that their lengths and directions compare directly."""
+    view.layers.append(ov.ForceArrow("estimate", origins, F_hat, k, radius=radius,
+                                     rgb_hex=ESTIMATE_RGB))
+    view.legend.append(f"blue arrow: the observer's estimate w-hat as a force ({how}), "
+                       f"same {plain_number(k)} m per N")
+    view.readouts.append(("|estimate|", "N", np.linalg.norm(F_hat, axis=1)))
+    view.probes.append(f"{ov.ROOT}/overlay/estimate/shaft")
+
+
+#: the estimate's arrow (the disturbance's is red)
+ESTIMATE_RGB = 0x1F77B4
 
 
 def add_events(view: View, body: int, radius: float, offset=(0.0, 0.0, 0.0),
@@ -206,7 +228,7 @@ def write_html(view: View, path: str | Path, title: str | None = None) -> Path:
     page = html_page(win, title, view.legend + [
         "drag: rotate, scroll: zoom; Open Controls > Animations: play, pause, scrub, speed"],
         t0=float(rep.result.t[0]) if rep.result.t.size else 0.0, speed=rep.speed,
-        fps=rep.fps, readouts=view.readouts)
+        fps=rep.fps, readouts=view.readouts, probes=view.probes)
     return write_page(path, page)
 
 

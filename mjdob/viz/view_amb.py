@@ -9,8 +9,9 @@ import numpy as np
 
 from ..results import Result
 from . import overlays as ov
+from .numbers import plain_number
 from .scene import Replay, View
-from .view import body_id, force_columns, generic_view, model_view, nice_down
+from .view import add_estimate_arrow, body_id, force_columns, generic_view, model_view, nice_down
 
 #: default playback speed of AMB runs (slow motion: its transients last milliseconds)
 AMB_SPEED = 0.1
@@ -52,6 +53,9 @@ def amb_view(result: Result, model: mujoco.MjModel | None, qpos_fn: Callable | N
     F = force_columns(result)
     if F is not None:
         view.readouts.append(("force", "N", F[rep.rows, 0]))
+    w = result.signals.get("w_hat")
+    if w is not None and w.units and w.units[0] == "N" and result.w_hat.shape[0] == result.t.size:
+        view.readouts.append(("estimate", "N", result.w_hat[rep.rows, 0]))
     F = F[rep.rows] if F is not None else None
     # the peak over the frames shown (a short run may show only rows of zero force)
     peak = float(np.max(np.linalg.norm(F, axis=1))) if F is not None and len(F) else 0.0
@@ -60,7 +64,15 @@ def amb_view(result: Result, model: mujoco.MjModel | None, qpos_fn: Callable | N
         origins = centre + np.stack([gain * x1, np.zeros_like(x1), np.full_like(x1, 0.025)], 1)
         view.layers.append(ov.ForceArrow("force", origins, F, k, radius=0.003))
         view.legend.append(f"red arrow on the cursor: injected radial force on the rotor, "
-                           f"{k:.3g} m per N (largest {peak:.3g} N)")
+                           f"{plain_number(k)} m per N (largest {plain_number(peak)} N)")
+        view.probes.append("mjdob/overlay/force/shaft")
+        w = result.signals.get("w_hat")
+        if w is not None and w.units and w.units[0] == "N" and \
+                result.w_hat.shape[0] == result.t.size:
+            F_hat = np.zeros_like(F)
+            F_hat[:, 0] = result.w_hat[rep.rows, 0]
+            add_estimate_arrow(view, origins + [0.0, 0.0, 0.012], F_hat, k, 0.003,
+                               f"the BDO's {w.labels[0]}, 12 mm above the red one")
     # frame the bearing plane and the gauge, not the whole 0.6 m shaft
     view.focus = np.array([[-0.13, -0.25, z - 0.1], [0.13, 0.12, z + 0.1]])
     return view

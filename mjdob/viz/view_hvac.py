@@ -43,4 +43,5 @@ def hvac_view(result: Result, model: mujoco.MjModel | None, qpos_fn: Callable | 
     view.readouts = [("air x1", "degC", x1), ("walls x2", "degC", x2),
                      ("reference for x2", "degC", r.y_ref[rep.rows, 0]),
                      ("supply air u", "kg/h", u * 3600.0)]
+    view.probes = ["mjdob/room/air", "mjdob/room/wall_n"]
     return view

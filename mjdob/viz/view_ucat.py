@@ -10,8 +10,8 @@ import numpy as np
 from ..results import Result
 from . import overlays as ov
 from .scene import Replay, View
-from .view import (add_events, add_force_arrow, body_id, generic_overlays, generic_view,
-                   model_view)
+from .view import (add_estimate_arrow, add_events, add_force_arrow, body_id,
+                   generic_overlays, generic_view, model_view)
 
 HULL_BODY = "hull"
 
@@ -45,7 +45,12 @@ def ucat_overlays(view: View) -> None:
         view.focus = np.concatenate([view.focus, pts])
     view.layers.append(ov.Trail(rep, pos))
     view.legend.append("orange line: travelled path of the hull")
-    add_force_arrow(view, b, 1.0, " (Fx, Fy on the hull, drawn 0.2 m above it)", lift=0.2)
+    k = add_force_arrow(view, b, 1.0, " (Fx, Fy on the hull, drawn 0.2 m above it)", lift=0.2)
+    F_hat = estimate_force(r, rep.rows)
+    if k is not None and F_hat is not None:
+        add_estimate_arrow(view, pos + [0.0, 0.0, 0.35], F_hat, k, 0.025,
+                           "R(psi) diag(m11, m22) (w1_hat, w2_hat), nominal masses; "
+                           "0.35 m above the hull")
     add_events(view, b, 0.04, offset=(0, 0, 0.2), where=" (0.2 m above the hull's place)")
     g = mujoco.mj_name2id(rep.model, mujoco.mjtObj.mjOBJ_GEOM, HULL_BODY)
     if g >= 0:
@@ -56,3 +61,20 @@ def ucat_overlays(view: View) -> None:
                        r.column("z", "Y") - ref[:, labels.index("Y")])[rep.rows]
         view.readouts.append(("distance to reference", "m", err))
     view.readouts.append(("events so far", "", np.cumsum(r.event)[rep.rows]))
+
+
+def estimate_force(r: Result, rows: np.ndarray) -> np.ndarray | None:
+    """The estimate of eq. (28)'s body-frame accelerations (w1_hat, w2_hat) as the world
+    force that would cause them under the nominal model: R(psi) diag(m11, m22) w_hat,
+    m11 = m + a11, m22 = m + a22 (the scenario's nominal parameters), (T, 3) N."""
+    w = r.signals.get("w_hat")
+    if w is None or len(w.labels) < 2 or r.w_hat.shape[0] != r.t.size:
+        return None
+    p = r.spec.get("params", {})
+    if not all(k in p for k in ("m", "a11", "a22")):
+        return None
+    m11, m22 = p["m"] + p["a11"], p["m"] + p["a22"]
+    psi = r.column("x", "psi")[rows]
+    bx, by = m11 * r.w_hat[rows, 0], m22 * r.w_hat[rows, 1]
+    c, s = np.cos(psi), np.sin(psi)
+    return np.stack([c * bx - s * by, s * bx + c * by, np.zeros(rows.size)], axis=1)
