@@ -269,3 +269,66 @@ def test_force_and_estimate_arrows_match_their_readouts_while_playing(name, over
     assert checked >= 3
     with capsys.disabled():
         print(f"\n  {name}: {checked} arrow lengths checked against their readouts")
+
+
+# ---- ghost runs of a sweep ---------------------------------------------------------------
+GHOST_SWEEP = """base = "hvac-paper"
+replicates = 26
+[set]
+horizon = 7200.0
+[grid]
+"controller.use_estimate" = ["none", "continuous"]
+[random]
+"mismatch.C1" = { dist = "uniform", low = -0.2, high = 0.2 }
+[[requirement]]
+name = "x2 within 0.5 K"
+metric = "steady_max_tracking_error"
+label = "x2"
+bound = 0.5
+window = "last third"
+"""
+
+
+def test_view_sweep_draws_52_ghost_runs_coloured_by_verdict_in_the_browser(tmp_path, capsys):
+    """mjdob view --sweep over a 52-run sweep kept with --keep-results: the page shows 52
+    ghost lines and the nominal one, each drawn (in Chromium's scene) in the colour of its
+    run's verdict as recomputed here from runs.csv and the requirement, and the screenshot
+    has both colours on screen."""
+    from mjdob.cli import main
+    from mjdob.requirements import lost, parse
+    from mjdob.sweep_files import read_sweep
+    from mjdob.viz.ghosts import FAIL_RGB, NOMINAL_RGB, PASS_RGB
+    browser = chromium()
+    spec = tmp_path / "ghosts.toml"
+    spec.write_text(GHOST_SWEEP)
+    out, html = tmp_path / "sweep", ARTIFACTS / "ghosts-hvac.html"
+    ARTIFACTS.mkdir(exist_ok=True)
+    assert main(["-q", "sweep", str(spec), "--out", str(out), "--keep-results"]) == 0
+    assert main(["view", "--sweep", str(out), "--html", str(html)]) == 0
+    meta, rows = read_sweep(out)
+    reqs = parse(meta["requirement"])
+    want = {f"mjdob/ghosts/run_{int(r['run']):07d}": FAIL_RGB if lost(reqs, r) else PASS_RGB
+            for r in rows}
+    want["mjdob/ghosts/nominal"] = NOMINAL_RGB
+    assert len(want) == 53 and 0 < sum(v == FAIL_RGB for v in want.values()) < 52
+    row = probe(browser, html, 3000)[-1]
+    drawn = {p: n for p, n in row["nodes"].items() if p.startswith("mjdob/ghosts/")}
+    assert set(drawn) == set(want)
+    for path, node in drawn.items():
+        rgb = np.round(np.array(node["color"]) * 255).astype(int)
+        assert node["visible"] and tuple(rgb) == tuple((want[path] >> s) & 255
+                                                       for s in (16, 8, 0)), path
+    # on screen: the pixels that change when the ghosts are hidden are their colours
+    shots = {}
+    for tag, extra in (("shown", ""), ("hidden", "&hide=mjdob/ghosts")):
+        png = ARTIFACTS / f"ghosts-hvac-{tag}.png"
+        png.unlink(missing_ok=True)
+        shots[tag] = screenshot(browser, f"{html.resolve().as_uri()}#t=3600&nolegend{extra}",
+                                png).astype(int)
+    changed = np.abs(shots["shown"] - shots["hidden"]).sum(axis=2) > 30
+    r, g, b = (shots["shown"][..., k][changed] for k in range(3))
+    teal, red = int(np.sum((g > r + 40) & (b > r + 40))), int(np.sum((r > g + 60) & (r > b + 60)))
+    with capsys.disabled():
+        print(f"\n  ghosts: {len(drawn) - 1} runs + nominal drawn in their colours; "
+              f"{int(changed.sum())} px change when they are hidden: {teal} teal, {red} red")
+    assert teal > 100 and red > 100

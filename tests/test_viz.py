@@ -646,7 +646,8 @@ def test_readouts_in_one_prefix_per_signal_with_a_numerical_zero_as_zero():
                                                                "-200.0 mN"]
     assert readout_texts([18.2, 26.91], "degC") == ["18.20 degC", "26.91 degC"]  # no prefix
     assert readout_texts([0.0, 0.0], "N") == ["0 N", "0 N"]
-    assert readout_texts([3.0, 12], "") == ["3.00", "12.00"]       # one number of decimals
+    assert readout_texts([3.5, 12], "") == ["3.50", "12.00"]       # one number of decimals
+    assert readout_texts([3.0, 12], "") == ["3", "12"]             # counts stay whole
     # HVAC printed "8.64e+04 s" and "1.44e+03x"
     assert [plain_number(v) for v in (86400, 1440, 0.1, 12.345)] == ["86400", "1440", "0.1",
                                                                       "12.3"]
@@ -662,3 +663,39 @@ def test_hvac_legend_and_speed_read_plainly(tmp_path):
     assert main(["view", "hvac-paper", "--html", str(out)]) == 0
     text = out.read_text()
     assert "1440x real time" in text and "e+0" not in "".join(view.legend)
+
+
+def test_view_sweep_needs_kept_runs_and_no_scenario(tmp_path, capsys):
+    from mjdob.cli import main
+    spec = tmp_path / "s.toml"
+    spec.write_text('base = "hvac-paper"\nreplicates = 2\n[set]\nhorizon = 600.0\n')
+    assert main(["-q", "sweep", str(spec), "--out", str(tmp_path / "sw")]) == 0
+    capsys.readouterr()
+    assert main(["view", "--sweep", str(tmp_path / "sw"), "--html", str(tmp_path / "g.html")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mjdob: error: --sweep:") and "--keep-results" in err
+    assert "\n" not in err and not (tmp_path / "g.html").exists()
+    assert main(["view", "hvac-paper", "--sweep", str(tmp_path / "sw")]) == 2
+    assert "not with a scenario or --result" in capsys.readouterr().err
+    assert main(["view", "--sweep", str(tmp_path / "none")]) == 2
+
+
+def test_ghost_traces_put_each_plant_run_in_its_nominal_scene(short):
+    """U-CAT: the hull path at the hull's height; AMB: (x1, x1') scaled onto the gauge;
+    HVAC: x1 against time on the board (every point on it)."""
+    for name, horizon in (("ucat-paper", 2.0), ("amb-paper", 0.05), ("hvac-paper", 3600.0)):
+        res = mjdob.run(short(name, horizon))
+        view = build_view(res)
+        pts = view.trace(res)
+        assert pts.shape == (res.t.size, 3) and np.all(np.isfinite(pts)), name
+        if name == "ucat-paper":
+            assert np.allclose(pts[:, 0], res.column("x", "X"))
+            assert np.allclose(pts[:, 1], res.column("x", "Y"))
+        elif name == "amb-paper":
+            x1 = res.column("x", "x1")
+            gain = (pts[:, 0] - pts[0, 0])[np.argmax(np.abs(x1 - x1[0]))] / \
+                (x1 - x1[0])[np.argmax(np.abs(x1 - x1[0]))]
+            assert gain > 100 and np.allclose(pts[:, 0] - pts[0, 0], gain * (x1 - x1[0]))
+        else:
+            centre, size = view.trace_board
+            assert np.all(np.abs(pts[:, [0, 2]] - centre[[0, 2]]) <= size[[0, 2]] / 2 + 1e-9)

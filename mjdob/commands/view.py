@@ -11,7 +11,10 @@ from .common import NothingToShow, load_scenario, memory_arg, number, run_ticks
 
 def cmd_view(args) -> int:
     """3D view of a run (see :mod:`mjdob.viz.view`): live in meshcat, or ``--html`` offline."""
-    if (args.scenario is None) == (args.result is None):
+    if args.sweep is not None and (args.scenario is not None or args.result is not None):
+        raise ConfigError("view: --sweep DIR draws a sweep's kept runs over its nominal run; "
+                          "not with a scenario or --result")
+    if args.sweep is None and (args.scenario is None) == (args.result is None):
         raise ConfigError("view: give a scenario name / .toml file, or --result DIR "
                           "(one of the two)")
     from ..viz import require_meshcat
@@ -21,8 +24,15 @@ def cmd_view(args) -> int:
         check_output_file("--html", args.html)
     from ..viz.view import build_view, serve, write_html
 
+    if args.sweep is not None:   # a folder without kept runs: one line, before any run
+        from ..viz.ghosts import kept_runs
+        meta, _, _ = kept_runs(Path(args.sweep))
+
     def make_view():
-        if args.result:
+        if args.sweep is not None:
+            from ..viz.ghosts import nominal_scenario
+            res = run_ticks(nominal_scenario(meta), max_memory=args.max_memory)
+        elif args.result:
             from ..results import Result
             res = Result.load(Path(args.result))
         else:
@@ -45,6 +55,11 @@ def cmd_view(args) -> int:
             raise ResultError(f"{args.result}: cannot be shown: its columns are not those "
                               f"of a {res.spec.get('plant')!r} run ({err})") from None
         from ..viz.numbers import plain_number
+        if args.sweep is not None:
+            from ..viz.ghosts import ghost_view
+            view = ghost_view(args.sweep, res, view)
+            print(f"{len(view.ghosts) - 1} ghost runs of {args.sweep} over the nominal run",
+                  file=sys.stderr)
         print(f"playing {res.name}: {view.replay.rows.size} frames at "
               f"{plain_number(view.replay.speed)}x real time", file=sys.stderr)
         return view
@@ -77,6 +92,9 @@ def register(sub) -> None:
                    help="simulated seconds per second (default: "
                    "real time; with --html, runs longer than 60 s play in 60 s and AMB "
                    "runs at 0.1x, as the page states)")
+    s.add_argument("--sweep", metavar="DIR", help="the kept runs of a sweep folder (mjdob "
+                   "sweep --keep-results) as ghost trajectories over its nominal run, teal "
+                   "passed, red failed")
     s.add_argument("--html", metavar="FILE", help="write one self-contained HTML file "
                                                   "instead of starting a viewer")
     memory_arg(s)

@@ -49,6 +49,8 @@ def readout_texts(values, unit: str, digits: int = DIGITS) -> list[str]:
     scale, shown = prefix_for(peak, unit)
     top = peak / scale
     decimals = max(0, digits - 1 - math.floor(math.log10(top))) if top > 0 else 0
+    if scale == 1.0 and finite.size and np.all(finite == np.round(finite)):
+        decimals = 0                            # counts (events so far) stay whole
     suffix = f" {shown}" if shown else ""
     out = []
     for x in v / scale:

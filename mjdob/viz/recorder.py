@@ -109,6 +109,10 @@ var mjdobTime = {time_js};
 // links); "#...&nolegend": no legend box
 if (/nolegend/.test(window.location.hash))
   document.getElementById("mjdob-legend").style.display = "none";
+// "#...&hide=PATH": that node (under /meshcat) not drawn, e.g. hide=mjdob/ghosts
+var mjdobHide = /[#&]hide=([^&]+)/.exec(window.location.hash);
+if (mjdobHide)
+  viewer.scene_tree.find(["meshcat"].concat(mjdobHide[1].split("/"))).object.visible = false;
 var mjdobAt = /[#&]t=([0-9.eE+-]+)/.exec(window.location.hash);
 if (mjdobAt && viewer.animator.actions.length) {{
   viewer.animator.pause();

@@ -241,6 +241,14 @@ class View:
     readouts: list = field(default_factory=list)
     #: node paths (under /meshcat) whose drawn colour and scale a page's #probe reports
     probes: list = field(default_factory=list)
+    #: a run of this plant as a polyline (N, 3) in this scene, for ghost runs of a sweep
+    #: (mjdob.viz.ghosts), and what that line is, in words; None: no ghosts
+    trace: Callable[[Result], np.ndarray] | None = None
+    trace_words: str = ""
+    #: (centre, size) of a white board behind the ghost lines, or None
+    trace_board: tuple | None = None
+    #: drawn ghost lines: name -> (0xRRGGBB, opacity)
+    ghosts: dict = field(default_factory=dict)
 
     def draw(self, vis) -> None:
         for layer in self.layers:

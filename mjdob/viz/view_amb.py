@@ -73,6 +73,13 @@ def amb_view(result: Result, model: mujoco.MjModel | None, qpos_fn: Callable | N
             F_hat[:, 0] = result.w_hat[rep.rows, 0]
             add_estimate_arrow(view, origins + [0.0, 0.0, 0.012], F_hat, k, 0.003,
                                f"the BDO's {w.labels[0]}, 12 mm above the red one")
+    # ghost runs: the orbit (x1, x1') on the gauge, x1' scaled so the nominal's is 5 cm
+    v_peak = float(np.max(np.abs(result.column("x", "x2")))) or 1.0
+    s_v = nice_down(0.05 / v_peak)
+    view.trace = lambda res: centre + np.stack(
+        [gain * res.column("x", "x1"), np.zeros(res.t.size), s_v * res.column("x", "x2")], 1)
+    view.trace_words = (f"rotor orbits on the gauge: x1 x {plain_number(gain)} across, "
+                        f"x1' x {plain_number(s_v)} s up")
     # frame the bearing plane and the gauge, not the whole 0.6 m shaft
     view.focus = np.array([[-0.13, -0.25, z - 0.1], [0.13, 0.12, z + 0.1]])
     return view

@@ -44,4 +44,27 @@ def hvac_view(result: Result, model: mujoco.MjModel | None, qpos_fn: Callable | 
                      ("reference for x2", "degC", r.y_ref[rep.rows, 0]),
                      ("supply air u", "kg/h", u * 3600.0)]
     view.probes = ["mjdob/room/air", "mjdob/room/wall_n"]
+    view.trace = lambda res: temperature_curve(res, room, lo, hi)
+    view.trace_words = (f"air temperature x1 against time on a board above the back wall: "
+                        f"left edge t = 0, right edge the horizon; bottom {lo} degC, top "
+                        f"{hi} degC")
+    sx, sy, sz = room.size
+    view.trace_board = (np.array([0.0, sy / 2 + 0.1, sz + BOARD_GAP + BOARD_H / 2]),
+                        np.array([sx + 0.2, 0.02, BOARD_H + 0.2]))
     return view
+
+
+#: the ghost board above the back wall: its gap above the wall and its height, m
+BOARD_GAP, BOARD_H = 0.3, 2.0
+
+
+def temperature_curve(res: Result, room: ov.Room, lo: float, hi: float) -> np.ndarray:
+    """A run's air temperature x1 as a line on the board above the room's back wall: time
+    across (its whole horizon over the wall's width), temperature up (``lo`` at the
+    board's bottom, ``hi`` at its top)."""
+    sx, sy, sz = room.size
+    t = res.t - res.t[0]
+    span = float(t[-1]) if t.size and t[-1] > 0 else 1.0
+    height = np.clip((res.column("x", "x1") - lo) / (hi - lo), 0.0, 1.0) * BOARD_H
+    return np.stack([-sx / 2 + sx * t / span, np.full(t.size, sy / 2 + 0.08),
+                     sz + BOARD_GAP + height], axis=1)

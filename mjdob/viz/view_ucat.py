@@ -45,6 +45,9 @@ def ucat_overlays(view: View) -> None:
         view.focus = np.concatenate([view.focus, pts])
     view.layers.append(ov.Trail(rep, pos))
     view.legend.append("orange line: travelled path of the hull")
+    view.trace = lambda res: np.stack([res.column("x", "X"), res.column("x", "Y"),
+                                       np.full(res.t.size, z)], axis=1)
+    view.trace_words = "hull paths (X, Y)"
     k = add_force_arrow(view, b, 1.0, " (Fx, Fy on the hull, drawn 0.2 m above it)", lift=0.2)
     F_hat = estimate_force(r, rep.rows)
     if k is not None and F_hat is not None:
