@@ -560,4 +560,7 @@ def _figures(out: Path, rows: list[dict], design: list[str], metric: str | None,
     if len(design) >= 2:
         map_figure(rows, design[0], design[1], out / "map.png", reqs, method)
         lines += ["", f"![failure map over {design[0]} and {design[1]}](map.png)"]
+    from .viz.plots_paired import paired_figure
+    if paired_figure(rows, design, metric, out / "paired.png") is not None:
+        lines += ["", f"![paired differences of {metric} (common random numbers)](paired.png)"]
     return lines

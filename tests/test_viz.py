@@ -699,3 +699,32 @@ def test_ghost_traces_put_each_plant_run_in_its_nominal_scene(short):
         else:
             centre, size = view.trace_board
             assert np.all(np.abs(pts[:, [0, 2]] - centre[[0, 2]]) <= size[[0, 2]] / 2 + 1e-9)
+
+
+# ---- report and reproduce figures ------------------------------------------------------
+def test_paired_differences_pair_by_replicate_and_skip_failed_runs():
+    from mjdob.viz.plots_paired import paired_differences, paired_factor, t_interval
+    rows = [{"a": a, "controller.use_estimate": u, "replicate": r, "status": st, "m": m}
+            for a, u, r, st, m in [
+                (1, "none", 0, "ok", 5.0), (1, "continuous", 0, "ok", 3.0),
+                (1, "none", 1, "ok", 6.0), (1, "continuous", 1, "ok", 3.5),
+                (1, "none", 2, "ok", 6.0), (1, "continuous", 2, "failed", 1.0),
+                (2, "none", 0, "ok", 1.0), (2, "continuous", 0, "ok", 1.5)]]
+    design = ["a", "controller.use_estimate"]
+    assert paired_factor(design, rows) == ("controller.use_estimate", "none")
+    diffs, dropped = paired_differences(rows, design, "controller.use_estimate", "none", "m")
+    assert diffs == {(1,): {"continuous": [-2.0, -2.5]}, (2,): {"continuous": [0.5]}}
+    assert dropped == 1
+    m, lo, hi = t_interval(np.array([-2.0, -2.5]))
+    # t(0.975, 1) = 12.706; sd = 0.3536; half = 12.706 * 0.3536 / sqrt(2) = 3.177
+    assert m == -2.25 and np.isclose(hi - m, 12.7062 * np.std([-2, -2.5], ddof=1) / np.sqrt(2),
+                                     rtol=1e-4)
+
+
+def test_ucat_tracking_error_panel_is_a_reproduce_report(short, tmp_path):
+    from mjdob.scenarios import reports
+    rep = next(r for r in reports() if r.name == "errors-ucat")
+    assert set(rep.scenarios) == {"ucat-paper", "ucat-paper-events", "ucat-paper-nodob"}
+    results = {n: mjdob.run(short(n, 2.0)) for n in rep.scenarios}
+    (path,) = rep.make(results, tmp_path)
+    assert path == tmp_path / "errors_ucat.png" and path.stat().st_size > 20_000

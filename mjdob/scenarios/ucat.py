@@ -182,3 +182,13 @@ def figs34(results, out_dir):
     return [fig3(results["ucat-paper"], Path(out_dir) / "fig3_ucat.png"),
             fig4(results["ucat-paper-events"], results["ucat-paper-nodob"],
                  Path(out_dir) / "fig4_ucat.png")]
+
+
+@report("errors-ucat", "ucat-paper", "ucat-paper-events", "ucat-paper-nodob")
+def tracking_error_panel(results, out_dir):
+    """errors_ucat.png: the three modes' tracking errors against time, one panel."""
+    from ..viz.plots_ucat import tracking_errors
+    return [tracking_errors({"no estimate": results["ucat-paper-nodob"],
+                             "estimate at events": results["ucat-paper-events"],
+                             "estimate continuously": results["ucat-paper"]},
+                            Path(out_dir) / "errors_ucat.png")]

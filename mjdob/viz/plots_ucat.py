@@ -57,3 +57,31 @@ def fig4(events: Result, none: Result, path: Path) -> Path:
     _outputs(axes[0, 0], axes[0, 1], events, "(a) estimate sent only at event times")
     _outputs(axes[1, 0], axes[1, 1], none, "(b) no disturbance estimate")
     return save(fig, path)
+
+
+def tracking_errors(results: dict[str, Result], path: Path) -> Path:
+    """The three uses of the estimate on one time axis: the distance to the reference
+    sqrt((X - Xr)^2 + (Y - Yr)^2) and the heading error psi - psi_r, with each run's events
+    marked and its steady RMS (last third) in the legend."""
+    fig, (ax_d, ax_p) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    for i, (label, res) in enumerate(results.items()):
+        err_d = np.hypot(res.column("z", "X") - res.y_ref[:, 0],
+                         res.column("z", "Y") - res.y_ref[:, 1])
+        err_p = res.column("z", "psi") - res.y_ref[:, 2]
+        tail = res.t >= res.t[-1] * 2 / 3
+        rms = float(np.sqrt(np.mean(err_d[tail] ** 2))) if tail.any() else float("nan")
+        ev = res.event > 0
+        ax_d.plot(res.t, err_d, f"C{i}", lw=1.1,
+                  label=f"{label}: {int(ev.sum())} events, steady RMS {rms:.3g} m")
+        ax_d.plot(res.t[ev], err_d[ev], "o", ms=3, mfc="none", mec=f"C{i}")
+        ax_p.plot(res.t, err_p, f"C{i}", lw=1.1, label=label)
+    ax_d.set_ylabel("distance to reference [m]")
+    ax_d.set_yscale("log")
+    ax_d.legend(fontsize=8, loc="upper right")
+    ax_d.set_title("U-CAT tracking error: estimate not used / sent at events / sent "
+                   "continuously (circles: events)", fontsize=10)
+    ax_p.axhline(0.0, color="k", lw=0.6)
+    ax_p.set_ylabel("psi - psi_r [rad]")
+    ax_p.set_xlabel("time [s]")
+    ax_p.legend(fontsize=8, loc="upper right")
+    return save(fig, path)
