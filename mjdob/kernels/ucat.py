@@ -30,15 +30,20 @@ import math
 import numba
 import numpy as np
 
-from . import base, perturb
+from ..observers.compiled import CompiledObserver
+from ..plants import ucat_flow
+from . import base, observe, perturb, user
 from .base import NOT_FINITE_INPUT, NOT_FINITE_STATE, OK, PLANT_FAILURE, STATE_BOUND
 from .jitcache import jit
 
 _call2 = base.call2()
+_call5, _call10 = base.call_ptrs(5), base.call_ptrs(10)
 _as_ptr = base.as_ptr()
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
 _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
 _drift_values = perturb.drift_values
+_current_velocity = jit(ucat_flow.current_velocity)
+_flow_wrench = jit(ucat_flow.flow_wrench)
 #: the true parameters drift can change in the kernel (m and Iz live in the MuJoCo model:
 #: their drift takes the generic loop)
 DRIFT_FIELDS = ("m", "Iz", "a11", "a22", "a33", "Xuu", "Yvv", "Nrr")
@@ -117,6 +122,20 @@ def plant_step(H, G, body, qpos, qvel, ctrl, qfrc, xfrc, u, F0, F1, F2, mj_step,
 
 
 @jit
+def add_current(CUR, n_cur, H, qpos, qvel, row):
+    """The water currents' wrench at the state now (DisturbanceSignals.add_state), added
+    to one physics step's disturbance row; CUR rows: speed, direction, centre X and Y,
+    width (0: uniform), in the scenario's order."""
+    for i in range(n_cur):
+        vx, vy = _current_velocity(CUR[i, 0], CUR[i, 1], CUR[i, 2], CUR[i, 3], CUR[i, 4],
+                                   qpos[0], qpos[1])
+        f0, f1, f2 = _flow_wrench(H[H_XUU], H[H_YVV], qpos[2], qvel[0], qvel[1], vx, vy)
+        row[0] += f0
+        row[1] += f1
+        row[2] += f2
+
+
+@jit
 def drift_step(DR, target, b, t, pv, rel, vals, H):
     """Member b's drifting true parameters at time t (drift.drift_values) into its
     parameter vector ``pv`` (DRIFT_FIELDS order) and its eq. (28) row ``H`` (the sums
@@ -149,53 +168,6 @@ def nominal_drift(H, x, u, f):
     du, dv, dr = body_accel(H, uu, v, r, u[0], u[1], u[2])
     f[0], f[1], f[2] = c * uu - s * v, du + 0.0, s * uu + c * v
     f[3], f[4], f[5] = dv + 0.0, r, dr + 0.0
-
-
-@jit
-def bdo_reset(L, w0, y, z, w_hat, x_prev):
-    """BDO.reset: hat(w^(i)) = z_i + L_i x  =>  z_i = w0_i - L_i y0."""
-    k, rho, n = L.shape
-    for i in range(k):
-        for a in range(rho):
-            acc = 0.0
-            for j in range(n):
-                acc += L[i, a, j] * y[j]
-            z[i, a] = w0[i, a] - acc
-            w_hat[i, a] = w0[i, a]
-    for j in range(n):
-        x_prev[j] = y[j]
-
-
-@jit
-def bdo_update(H, L, g2, T, y, u, z, w_hat, x_prev, f0, f1, innov, z_new):
-    """BDO.update, eq. (4) discretized over one period T with u held:
-    z_i <- z_i + T (-L_i [F + g2 w0_hat] + w_{i+1}_hat), F the trapezoid of the drift;
-    then hat(w^(i)) = z_i + L_i y."""
-    k, rho, n = L.shape
-    nominal_drift(H, x_prev, u, f0)
-    nominal_drift(H, y, u, f1)
-    for j in range(n):
-        acc = 0.0
-        for a in range(rho):
-            acc += g2[j, a] * w_hat[0, a]
-        innov[j] = 0.5 * (f0[j] + f1[j]) + acc
-    for i in range(k):
-        for a in range(rho):
-            acc = 0.0
-            for j in range(n):
-                acc += -L[i, a, j] * innov[j]
-            if i + 1 < k:
-                acc = acc + w_hat[i + 1, a]
-            z_new[i, a] = z[i, a] + T * acc
-    for i in range(k):
-        for a in range(rho):
-            z[i, a] = z_new[i, a]
-            acc = 0.0
-            for j in range(n):
-                acc += L[i, a, j] * y[j]
-            w_hat[i, a] = z[i, a] + acc
-    for j in range(n):
-        x_prev[j] = y[j]
 
 
 # ---- reference: circle for (X, Y), quintic for psi (CircleReference / references.Circle)
@@ -303,10 +275,11 @@ def event_replan(H, K, powK, comb, fact, R, t, x, u_prev, w, coeffs, t_e, e, dp)
 
 
 @jit
-def event_step(H, K, powK, comb, fact, eps, use, R, t, x, w_obs, u_prev, latched, coeffs,
-               t_e, wz, pd, yr, e, dp, u, pdev):
+def event_step(H, K, powK, comb, fact, eps, dwell, use, R, t, x, w_obs, u_prev, latched,
+               coeffs, t_e, wz, pd, yr, e, dp, u, pdev):
     """EventFlatness.step: planned outputs (19), the event test ||(X, Y, psi) - planned||
-    > eps, the replan (20) at an event (latching the estimate in use 'events'), then
+    > eps (and, with a minimum dwell, t - t_e >= dwell), the replan (20) at an event
+    (latching the estimate in use 'events'), then
     u = phi_u(y_r, y_r', y_r'', w) with phi_x from the plan. Returns the event flag;
     ``pdev`` gets the planned outputs compared with (0..2) and the deviation norm (3)."""
     dev = 0.0
@@ -317,6 +290,8 @@ def event_step(H, K, powK, comb, fact, eps, use, R, t, x, w_obs, u_prev, latched
         dev += d * d
     pdev[3] = math.sqrt(dev)
     event = pdev[3] > eps
+    if dwell > 0:      # EventFlatness.step's guard against Zeno behaviour
+        event = event and t - t_e[0] >= dwell - 1e-9
     if event:
         if use == USE_EVENTS:
             for a in range(3):
@@ -365,24 +340,52 @@ def flatness_step(H, q, use, R, x, w_obs, wz, u):
     flat_input(H, x[0], x[1], x[2], x[3], x[4], x[5], v0, v1, v2, w, u)
 
 
+# ---- a user's compiled observer (observers/compiled, kernels/user) ---------------------
+@jit
+def user_tick(addr, P, S, X, Hn, T, k, y, u, x_prev, w_hat, f0, fm, f1, xm, cu):
+    """CompiledObserver.reset / update through its C wrappers at ``addr`` (start, step):
+    the nominal drift at the last and the new measurement and at their midpoint."""
+    if k == 0:
+        _call5(addr[0], P.ctypes.data, S.ctypes.data, y.ctypes.data, w_hat.ctypes.data,
+               X.ctypes.data)
+    else:
+        nominal_drift(Hn, x_prev, u, f0)
+        for i in range(x_prev.shape[0]):
+            xm[i] = 0.5 * (x_prev[i] + y[i])
+        nominal_drift(Hn, xm, u, fm)
+        nominal_drift(Hn, y, u, f1)
+        cu[0] = T
+        for a in range(u.shape[0]):
+            cu[1 + a] = u[a]
+        _call10(addr[1], P.ctypes.data, S.ctypes.data, cu.ctypes.data, x_prev.ctypes.data,
+                y.ctypes.data, f0.ctypes.data, fm.ctypes.data, f1.ctypes.data,
+                w_hat.ctypes.data, X.ctypes.data)
+    for i in range(y.shape[0]):
+        x_prev[i] = y[i]
+
+
 # ---- the loop over members and ticks ---------------------------------------------------
 @jit
 def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_kind, has_obs,
                 mj_step, m_addr, d_addr, buf, body, HP, G, HN, bound, u_lo, u_hi,
-                L, g2, w0, Rf, dc, K, powK, comb, fact, eps, use, q,
+                O, Rf, dc, K, powK, comb, fact, eps, dwell, use, q,
                 z, w_hat, x_prev, u_app, u_prev, latched, coeffs, t_e, n_phys,
                 status, ticks, fail_kind, fail_t, fail_v,
                 r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref, r_event, r_plan, r_dev,
-                has_sens, S, SD, has_act, A, r_ucmd, has_drift, DR, target, PV, r_theta):
+                has_sens, S, SD, has_act, A, r_ucmd, has_drift, DR, target, PV, r_theta,
+                has_cur, CUR, n_cur, user_obs, UP, US, UX, UA, r_xhat):
     """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim.run_loop).
 
     buf[b] holds the addresses of member b's qpos, qvel, ctrl, qfrc_applied, xfrc_applied
     and its number of bodies. ``S``, ``A``: the members' SensorArrays and ActuatorArrays
     (mjdob/sensors, actuators), ``SD`` the sensor's uniforms of the chunk's ticks; ``DR``
     the drift schedules (mjdob/drift), ``target`` where each drifting parameter goes in
-    ``PV``, the members' true parameters in DRIFT_FIELDS order."""
+    ``PV``, the members' true parameters in DRIFT_FIELDS order; ``CUR`` (B, terms, 5) the
+    water currents (``n_cur[b]`` of them), added into ``D`` in place before each step;
+    ``user_obs``: the members' observers are compiled user observers (kernels/user: params
+    ``UP``, states ``US``, state estimates ``UX``, start / step addresses ``UA``)."""
     n, rho = 6, 3
-    k_obs = L.shape[1]
+    k_obs = O.L.shape[1]
     x = np.empty(n)
     y = np.empty(n)
     u_cmd = np.empty(3)
@@ -390,8 +393,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
     w = np.empty(3)
     wz = np.zeros(3)
     R = np.empty((R_ORDER + 1, 3))
-    f0, f1, innov = np.empty(n), np.empty(n), np.empty(n)
-    z_new = np.empty((k_obs, rho))
+    f0, f1, s_n, s_rho = np.empty(n), np.empty(n), np.empty(n), np.empty(rho)
+    fm, xm, cu = np.empty(n), np.empty(n), np.empty(4)
+    s_k = np.empty((k_obs, rho))
     pd, e, dp = np.empty(3), np.empty(3), np.empty(3)
     yr = np.empty((3, 3))
     pdev = np.empty(4)
@@ -407,7 +411,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
         xfrc = numba.carray(_as_ptr(buf[b, 4]), 6 * buf[b, 5])
         # this member's numbers and state (views, taken once per chunk)
         Hp, Hn, Rb, dcb, Gb, Db, Nb = HP[b], HN[b], Rf[b], dc[b], G[b], D[b], Nz[b]
-        Lb, g2b, w0b, zb, whb, xpb = L[b], g2[b], w0[b], z[b], w_hat[b], x_prev[b]
+        zb, whb, xpb = z[b], w_hat[b], x_prev[b]
         Kb, powKb, qb, cb, teb = K[b], powK[b], q[b], coeffs[b], t_e[b:b + 1]
         ub, upb, latb = u_app[b], u_prev[b], latched[b]
         useb, epsb, bodyb, mb, db = use[b], eps[b], body[b], m_addr[b], d_addr[b]
@@ -428,11 +432,16 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
             else:
                 for i in range(n):
                     y[i] = x[i] + Nb[j, i]               # sensor noise
-            if has_obs:                                  # BDO (4): reset / update
+            if has_obs and user_obs:                     # a user's compiled observer
+                user_tick(UA[b], UP[b], US[b], UX[b], Hn, T, k, y, ub, xpb, whb, f0, fm, f1,
+                          xm, cu)
+            elif has_obs:                                # BDO (4): reset / update
                 if k == 0:
-                    bdo_reset(Lb, w0b, y, zb, whb, xpb)
-                else:
-                    bdo_update(Hn, Lb, g2b, T, y, ub, zb, whb, xpb, f0, f1, innov, z_new)
+                    observe.bdo_start(O.L[b], O.w0[b], y, zb, whb, xpb)
+                else:                                    # nominal drift at both ends
+                    nominal_drift(Hn, xpb, ub, f0)
+                    nominal_drift(Hn, y, ub, f1)
+                    observe.bdo_step(O, b, T, y, f0, f1, zb, whb, xpb, s_n, s_rho, s_k)
             circle_reference(Rb, dcb, t, R)
             event = False
             if ctrl_kind == CTRL_EVENT:
@@ -442,8 +451,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                         latb[a] = w_obs[a] if useb == USE_EVENTS else 0.0
                     event_replan(Hn, Kb, powKb, comb, fact, R, t, y, upb,
                                  estimate_in_use(useb, w_obs, latb, wz), cb, teb, e, dp)
-                event = event_step(Hn, Kb, powKb, comb, fact, epsb, useb, R, t, y, w_obs,
-                                   upb, latb, cb, teb, wz, pd, yr, e, dp, u_cmd, pdev)
+                event = event_step(Hn, Kb, powKb, comb, fact, epsb, dwell[b], useb, R, t,
+                                   y, w_obs, upb, latb, cb, teb, wz, pd, yr, e, dp, u_cmd,
+                                   pdev)
             else:
                 flatness_step(Hn, qb, useb, R, y, w_obs, wz, u_cmd)
             if not math.isfinite(u_cmd[0] + u_cmd[1] + u_cmd[2]):
@@ -469,6 +479,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 break
             if has_drift:                                # the drift of physics step k sub
                 drift_step(DR, target, b, k * sub * Hp[N_HYDRO], PV[b], rel, vals, Hp)
+            if has_cur:                                  # and its currents (recorded in d)
+                add_current(CUR[b], n_cur[b], Hp, qpos, qvel, Db[j * sub])
             r = row_of[k]
             if r >= 0:
                 r_t[b, r] = t
@@ -491,6 +503,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                     for i in range(k_obs):
                         for a in range(rho):
                             r_what[b, r, i * rho + a] = whb[i, a]
+                    for i in range(r_xhat.shape[2]):     # a user observer's state estimate
+                        r_xhat[b, r, i] = UX[b, i]
                 for a in range(3):
                     r_z[b, r, a] = qpos[a]
                     r_yref[b, r, a] = R[0, a]
@@ -511,6 +525,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                 if has_drift and s:
                     drift_step(DR, target, b, (k * sub + s) * Hp[N_HYDRO], PV[b], rel, vals,
                                Hp)
+                if has_cur and s:
+                    add_current(CUR[b], n_cur[b], Hp, qpos, qvel, Db[i])
                 failed = plant_step(Hp, Gb, bodyb, qpos, qvel, ctrl, qfrc, xfrc,
                                     a_app[s] if has_act else u,
                                     Db[i, 0], Db[i, 1], Db[i, 2], mj_step, mb, db)
@@ -551,13 +567,13 @@ def supports(parts, scenario) -> bool:
 
 def unsupported(parts, scenario) -> str | None:
     """Why the kernel cannot run this (None: it can). It runs UCATPlant + UCATModel, a
-    BDO (any order, the predictive form) or no observer, EventFlatness (any estimate use,
-    no minimum dwell) or FeedbackLinearization (18), the circle reference, and any sensor
+    BDO (any order, either form and hold), a user's CompiledObserver or no observer, EventFlatness (any estimate use
+    and minimum dwell) or FeedbackLinearization (18), the circle reference, and any sensor
     and actuator model (mjdob/sensors, actuators)."""
     plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
                                       parts.controller, parts.reference)
     reason = perturb.live_unsupported(getattr(parts, "live", None), DRIFT_IN_KERNEL,
-                                      "MuJoCo's mass and inertia")
+                                      "MuJoCo's mass and inertia", state_terms=True)
     if reason is not None:
         return reason
     if _name(plant) != "UCATPlant" or _name(nominal) != "UCATModel":
@@ -570,12 +586,12 @@ def unsupported(parts, scenario) -> str | None:
     if scenario.observer.type == "none":
         if obs is not None:
             return f"the observer {_name(obs)}"
+    elif isinstance(obs, CompiledObserver):
+        if obs.nominal is not nominal or (obs.n, obs.rho, obs.m) != (6, 3, 3):
+            return f"the compiled observer {scenario.observer.type!r} of another model"
     elif scenario.observer.type == "bdo":
         if _name(obs) != "BDO" or obs.nominal is not nominal or (obs.n, obs.rho) != (6, 3):
             return f"the observer {_name(obs)}"
-        if getattr(obs, "form", "predictive") != "predictive" or \
-                getattr(obs, "hold", "foh") != "foh":
-            return f"observer.form {obs.form!r} / hold {obs.hold!r}"
     else:
         return f"observer.type {scenario.observer.type!r}"
     if _name(ref) not in ("CircleReference", "Circle") or not hasattr(ref, "p") or \
@@ -584,8 +600,6 @@ def unsupported(parts, scenario) -> str | None:
     if getattr(ctrl, "nominal", None) is not nominal or ctrl.reference is not ref or \
             not _identity_state(ctrl):
         return f"the controller {_name(ctrl)}"
-    if np.any(np.asarray(getattr(ctrl, "min_dwell", 0.0)) > 0):
-        return "controller.min_dwell"
     if _name(ctrl) == "EventFlatness":
         if tuple(ctrl.orders) == (2, 2, 2) and ctrl.use in USES:
             return None
@@ -624,6 +638,21 @@ def _pack_reference(ref) -> tuple[np.ndarray, np.ndarray]:
     return row, dc
 
 
+def _stacked_currents(parts_list):
+    """(any current, CUR (B, terms, 5), n_cur (B,)): each member's water currents
+    (mjdob.disturbances.Current) as speed, direction, centre, width (0: uniform)."""
+    terms = [pt.disturbances.state_terms() for pt in parts_list]
+    B, most = len(parts_list), max([len(t) for t in terms] + [1])
+    CUR, n_cur = np.zeros((B, most, 5)), np.array([len(t) for t in terms], dtype=np.int64)
+    for b, member in enumerate(terms):
+        for i, (column, term) in enumerate(member):
+            if column != 0:
+                raise RuntimeError("ucat kernel: a current must enter the wrench channel")
+            CUR[b, i] = (term.speed, term.direction, term.center[0], term.center[1],
+                         term.width or 0.0)
+    return bool(n_cur.any()), CUR, n_cur
+
+
 class Group:
     """Members of one group: packed numbers, running state, views of each MjData."""
 
@@ -656,18 +685,15 @@ class Group:
         self.bound = np.stack([np.asarray(pl.state_bound, float) for pl in plants])
         self.u_lo = np.stack([np.asarray(pl.input_low, float) for pl in plants])
         self.u_hi = np.stack([np.asarray(pl.input_high, float) for pl in plants])
-        # observer: BDO gains L_i (k, rho, n), g2, initial estimates (k, rho)
+        # observer: the BDO's numbers (observers/bdo_tick.BDOArrays), or inert zero rows
         obs0 = parts_list[0].observer
         self.has_obs = obs0 is not None
         k_obs = obs0.k if self.has_obs else 1
-        if self.has_obs:
-            self.L = np.stack([np.array(pt.observer.L, float) for pt in parts_list])
-            self.g2 = np.stack([pt.observer.g2 for pt in parts_list]).astype(float)
-            self.w0 = np.stack([np.asarray(pt.observer.x0, float).reshape(k_obs, 3)
-                                for pt in parts_list])
-        else:
-            self.L, self.g2, self.w0 = np.zeros((B, 1, 3, 6)), np.zeros((B, 6, 3)), \
-                np.zeros((B, 1, 3))
+        observers = [pt.observer for pt in parts_list]
+        self.O = observe.stacked([o if _name(o) == "BDO" else None for o in observers],
+                                 k_obs, 3, 6, self.T)
+        self.U = user.UserObservers(observers, self.T)
+        self._no_xhat = np.zeros((B, 1, 0))
         # controller
         ctrls = [pt.controller for pt in parts_list]
         self.ctrl_kind = CTRL_EVENT if _name(ctrls[0]) == "EventFlatness" else CTRL_FLATNESS
@@ -675,6 +701,7 @@ class Group:
         self.K = np.ones((B, 3))
         self.powK = np.ones((B, 3, 3))
         self.eps = np.zeros(B)
+        self.dwell = np.array([float(getattr(c, "min_dwell", 0.0)) for c in ctrls])
         self.q = np.zeros((B, 3, 2))
         for b, c in enumerate(ctrls):
             if self.ctrl_kind == CTRL_EVENT:
@@ -713,8 +740,12 @@ class Group:
         self.has_drift, self.DR, self.target = perturb.stacked_drift(parts_list, DRIFT_FIELDS)
         self.PV = np.array([[getattr(pl.p, f) for f in DRIFT_FIELDS] for pl in plants])
         self._no_theta = np.zeros((B, 1, 0))
+        self.has_cur, self.CUR, self.n_cur = _stacked_currents(parts_list)
 
     def run(self, k0, k1, D, N, rec):
+        if self.has_cur and not (D.flags.c_contiguous and D.dtype == np.float64):
+            raise RuntimeError("ucat kernel: the currents are added into the driver's "
+                               "disturbance block in place; it must be contiguous float64")
         D = np.ascontiguousarray(D, dtype=float)
         N = np.ascontiguousarray(N, dtype=float)
         a = rec.arrays
@@ -722,8 +753,8 @@ class Group:
             run_members, len(self.status), k0, k1, self.n_ticks, self.T, self.sub, D, N,
             rec.row_of, rec.next_row, self.ctrl_kind, self.has_obs, self.mj_step, self.m_addr,
             self.d_addr, self.buf, self.body, self.HP, self.G, self.HN, self.bound,
-            self.u_lo, self.u_hi, self.L, self.g2, self.w0, self.Rf, self.dc, self.K,
-            self.powK, self.comb, self.fact, self.eps, self.use, self.q,
+            self.u_lo, self.u_hi, self.O, self.Rf, self.dc, self.K,
+            self.powK, self.comb, self.fact, self.eps, self.dwell, self.use, self.q,
             self.z, self.w_hat, self.x_prev, self.u_app, self.u_prev, self.latched,
             self.coeffs, self.t_e, self.n_phys, self.status, self.ticks, self.fail_kind,
             self.fail_t, self.fail_v, a["t"], a["x"], a["y"], a["u"], a["saturated"],
@@ -731,7 +762,9 @@ class Group:
             a.get("plan", self._no_plan), a.get("deviation", self._no_plan),
             self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, 6), self.has_act,
             self.A, a.get("u_cmd", self._no_ucmd), self.has_drift, self.DR, self.target,
-            self.PV, a.get("theta", self._no_theta), min_per_thread=1)
+            self.PV, a.get("theta", self._no_theta), self.has_cur, self.CUR, self.n_cur,
+            self.U.any, self.U.P, self.U.S, self.U.X, self.U.addr,
+            a.get("x_hat", self._no_xhat), min_per_thread=1)
         for pt, n in zip(self.parts, self.n_phys):  # the plants' own step counters
             pt.plant.k = int(n)
             pt.plant.t = pt.plant.k * pt.plant.dt
