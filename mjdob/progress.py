@@ -30,7 +30,7 @@ LOG_EVERY = 10.0
 TTY_EVERY = 0.5
 
 _current: contextvars.ContextVar = contextvars.ContextVar("mjdob_progress", default=None)
-_lock = threading.Lock()
+_lock = threading.RLock()
 
 
 def _isatty(stream) -> bool:
@@ -117,6 +117,22 @@ class Bar:
             # a terminal that reports no size (0 x 0, e.g. script(1)) would hide the line
             ncols=shutil.get_terminal_size().columns if self.tty else None,
             nrows=shutil.get_terminal_size().lines if self.tty else None)
+        # a line also while nothing finishes (a kernel compiling, a long batch): the
+        # elapsed time moves on a terminal, and a log shows the command is alive
+        self._stop = threading.Event()
+        self._beat = threading.Thread(target=self._heartbeat, daemon=True,
+                                      name="mjdob-progress-beat")
+        self._beat.start()
+
+    def _heartbeat(self) -> None:
+        every = max(0.05, 1.0 if self.tty else LOG_EVERY)
+        while not self._stop.wait(every):
+            with _lock:
+                bar = self._bar
+                if bar is None or bar.disable:
+                    return
+                if bar._time() - max(bar.last_print_t, bar.start_t) >= every * 0.99:
+                    bar.refresh()
 
     # ---- counting ------------------------------------------------------------------------
     def update(self, n: float = 1) -> None:
@@ -168,7 +184,14 @@ class Bar:
         finally:
             _current.reset(token)
 
+    def _stop_beat(self) -> None:
+        if self._bar is not None:
+            self._stop.set()
+            if self._beat is not threading.current_thread():
+                self._beat.join()
+
     def close(self) -> None:
+        self._stop_beat()
         if self._bar is not None:
             with _lock:
                 if not self.tty:
@@ -188,6 +211,7 @@ class Bar:
         if exc_type is None:
             self.close()
         elif self._bar is not None:   # interrupted: no final line claiming an end
+            self._stop_beat()
             with _lock:
                 if not self.tty:
                     self._bar.disable = True

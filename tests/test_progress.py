@@ -139,3 +139,23 @@ def test_global_q_is_a_commands_quiet(monkeypatch):
     cli.main(["run", "hvac-paper"])
     cli.main(["-v", "run", "hvac-paper", "--quiet"])
     assert seen == [True, False, False]
+
+
+def test_a_log_gets_a_line_while_nothing_finishes(monkeypatch):
+    """A kernel compiling or a long batch: the bar still writes its (unchanged) count at
+    LOG_EVERY, so a log shows the command alive; the count is the one of the updates."""
+    import threading
+    monkeypatch.setattr(progress, "LOG_EVERY", 0.05)
+    s = io.StringIO()
+    wrote = threading.Event()
+
+    class Seen(io.StringIO):
+        def write(self, text):
+            s.write(text)
+            if "runs" in text:
+                wrote.set()
+            return len(text)
+    with progress.bar("reproduce", 9, stream=Seen()) as b:
+        b.update(2)
+        assert wrote.wait(30)          # the heartbeat's line; no update made it
+    assert "2/9 runs" in s.getvalue().splitlines()[0]
