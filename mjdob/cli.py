@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{err.filename}: " if err.filename else ""
         _error(f"{where}{err.strerror or err}")
         return 1
-    except Exception as err:
+    except Exception as err:  # the last line of defence: no traceback
         if os.environ.get("MJDOB_DEBUG"):
             raise
         _error(f"internal error: {type(err).__name__}: {err} (please report it; "
@@ -177,7 +177,6 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     from .errors import one_line
     _error_line(f"mjdob: warning: {category.__name__}: {one_line(str(message))} "
                 f"({Path(filename).name}:{lineno})")
-
 
 
 if __name__ == "__main__":
