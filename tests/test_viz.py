@@ -636,3 +636,95 @@ def test_sweep_figures_are_conditional_categorical_as_points_and_cells_show_n(tm
     lo, hi = rq.interval(2, 2)
     assert f"1.00\n2/2\n[{lo:.2f}, {hi:.2f}]" in texts and "0.00\n0/2\n[0.00, " + \
         f"{rq.interval(0, 2)[1]:.2f}]" in texts
+
+
+# ---- numbers in the views -------------------------------------------------------------
+def test_readouts_in_one_prefix_per_signal_with_a_numerical_zero_as_zero():
+    from mjdob.viz.numbers import plain_number, readout_texts
+    # AMB printed "force = -9.797e-17 N": the force of that run peaks at 0.2 N
+    assert readout_texts([-9.797e-17, 0.1234, -0.2], "N") == ["0.0 mN", "123.4 mN",
+                                                               "-200.0 mN"]
+    assert readout_texts([18.2, 26.91], "degC") == ["18.20 degC", "26.91 degC"]  # no prefix
+    assert readout_texts([0.0, 0.0], "N") == ["0 N", "0 N"]
+    assert readout_texts([3.5, 12], "") == ["3.50", "12.00"]       # one number of decimals
+    assert readout_texts([3.0, 12], "") == ["3", "12"]             # counts stay whole
+    # HVAC printed "8.64e+04 s" and "1.44e+03x"
+    assert [plain_number(v) for v in (86400, 1440, 0.1, 12.345)] == ["86400", "1440", "0.1",
+                                                                      "12.3"]
+    assert plain_number(86400.0, 4) == "86400" and plain_number(2.5e-5) == "2.5e-05"
+
+
+def test_hvac_legend_and_speed_read_plainly(tmp_path):
+    from mjdob.cli import main
+    sc = mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"), [])
+    view = build_view(mjdob.run(sc))
+    assert view.legend[0].startswith("hvac-paper: 86400 s (24 h) recorded")
+    out = tmp_path / "h.html"
+    assert main(["view", "hvac-paper", "--html", str(out)]) == 0
+    text = out.read_text()
+    assert "1440x real time" in text and "e+0" not in "".join(view.legend)
+
+
+def test_view_sweep_needs_kept_runs_and_no_scenario(tmp_path, capsys):
+    from mjdob.cli import main
+    spec = tmp_path / "s.toml"
+    spec.write_text('base = "hvac-paper"\nreplicates = 2\n[set]\nhorizon = 600.0\n')
+    assert main(["-q", "sweep", str(spec), "--out", str(tmp_path / "sw")]) == 0
+    capsys.readouterr()
+    assert main(["view", "--sweep", str(tmp_path / "sw"), "--html", str(tmp_path / "g.html")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mjdob: error: --sweep:") and "--keep-results" in err
+    assert "\n" not in err and not (tmp_path / "g.html").exists()
+    assert main(["view", "hvac-paper", "--sweep", str(tmp_path / "sw")]) == 2
+    assert "not with a scenario or --result" in capsys.readouterr().err
+    assert main(["view", "--sweep", str(tmp_path / "none")]) == 2
+
+
+def test_ghost_traces_put_each_plant_run_in_its_nominal_scene(short):
+    """U-CAT: the hull path at the hull's height; AMB: (x1, x1') scaled onto the gauge;
+    HVAC: x1 against time on the board (every point on it)."""
+    for name, horizon in (("ucat-paper", 2.0), ("amb-paper", 0.05), ("hvac-paper", 3600.0)):
+        res = mjdob.run(short(name, horizon))
+        view = build_view(res)
+        pts = view.trace(res)
+        assert pts.shape == (res.t.size, 3) and np.all(np.isfinite(pts)), name
+        if name == "ucat-paper":
+            assert np.allclose(pts[:, 0], res.column("x", "X"))
+            assert np.allclose(pts[:, 1], res.column("x", "Y"))
+        elif name == "amb-paper":
+            x1 = res.column("x", "x1")
+            gain = (pts[:, 0] - pts[0, 0])[np.argmax(np.abs(x1 - x1[0]))] / \
+                (x1 - x1[0])[np.argmax(np.abs(x1 - x1[0]))]
+            assert gain > 100 and np.allclose(pts[:, 0] - pts[0, 0], gain * (x1 - x1[0]))
+        else:
+            centre, size = view.trace_board
+            assert np.all(np.abs(pts[:, [0, 2]] - centre[[0, 2]]) <= size[[0, 2]] / 2 + 1e-9)
+
+
+# ---- report and reproduce figures ------------------------------------------------------
+def test_paired_differences_pair_by_replicate_and_skip_failed_runs():
+    from mjdob.viz.plots_paired import paired_differences, paired_factor, t_interval
+    rows = [{"a": a, "controller.use_estimate": u, "replicate": r, "status": st, "m": m}
+            for a, u, r, st, m in [
+                (1, "none", 0, "ok", 5.0), (1, "continuous", 0, "ok", 3.0),
+                (1, "none", 1, "ok", 6.0), (1, "continuous", 1, "ok", 3.5),
+                (1, "none", 2, "ok", 6.0), (1, "continuous", 2, "failed", 1.0),
+                (2, "none", 0, "ok", 1.0), (2, "continuous", 0, "ok", 1.5)]]
+    design = ["a", "controller.use_estimate"]
+    assert paired_factor(design, rows) == ("controller.use_estimate", "none")
+    diffs, dropped = paired_differences(rows, design, "controller.use_estimate", "none", "m")
+    assert diffs == {(1,): {"continuous": [-2.0, -2.5]}, (2,): {"continuous": [0.5]}}
+    assert dropped == 1
+    m, lo, hi = t_interval(np.array([-2.0, -2.5]))
+    # t(0.975, 1) = 12.706; sd = 0.3536; half = 12.706 * 0.3536 / sqrt(2) = 3.177
+    assert m == -2.25 and np.isclose(hi - m, 12.7062 * np.std([-2, -2.5], ddof=1) / np.sqrt(2),
+                                     rtol=1e-4)
+
+
+def test_ucat_tracking_error_panel_is_a_reproduce_report(short, tmp_path):
+    from mjdob.scenarios import reports
+    rep = next(r for r in reports() if r.name == "errors-ucat")
+    assert set(rep.scenarios) == {"ucat-paper", "ucat-paper-events", "ucat-paper-nodob"}
+    results = {n: mjdob.run(short(n, 2.0)) for n in rep.scenarios}
+    (path,) = rep.make(results, tmp_path)
+    assert path == tmp_path / "errors_ucat.png" and path.stat().st_size > 20_000
