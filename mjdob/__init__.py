@@ -8,6 +8,7 @@ __version__ = "0.1.0"
 from .errors import ConfigError, PlantFailure, ResultError  # noqa: E402
 from .registry import (Component, register_controller, register_observer,  # noqa: E402
                        register_reference)
+from .env import Env  # noqa: E402
 from .results import Result  # noqa: E402
 from .scenario import Scenario, apply_overrides, from_spec, load_toml, save_toml  # noqa: E402
 
@@ -34,6 +35,6 @@ def get_scenario(name: str) -> Scenario:
     return get(name)
 
 
-__all__ = ["Component", "ConfigError", "PlantFailure", "Result", "ResultError", "Scenario",
+__all__ = ["Component", "ConfigError", "Env", "PlantFailure", "Result", "ResultError", "Scenario",
            "apply_overrides", "from_spec", "get_scenario", "load_toml", "register_controller",
            "register_observer", "register_reference", "run", "run_batch", "save_toml"]

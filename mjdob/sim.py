@@ -258,94 +258,135 @@ def _observe(obs: Observer | None, k: int, y, u, T: float, rho: int):
     return obs.estimate()
 
 
+class Loop:
+    """The generic sampled-data loop (numpy, any components) as a generator of ticks, so
+    that :func:`run_loop` and :class:`mjdob.env.Env` step the very same code: at each tick
+    :meth:`ticks` yields ``(k, t, y, est)`` (measurement and estimate made, nothing yet
+    recorded) and is sent the tick's :class:`~mjdob.signals.ControlOutput`; a
+    :class:`~mjdob.errors.PlantFailure` (or a floating-point error) thrown in at the yield
+    ends the run as a failed one, like one raised in the loop itself. Drive it under
+    ``np.errstate(all="raise")``, as :func:`run_loop` does."""
+
+    def __init__(self, scenario: Scenario, parts: Parts):
+        self.scenario, self.parts = scenario, parts
+        self.signals = signals_of(parts, scenario)
+        self.n_ticks = scenario.n_ticks + 1
+        self.rec = _Recorder(self.n_ticks, scenario.record_every,
+                             {k: len(s) for k, s in self.signals.items()
+                              if k not in ("t", "event")})
+        self.status, self.failure = "ok", ""
+
+    def ticks(self, progress: Progress | None = None):
+        """The generator of the run's ticks (see the class); returns when the run ends."""
+        try:
+            yield from self._ticks(progress)
+        except (PlantFailure, FloatingPointError, np.linalg.LinAlgError) as err:
+            self.status, self.failure = "failed", f"{type(err).__name__}: {err}"
+
+    def _ticks(self, progress):
+        scenario, parts, rec = self.scenario, self.parts, self.rec
+        plant, obs, ref, dist, live = (parts.plant, parts.observer, parts.reference,
+                                       parts.disturbances, parts.live)
+        sensor, act = parts.sensor, parts.actuator   # None: ideal (mjdob/sensors, actuators)
+        n_ticks = self.n_ticks
+        A, row_of = rec.arrays, rec.row_of
+        noise = np.asarray(scenario.noise, dtype=float)
+        _check_noise(noise, plant)
+        T, sub = scenario.dt_control, scenario.substeps
+        rho = len(parts.nominal.disturbance)
+        lo, hi = plant.input_low, plant.input_high
+        plant.reset()
+        u = np.zeros(len(plant.input_signals))
+        n = 0
+        every = max(1, n_ticks // 100)
+        for k in range(n_ticks):
+            t = k * T
+            y = plant.measure()
+            if sensor is not None:   # delay, bias
+                y = sensor.before_noise(n, y)
+            if noise.size:
+                y = y + noise * parts.noise_rng.standard_normal(len(y))
+            if sensor is not None:   # outliers, quantization, dropout hold
+                y = sensor.after_noise(k, y)
+            est = _observe(obs, k, y, u, T, rho)
+            out = yield k, t, y, est
+            u_cmd = np.asarray(out.u, dtype=float)
+            if not math.isfinite(float(u_cmd.sum())):
+                raise PlantFailure(f"controller returned a non-finite input {u_cmd} at "
+                                   f"t = {t:.6g} s")
+            u = np.minimum(np.maximum(u_cmd, lo), hi)
+            if act is not None:      # range, rate, delay; the observer gets u
+                act.command(k, u)
+            D = dist.block(n, sub)  # this tick's physics steps; row 0 is recorded
+            if live is not None:    # drift and state-dependent terms of step n
+                live.before_step(plant, n, D[0])
+            d = dist.split(D[0])
+            x = plant.state()
+            _check_state(x, plant, t)
+            i = row_of[k]
+            if i >= 0:  # rows are preallocated; assignment copies
+                A["t"][i], A["x"][i], A["y"][i], A["u"][i] = t, x, y, u
+                A["saturated"][i] = (u != u_cmd) | (u <= lo) | (u >= hi)
+                if act is not None:  # u: what the plant gets; u_cmd: the command
+                    A["u"][i], A["u_cmd"][i] = act.applied(0), u
+                    A["saturated"][i] |= act.saturated
+                A["d"][i] = D[0]
+                A["d_dot"][i] = dist.derivative_block(np.array([t]))[0]
+                A["w"][i] = plant.nominal_disturbance(d)
+                if obs is not None:
+                    A["w_hat"][i] = est.flat()
+                    if est.x is not None:
+                        A["x_hat"][i] = est.x
+                A["z"][i], A["y_ref"][i] = plant.controlled(), ref(t)
+                if out.plan is not None and "plan" in A:  # event control: its test
+                    A["plan"][i], A["deviation"][i] = out.plan, out.deviation
+                if A["extra"].shape[1]:
+                    A["extra"][i] = list(plant.extras().values())
+                if live is not None:
+                    live.record(A, i)
+            if out.event:  # counted into the next kept row
+                A["event"][rec.next_row[k]] += 1
+            rec.ticks_done = k + 1
+            if progress is not None and (k % every == 0 or k == n_ticks - 1):
+                progress(k + 1, n_ticks)
+            if k == n_ticks - 1:
+                break
+            for j in range(sub):
+                if live is not None and j:
+                    live.before_step(plant, n, D[j])
+                plant.step(u if act is None else act.applied(j),
+                           d if j == 0 else dist.split(D[j]))
+                n += 1
+                if sensor is not None and sensor.wants(n):  # a delayed channel's step
+                    sensor.store(n, plant.measure())
+
+    def result(self) -> Result:
+        """The ticks done so far as a Result, with its metrics."""
+        res = Result(arrays=self.rec.finish(), signals=self.signals,
+                     spec=self.scenario.to_dict(), status=self.status, failure=self.failure,
+                     versions=versions(), engine="numpy")
+        from .metrics import compute_all
+        res.metrics = compute_all(res)
+        return res
+
+
 def run_loop(scenario: Scenario, parts: Parts, progress: Progress | None = None) -> Result:
-    """The generic sampled-data loop (numpy, any components): the reference."""
-    plant, obs, ctrl, ref, dist, live = (parts.plant, parts.observer, parts.controller,
-                                         parts.reference, parts.disturbances, parts.live)
-    sensor, act = parts.sensor, parts.actuator   # None: ideal (mjdob/sensors, actuators)
-    signals = signals_of(parts, scenario)
-    n_ticks = scenario.n_ticks + 1
-    rec = _Recorder(n_ticks, scenario.record_every,
-                    {k: len(s) for k, s in signals.items() if k not in ("t", "event")})
-    A, row_of = rec.arrays, rec.row_of
-    noise = np.asarray(scenario.noise, dtype=float)
-    _check_noise(noise, plant)
-    T, sub = scenario.dt_control, scenario.substeps
-    rho = len(parts.nominal.disturbance)
-    lo, hi = plant.input_low, plant.input_high
-    status, failure = "ok", ""
-    plant.reset()
-    u = np.zeros(len(plant.input_signals))
-    n = 0
-    every = max(1, n_ticks // 100)
+    """The generic sampled-data loop (numpy, any components): the reference. Drives
+    :class:`Loop` with the scenario's controller."""
+    loop, ctrl = Loop(scenario, parts), parts.controller
+    ticks = loop.ticks(progress)
     with np.errstate(all="raise"):
         try:
-            for k in range(n_ticks):
-                t = k * T
-                y = plant.measure()
-                if sensor is not None:   # delay, bias
-                    y = sensor.before_noise(n, y)
-                if noise.size:
-                    y = y + noise * parts.noise_rng.standard_normal(len(y))
-                if sensor is not None:   # outliers, quantization, dropout hold
-                    y = sensor.after_noise(k, y)
-                est = _observe(obs, k, y, u, T, rho)
-                if k == 0:
-                    ctrl.reset(t, y, est)
-                out = ctrl.step(t, y, est)
-                u_cmd = np.asarray(out.u, dtype=float)
-                if not math.isfinite(float(u_cmd.sum())):
-                    raise PlantFailure(f"controller returned a non-finite input {u_cmd} at "
-                                       f"t = {t:.6g} s")
-                u = np.minimum(np.maximum(u_cmd, lo), hi)
-                if act is not None:      # range, rate, delay; the observer gets u
-                    act.command(k, u)
-                D = dist.block(n, sub)  # this tick's physics steps; row 0 is recorded
-                if live is not None:    # drift and state-dependent terms of step n
-                    live.before_step(plant, n, D[0])
-                d = dist.split(D[0])
-                x = plant.state()
-                _check_state(x, plant, t)
-                i = row_of[k]
-                if i >= 0:  # rows are preallocated; assignment copies
-                    A["t"][i], A["x"][i], A["y"][i], A["u"][i] = t, x, y, u
-                    A["saturated"][i] = (u != u_cmd) | (u <= lo) | (u >= hi)
-                    if act is not None:  # u: what the plant gets; u_cmd: the command
-                        A["u"][i], A["u_cmd"][i] = act.applied(0), u
-                        A["saturated"][i] |= act.saturated
-                    A["d"][i] = D[0]
-                    A["d_dot"][i] = dist.derivative_block(np.array([t]))[0]
-                    A["w"][i] = plant.nominal_disturbance(d)
-                    if obs is not None:
-                        A["w_hat"][i] = est.flat()
-                        if est.x is not None:
-                            A["x_hat"][i] = est.x
-                    A["z"][i], A["y_ref"][i] = plant.controlled(), ref(t)
-                    if out.plan is not None and "plan" in A:  # event control: its test
-                        A["plan"][i], A["deviation"][i] = out.plan, out.deviation
-                    if A["extra"].shape[1]:
-                        A["extra"][i] = list(plant.extras().values())
-                    if live is not None:
-                        live.record(A, i)
-                if out.event:  # counted into the next kept row
-                    A["event"][rec.next_row[k]] += 1
-                rec.ticks_done = k + 1
-                if progress is not None and (k % every == 0 or k == n_ticks - 1):
-                    progress(k + 1, n_ticks)
-                if k == n_ticks - 1:
-                    break
-                for j in range(sub):
-                    if live is not None and j:
-                        live.before_step(plant, n, D[j])
-                    plant.step(u if act is None else act.applied(j),
-                               d if j == 0 else dist.split(D[j]))
-                    n += 1
-                    if sensor is not None and sensor.wants(n):  # a delayed channel's step
-                        sensor.store(n, plant.measure())
-        except (PlantFailure, FloatingPointError, np.linalg.LinAlgError) as err:
-            status, failure = "failed", f"{type(err).__name__}: {err}"
-    res = Result(arrays=rec.finish(), signals=signals, spec=scenario.to_dict(), status=status,
-                 failure=failure, versions=versions(), engine="numpy")
-    from .metrics import compute_all
-    res.metrics = compute_all(res)
-    return res
+            k, t, y, est = next(ticks)
+            while True:
+                try:
+                    if k == 0:
+                        ctrl.reset(t, y, est)
+                    out = ctrl.step(t, y, est)
+                except (PlantFailure, FloatingPointError, np.linalg.LinAlgError) as err:
+                    k, t, y, est = ticks.throw(err)   # the loop records the failure
+                    continue
+                k, t, y, est = ticks.send(out)
+        except StopIteration:
+            pass
+    return loop.result()
