@@ -172,7 +172,7 @@ ENGINES = ("auto", "numpy")
 
 
 def run(scenario: Scenario, progress: Progress | None = None, engine: str = "auto",
-        max_memory=None) -> Result:
+        max_memory=None, controller=None) -> Result:
     """Run one scenario to its horizon; a diverging run comes back with ``status='failed'``
     and everything recorded up to the failure.
 
@@ -181,10 +181,13 @@ def run(scenario: Scenario, progress: Progress | None = None, engine: str = "aut
     (with one line on stderr) where the kernel cannot be compiled; ``numpy`` always runs
     the generic loop (the reference the kernels are tested against). ``Result.engine``
     says which ran. ``max_memory``: refuse a run estimated above this size (bytes or
-    "16G"; default ``$MJDOB_MAX_MEMORY`` or 4 GiB, see :mod:`mjdob.preflight`)."""
+    "16G"; default ``$MJDOB_MAX_MEMORY`` or 4 GiB, see :mod:`mjdob.preflight`).
+    ``controller``: a function ``f(t, y, estimate, reference) -> u`` or a python-control
+    system run in place of the scenario's controller
+    (:mod:`mjdob.controllers.function`)."""
     from .validation import check_choice
     check_choice("engine", engine, ENGINES)
-    parts = build(scenario, max_memory)
+    parts = build_with(scenario, max_memory, controller)
     try:
         module = kernel_for(parts, scenario) if engine == "auto" else None
         if module is not None:
@@ -192,10 +195,29 @@ def run(scenario: Scenario, progress: Progress | None = None, engine: str = "aut
             if res is not None:
                 return finish(res[0], parts)
             parts.plant.close()
-            parts = build(scenario, max_memory)
+            parts = build_with(scenario, max_memory, controller)
         return finish(run_loop(scenario, parts, progress), parts)
     finally:
         parts.plant.close()
+
+
+def build_with(scenario: Scenario, max_memory=None, controller=None) -> Parts:
+    """:func:`build`, with the scenario's controller replaced by ``controller`` when one
+    is given (a function or python-control system; it sees what any controller sees)."""
+    parts = build(scenario, max_memory)
+    if controller is not None:
+        from .controllers.function import as_controller
+        plant, obs = parts.plant, parts.observer
+        sizes = {"y": len(plant.output_signals), "y_ref": len(plant.controlled_signals),
+                 "w_hat": len(obs.signals) if obs is not None else 0,
+                 "u": len(plant.input_signals)}
+        try:
+            parts.controller = as_controller(controller, parts.reference, sizes,
+                                             scenario.dt_control)
+        except BaseException:
+            plant.close()
+            raise
+    return parts
 
 
 def run_kernel(module, parts: list[Parts], scenarios: list[Scenario], progress=None):
