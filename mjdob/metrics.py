@@ -1,5 +1,9 @@
 """Metrics: plain functions of a :class:`~mjdob.results.Result`.
 
+Each returns a :class:`~mjdob.results.LabelledArray` (one value per signal, with labels
+and units: ``rms_tracking_error(r)["x2"]``, and a numpy array otherwise) or, for counts, a
+:class:`~mjdob.results.Count`.
+
 ``t_from`` / ``t_to`` restrict a metric to a time window (s); by default the whole run.
 :func:`compute_all` gives every metric over the whole run, each value labelled with its
 signal and unit (:data:`UNITS`), as ``summary.json`` stores them.
@@ -8,7 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .results import Count, Labelled, Result
+import functools
+
+from .results import Count, Labelled, LabelledArray, Result
 
 
 def _window(res: Result, t_from: float | None, t_to: float | None) -> np.ndarray:
@@ -224,6 +230,28 @@ def labelled(res: Result, metric: str, value):
     else:   # a result without labels for that array (a synthetic one): numbered columns
         labels, units = tuple(f"{array}[{i}]" for i in range(n)), ("",) * n
     return Labelled(value.tolist(), labels, tuple(unit_of(metric, u) for u in units))
+
+
+def labelled_array(res: Result, metric: str, value):
+    """``value`` of ``metric`` as a LabelledArray (a Count for a count)."""
+    if not isinstance(value, np.ndarray):
+        return labelled(res, metric, value)
+    lab = labelled(res, metric, value)
+    return LabelledArray(np.asarray(value, float), lab.labels, lab.units)
+
+
+def _returns_labelled(name: str, fn):
+    @functools.wraps(fn)
+    def metric(res: Result, *args, **kwargs):
+        return labelled_array(res, name, fn(res, *args, **kwargs))
+    return metric
+
+
+# the public functions return labelled values (compute_all stores them as Labelled lists,
+# the form summary.json and r.metrics have always had)
+for _name, _fn in list(ALL.items()):
+    ALL[_name] = globals()[_name] = _returns_labelled(_name, _fn)
+del _name, _fn
 
 
 def compute_all(res: Result) -> dict:

@@ -103,6 +103,53 @@ class Labelled(list):
         return {lab: {"value": v, "unit": u} for lab, v, u in zip(self.labels, self, self.units)}
 
 
+class LabelledArray(np.ndarray):
+    """A metric's values as a numpy array, one per signal, with the signals' ``labels`` and
+    the values' ``units``: ``m["x2"]`` is signal x2's value, ``m[0]`` and numpy work as on
+    a plain array. Arithmetic and slicing give plain arrays (their labels would no longer
+    say what the numbers are)."""
+
+    def __new__(cls, values, labels, units):
+        obj = np.asarray(values, dtype=float).view(cls)
+        obj.labels, obj.units = tuple(labels), tuple(units)
+        return obj
+
+    def __array_finalize__(self, obj):
+        self.labels = getattr(obj, "labels", ())
+        self.units = getattr(obj, "units", ())
+
+    def __array_wrap__(self, arr, context=None, return_scalar=False):
+        arr = np.asarray(arr)
+        return arr[()] if return_scalar else arr
+
+    def __getitem__(self, key):
+        if isinstance(key, str):
+            if key not in self.labels:
+                raise KeyError(f"no signal {key!r}; signals: {', '.join(self.labels)}")
+            key = self.labels.index(key)
+        return np.asarray(self)[key]
+
+    def by_label(self) -> dict[str, dict[str, Any]]:
+        return {lab: {"value": float(v), "unit": u}
+                for lab, v, u in zip(self.labels, np.asarray(self), self.units)}
+
+    def __repr__(self) -> str:
+        return "LabelledArray(" + ", ".join(f"{lab}={_num(v)} {u}".rstrip() for lab, v, u
+                                             in zip(self.labels, np.asarray(self),
+                                                    self.units)) + ")"
+
+    def __reduce__(self):   # pickles (worker processes) keep the labels
+        return (LabelledArray, (np.asarray(self), self.labels, self.units))
+
+
+def _num(v) -> str:
+    """A number for a repr: 4 significant digits."""
+    try:
+        return f"{float(v):.4g}"
+    except (TypeError, ValueError):
+        return str(v)
+
+
 class Count(int):
     """A whole-number metric (e.g. the number of events) with its label and unit."""
 
@@ -161,6 +208,94 @@ class Result:
         if label not in labels:
             raise KeyError(f"{array}: no column {label!r}; columns: {', '.join(labels)}")
         return self.arrays[array][:, labels.index(label)]
+
+    # ---- notebooks -----------------------------------------------------------------------
+    #: the metrics a repr shows (every metric is in ``metrics``)
+    KEY_METRICS = ("rms_tracking_error", "max_tracking_error", "rms_estimation_error")
+
+    def __dir__(self):
+        return sorted(set(super().__dir__()) | set(self.arrays) | {"event_times"})
+
+    def _signal_list(self) -> list[tuple[str, str, str, str]]:
+        """(array, shape, labels, units) of each array."""
+        out = []
+        for name, a in self.arrays.items():
+            sig = self.signals.get(name)
+            labels = ", ".join(sig.labels) if sig is not None else ""
+            units = ", ".join(sig.units) if sig is not None else ""
+            shape = "x".join(str(n) for n in np.shape(a))
+            out.append((name + (f" (= {self.aliases[name]})" if name in self.aliases else ""),
+                        shape, labels, units))
+        return out
+
+    def _key_metrics(self) -> list[tuple[str, str]]:
+        out = []
+        for name in self.KEY_METRICS:
+            m = self.metrics.get(name)
+            if hasattr(m, "labels") and len(m):
+                out.append((name, ", ".join(f"{lab} {_num(v)} {u}".rstrip()
+                                            for lab, v, u in zip(m.labels, m, m.units))))
+        return out
+
+    def _headline(self) -> str:
+        t = self.arrays.get("t", np.zeros(0))
+        span = f", t {_num(t[0])}..{_num(t[-1])} s" if len(t) else ""
+        engine = f", {self.engine}" if self.engine else ""
+        status = self.status + (f" ({self.failure})" if self.failure else "")
+        return f"{self.name!r}: {status}{engine}, {len(t)} rows{span}"
+
+    def __repr__(self) -> str:
+        lines = [f"<mjdob.Result {self._headline()}",
+                 "  signals: " + ", ".join(f"{n}[{lab}]" if lab and lab != n else n
+                                            for n, _, lab, _ in self._signal_list())]
+        lines += [f"  {name}: {text}" for name, text in self._key_metrics()]
+        return "\n".join(lines) + ">"
+
+    def _repr_html_(self) -> str:
+        from html import escape
+        rows = "".join(f"<tr><td><code>{escape(n)}</code></td><td>{escape(sh)}</td>"
+                       f"<td>{escape(lab)}</td><td>{escape(u)}</td></tr>"
+                       for n, sh, lab, u in self._signal_list())
+        mets = "".join(f"<tr><td>{escape(n)}</td><td colspan='3'>{escape(t)}</td></tr>"
+                       for n, t in self._key_metrics())
+        return (f"<div><b>mjdob.Result</b> {escape(self._headline())}<table>"
+                "<tr><th>array</th><th>shape</th><th>signals</th><th>units</th></tr>"
+                f"{rows}{mets}</table></div>")
+
+    def to_pandas(self, arrays=None):
+        """The recorded arrays as a ``pandas.DataFrame`` (extra ``mjdob[notebook]``).
+
+        Parameters
+        ----------
+        arrays : list of str, optional
+            Which arrays (default all with columns, e.g. ``["x", "z", "y_ref"]``).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``t`` (s), one row per recorded tick; columns ``(array, signal)``
+            (``df["x"]["x1"]``); ``df.attrs["units"][("x", "x1")]`` is the unit, and
+            ``attrs`` holds scenario, status, failure and engine.
+        """
+        from .tables import result_frame
+        return result_frame(self, arrays)
+
+    def to_xarray(self, arrays=None):
+        """The recorded arrays as an ``xarray.Dataset`` (extra ``mjdob[notebook]``).
+
+        Parameters
+        ----------
+        arrays : list of str, optional
+            Which arrays (default all with columns).
+
+        Returns
+        -------
+        xarray.Dataset
+            One variable per array on dims ``("t", "<array>_signal")``, the signal labels
+            as that dim's coordinate and their units as ``<array>_units``; ``t`` in s.
+        """
+        from .tables import result_dataset
+        return result_dataset(self, arrays)
 
     # ---- files -------------------------------------------------------------------------
     def summary(self) -> dict[str, Any]:
