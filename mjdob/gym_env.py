@@ -50,15 +50,18 @@ class GymEnv(gym.Env):
         self.action_space = spaces.Box(self.env.u_low, self.env.u_high, (m,), np.float64)
 
     def reset(self, *, seed=None, options=None):
+        """:meth:`mjdob.env.Env.reset`, the observation as float64."""
         super().reset(seed=seed)
         obs, info = self.env.reset(seed=seed)
         return obs.astype(np.float64), info
 
     def step(self, action):
+        """:meth:`mjdob.env.Env.step` with ``action`` the plant's inputs."""
         obs, reward, terminated, truncated, info = self.env.step(action)
         return obs.astype(np.float64), reward, terminated, truncated, info
 
     def close(self):
+        """Free the plant."""
         self.env.close()
 
 

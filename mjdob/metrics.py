@@ -68,7 +68,7 @@ def control_energy(res: Result, t_from=None, t_to=None) -> np.ndarray:
 
 
 def peak_input(res: Result, t_from=None, t_to=None) -> np.ndarray:
-    """max |u_i| for each input, (m,)."""
+    """max ``|u_i|`` for each input, (m,)."""
     u = res.arrays["u"][_window(res, t_from, t_to)]
     return np.max(np.abs(u), axis=0) if len(u) else np.full(u.shape[1], np.nan)
 
@@ -86,16 +86,16 @@ def n_events(res: Result, t_from=None, t_to=None) -> int:
 
 
 def max_tracking_error(res: Result, t_from=None, t_to=None) -> np.ndarray:
-    """max_k |e_i(t_k)| over the window for each controlled output, e = z - y_ref, (q,)
+    """max_k ``|e_i(t_k)|`` over the window for each controlled output, e = z - y_ref, (q,)
     (NaN per column for an empty window)."""
     e = tracking_error(res)[_window(res, t_from, t_to)]
     return np.max(np.abs(e), axis=0) if len(e) else np.full(e.shape[1], np.nan)
 
 
 def settling_time(res: Result, t_from=None, t_to=None, band=None) -> np.ndarray:
-    """Settling time of each controlled output, s: the time from which on |e_i| <= b_i.
+    """Settling time of each controlled output, s: the time from which on ``|e_i| <= b_i``.
 
-    With k* the last row of the window with |e_i(t_k*)| > b_i (the last time e leaves the
+    With k* the last row of the window with ``|e_i(t_k*)| > b_i`` (the last time e leaves the
     band): t_s = t_(k*+1), the next row's time; t_s = t of the window's first row if no
     row is outside the band; and t_s = t_(last) + T (the end of the run, T = dt_control)
     if the last row is outside (never settled). ``band`` b (q,): default the plant's
@@ -144,7 +144,7 @@ def steady_rms_tracking_error(res: Result, t_from=None, t_to=None) -> np.ndarray
 
 
 def steady_max_tracking_error(res: Result, t_from=None, t_to=None) -> np.ndarray:
-    """max |e_i| over the last third of the horizon, t >= 2 H / 3, (q,): at most the band
+    """max ``|e_i|`` over the last third of the horizon, t >= 2 H / 3, (q,): at most the band
     b_i exactly when the output has settled into the band by 2 H / 3 (NaN if no row)."""
     return max_tracking_error(res, *steady_window(res, t_from, t_to))
 

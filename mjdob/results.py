@@ -2,34 +2,34 @@
 
 Arrays (one row per controller tick, ``T`` rows):
 
-==============  ==================================================================
-``t``           time, s (T,)
-``x``           true state, nominal model's order and units (T, n)
-``y``           measurements as the observer and controller saw them (T, p); when they are
-                the true state itself (full state measured, no noise) ``y`` is ``x``
-                and is stored once
-``u``           input applied over the following period, after actuator limits (T, m)
-``saturated``   1 where an input was at an actuator limit (T, m), uint8
-``d``           injected disturbance in its channels' units (T, nd)
-``d_dot``       analytic time derivative of ``d`` (deterministic terms only) (T, nd)
-``w``           true disturbance in the nominal model's units (T, rho)
-``w_hat``       estimates w, w', ... (T, rho*k); zero columns when no observer runs
-``x_hat``       observer's state estimate where it gives one (T, n_hat)
-``z``           true controlled outputs (T, q)
-``y_ref``       their reference (T, q)
-``event``       1 at ticks where an event-based controller replanned (T,), uint8
-``event_times`` times of those events, s (E,)
-``extra``       plant-specific per-tick values, see ``signals['extra']`` (T, ne)
-``u_cmd``       only with an ``actuator`` spec: the command the observer got (T, m); ``u``
-                is then what the plant got (range, rate, delay applied)
-``theta``       only with drift: the drifting true parameters (T, np), docs/DRIFT.md
-``plan``        only with event-based control (19)-(20): the planned flat outputs y_r(t_k)
-                the event test compared with (the plan in force before any replan at t_k)
-                (T, n_out)
-``deviation``   only with event-based control: the norm ``||y - y_r||`` compared with
-                ``controller.eps`` (T, 1); an event at t_k is ``deviation > eps`` (with
-                ``min_dwell``, also ``t_k - t_e >= min_dwell``)
-==============  ==================================================================
+================  ==================================================================
+``t``             time, s (T,)
+``x``             true state, nominal model's order and units (T, n)
+``y``             measurements as the observer and controller saw them (T, p); when they are
+                  the true state itself (full state measured, no noise) ``y`` is ``x``
+                  and is stored once
+``u``             input applied over the following period, after actuator limits (T, m)
+``saturated``     1 where an input was at an actuator limit (T, m), uint8
+``d``             injected disturbance in its channels' units (T, nd)
+``d_dot``         analytic time derivative of ``d`` (deterministic terms only) (T, nd)
+``w``             true disturbance in the nominal model's units (T, rho)
+``w_hat``         estimates w, w', ... (T, rho*k); zero columns when no observer runs
+``x_hat``         observer's state estimate where it gives one (T, n_hat)
+``z``             true controlled outputs (T, q)
+``y_ref``         their reference (T, q)
+``event``         1 at ticks where an event-based controller replanned (T,), uint8
+``event_times``   times of those events, s (E,)
+``extra``         plant-specific per-tick values, see ``signals['extra']`` (T, ne)
+``u_cmd``         only with an ``actuator`` spec: the command the observer got (T, m); ``u``
+                  is then what the plant got (range, rate, delay applied)
+``theta``         only with drift: the drifting true parameters (T, np), docs/DRIFT.md
+``plan``          only with event-based control (19)-(20): the planned flat outputs y_r(t_k)
+                  the event test compared with (the plan in force before any replan at t_k)
+                  (T, n_out)
+``deviation``     only with event-based control: the norm ``||y - y_r||`` compared with
+                  ``controller.eps`` (T, 1); an event at t_k is ``deviation > eps`` (with
+                  ``min_dwell``, also ``t_k - t_e >= min_dwell``)
+================  ==================================================================
 
 A run may keep only every k-th tick (``record_period`` in the spec, and always the last):
 rows are then the kept ticks, and the metrics weigh each row by the time to the next.

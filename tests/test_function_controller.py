@@ -147,3 +147,27 @@ def test_nominal_nlsys_is_the_nominal_model(name):
         true_model = sc.kind.nominal(sc.true_params())
         assert not np.array_equal(sys_.dynamics(0.0, x, v),
                                   true_model.dynamics(x, v[:m], v[m:]))
+
+
+@pytest.mark.parametrize("name", ["hvac-paper", "amb-paper", "ucat-paper"])
+def test_a_function_controller_sees_no_plant_side_object(name):
+    """The truth/belief boundary (tests/test_boundary.py) for controllers given as values:
+    nothing the function is called with, nor the wrapper around it, reaches the plant."""
+    from test_boundary import FORBIDDEN, reachable
+    sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={20 * 0.01}"]) \
+        if name != "hvac-paper" else hvac(600.0)
+    seen = []
+    m = len(mjdob.Env(sc).signals["u"])
+    res = mjdob.run(sc, controller=lambda t, y, est, ref: (seen.append((t, y, est, ref)),
+                                                           np.zeros(m))[1])
+    assert res.ok and len(seen) == len(res.t)
+    bad = {type(o).__name__ for args in seen[:3] for o in reachable(args)
+           if isinstance(o, FORBIDDEN)}
+    assert not bad
+    from mjdob.sim import build_with
+    parts = build_with(sc, controller=leaky_pi(-0.02, -1e-4, -1e-3) if name == "hvac-paper"
+                       else (lambda t, y, e, r: np.zeros(m)))
+    try:
+        assert not [o for o in reachable(parts.controller) if isinstance(o, FORBIDDEN)]
+    finally:
+        parts.plant.close()
