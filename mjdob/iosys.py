@@ -23,7 +23,7 @@ def nominal_nlsys(scenario: Scenario, name: str | None = None):
         raise ConfigError("nominal_nlsys needs python-control: pip install "
                           "'mjdob[control]'") from err
     model = scenario.kind.nominal(scenario.params)   # nominal parameters only
-    m, n = len(model.inputs), len(model.state)
+    m = len(model.inputs)
 
     def updfcn(t, x, v, params):
         v = np.asarray(v, float)

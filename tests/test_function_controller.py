@@ -154,8 +154,8 @@ def test_a_function_controller_sees_no_plant_side_object(name):
     """The truth/belief boundary (tests/test_boundary.py) for controllers given as values:
     nothing the function is called with, nor the wrapper around it, reaches the plant."""
     from test_boundary import FORBIDDEN, reachable
-    sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={20 * 0.01}"]) \
-        if name != "hvac-paper" else hvac(600.0)
+    sc = mjdob.get_scenario(name) if name != "hvac-paper" else hvac(600.0)
+    sc = mjdob.apply_overrides(sc, [f"horizon={20 * sc.dt_control}"])
     seen = []
     m = len(mjdob.Env(sc).signals["u"])
     res = mjdob.run(sc, controller=lambda t, y, est, ref: (seen.append((t, y, est, ref)),
