@@ -141,8 +141,9 @@ class Env:
         info : dict
             ``t`` (s); ``estimate``: ``w_hat`` (w, w', ... as recorded) and ``x_hat``;
             ``reference``: ``y_ref``; ``truth`` (for evaluation only): ``x``, ``z`` and,
-            without drift or state-dependent disturbances, ``w`` and ``d``; labels and
-            units in :attr:`signals`.
+            without drift or state-dependent disturbances, ``w`` and ``d``. Each a
+            :class:`~mjdob.results.LabelledArray` (``info["truth"]["x"]["x1"]``, its
+            ``labels`` and ``units``; the same as :attr:`signals`).
         """
         if self._tick is None:
             raise ConfigError("step: call reset() first (or again: the episode has ended)")
@@ -168,16 +169,23 @@ class Env:
         k, t, y, est = self._tick
         parts = self._parts
         plant, dist = parts.plant, parts.disturbances
-        truth = {"x": plant.state().copy(), "z": np.array(plant.controlled(), float)}
+        truth = {"x": plant.state(), "z": plant.controlled()}
         if parts.live is None:   # drift / state terms act inside the physics step only
             D = dist.block(k * self.scenario.substeps, 1)[0]
-            truth["d"] = D.copy()
-            truth["w"] = np.asarray(plant.nominal_disturbance(dist.split(D)), float)
+            truth["d"] = D
+            truth["w"] = plant.nominal_disturbance(dist.split(D))
         x_hat = est.x if est.x is not None else np.zeros(0)
         return {"t": float(t),
-                "estimate": {"w_hat": np.asarray(est.flat(), float), "x_hat": x_hat},
-                "reference": {"y_ref": np.asarray(parts.reference(t), float)},
-                "truth": truth}
+                "estimate": {"w_hat": self._labelled("w_hat", est.flat()),
+                             "x_hat": self._labelled("x_hat", x_hat)},
+                "reference": {"y_ref": self._labelled("y_ref", parts.reference(t))},
+                "truth": {key: self._labelled(key, v) for key, v in truth.items()}}
+
+    def _labelled(self, key: str, values):
+        """A copy of ``values`` labelled with the signals of ``key`` (``v["x1"]``)."""
+        from .results import LabelledArray
+        sig = self.signals[key]
+        return LabelledArray(np.array(values, dtype=float).reshape(-1), sig.labels, sig.units)
 
     def result(self, final_u=None):
         """The ticks done so far as a :class:`~mjdob.results.Result`.

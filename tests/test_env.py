@@ -82,6 +82,12 @@ def test_info_and_reward_are_the_recorded_truth():
         _, reward, _, _, info = env.step(ref.u[k])
         assert reward == -np.sum((ref.z[k] - ref.y_ref[k]) ** 2)
     assert env.signals["w_hat"] == ref.signals["w_hat"]
+    for part, key in (("truth", "x"), ("truth", "w"), ("estimate", "w_hat"),
+                      ("reference", "y_ref")):
+        got = info[part][key]
+        assert (got.labels, got.units) == (ref.signals[key].labels, ref.signals[key].units)
+    lab = ref.signals["x"].labels[0]
+    assert info["truth"]["x"][lab] == ref.x[5, 0]
 
 
 def test_a_diverging_input_terminates_with_the_record_kept():
