@@ -407,10 +407,38 @@ def bench_sweep(repeat: int) -> None:
              at_least=True)
 
 
+def bench_step(repeat: int) -> None:
+    """The step API and controllers as values against the generic loop they run in:
+    mjdob.Env fed a run's inputs, and the paper's controller as a user function
+    (scripts/function_controller.py), on the HVAC day at 60 s (1441 ticks), CPU time."""
+    import mjdob
+    sys.path.insert(0, str(Path(__file__).parent))
+    from function_controller import paper_controller
+    sc = mjdob.get_scenario("hvac-discrete-60s")
+    ref = mjdob.run(sc, engine="numpy")
+    f = paper_controller(sc)
+
+    def replay():
+        env = mjdob.Env(sc)
+        env.reset()
+        for u in ref.u[:-1]:
+            env.step(u)
+        env.result(final_u=ref.u[-1])
+    loop, env, fn = [], [], []
+    for _ in range(repeat):
+        loop.append(cpu_timed(lambda: mjdob.run(sc, engine="numpy")))
+        env.append(cpu_timed(replay))
+        fn.append(cpu_timed(lambda: mjdob.run(sc, controller=f)))
+    print("hvac-discrete-60s, 1441 ticks: against run(engine='numpy')")
+    line("Env.step replay / numpy loop, CPU time", [e / b for e, b in zip(env, loop)], "x")
+    line("function controller / built-in controller, CPU time",
+         [e / b for e, b in zip(fn, loop)], "x")
+
+
 SECTIONS = {"import": bench_import, "warm": bench_warm, "hvac": bench_hvac,
             "ucat": bench_ucat, "amb": bench_amb, "memory": bench_memory,
             "perturbed": bench_perturbed, "user": bench_user, "reproduce": bench_reproduce, "sensors": bench_sensors,
-            "sweep": bench_sweep}
+            "sweep": bench_sweep, "step": bench_step}
 
 
 def main(argv: list[str] | None = None) -> int:
