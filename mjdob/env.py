@@ -41,8 +41,9 @@ class Env:
     ----------
     scenario : Scenario
         The run to step (plant, mismatch, disturbances, sensor, actuator, observer,
-        reference). Its controller is built but not used: the inputs come from
-        :meth:`step`.
+        reference). Its controller is not used (it is built, so that its configuration
+        is checked as in ``run``): the inputs come from :meth:`step`, and the result
+        has no controller records (``plan``, ``deviation``; ``event`` stays 0).
     max_memory : int or str, optional
         As for :func:`mjdob.run`.
 
@@ -75,6 +76,9 @@ class Env:
         from .sim import Loop, build
         self.close()
         self._parts = build(scenario, self.max_memory)
+        # the inputs come from step(): no controller, so none of its own records (an
+        # event controller's plan and deviation would be columns of zeros)
+        self._parts.controller = None
         self._loop = Loop(scenario, self._parts)
         self.signals = self._loop.signals
         plant = self._parts.plant

@@ -47,6 +47,7 @@ def test_replay_reproduces_the_numpy_run(name):
     for key, want in ref.arrays.items():
         if key not in CONTROLLER_RECORDS:
             assert np.array_equal(got.arrays[key], want, equal_nan=True), key
+    assert not {"plan", "deviation"} & set(got.arrays) and not got.event.any()
     # the observations are the measurements (noise and all), not the state
     np.testing.assert_array_equal(seen, ref.y)
     env.close()
