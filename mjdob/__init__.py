@@ -3,7 +3,7 @@
 After Kaldmäe & Kotta (2020), "A brief tutorial overview of disturbance observers for
 nonlinear systems: application to flatness-based control".
 """
-__version__ = "0.1.0"
+from .version import __version__  # noqa: E402,F401
 
 from typing import Any, Callable, Iterable  # noqa: E402
 
@@ -152,7 +152,7 @@ def read_sweep(folder) -> "pandas.DataFrame":  # noqa: F821
         One row per run; ``df.attrs["units"]`` maps columns to units (factors, metrics)
         and ``df.attrs["sweep"]`` holds ``sweep.json``.
     """
-    from .tables import read_sweep as _read_sweep
+    from .sweep_table import read_sweep as _read_sweep
     return _read_sweep(folder)
 
 
