@@ -1,5 +1,9 @@
 """Metrics: plain functions of a :class:`~mjdob.results.Result`.
 
+Each returns a :class:`~mjdob.results.LabelledArray` (one value per signal, with labels
+and units: ``rms_tracking_error(r)["x2"]``, and a numpy array otherwise) or, for counts, a
+:class:`~mjdob.results.Count`.
+
 ``t_from`` / ``t_to`` restrict a metric to a time window (s); by default the whole run.
 :func:`compute_all` gives every metric over the whole run, each value labelled with its
 signal and unit (:data:`UNITS`), as ``summary.json`` stores them.
@@ -8,7 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .results import Count, Labelled, Result
+import functools
+
+from .results import Count, Labelled, LabelledArray, Result
 from .rows import row_seconds as _weights
 from .rows import window as _window
 
@@ -46,7 +52,7 @@ def control_energy(res: Result, t_from=None, t_to=None) -> np.ndarray:
 
 
 def peak_input(res: Result, t_from=None, t_to=None) -> np.ndarray:
-    """max |u_i| for each input, (m,)."""
+    """max ``|u_i|`` for each input, (m,)."""
     u = res.arrays["u"][_window(res, t_from, t_to)]
     return np.max(np.abs(u), axis=0) if len(u) else np.full(u.shape[1], np.nan)
 
@@ -64,16 +70,16 @@ def n_events(res: Result, t_from=None, t_to=None) -> int:
 
 
 def max_tracking_error(res: Result, t_from=None, t_to=None) -> np.ndarray:
-    """max_k |e_i(t_k)| over the window for each controlled output, e = z - y_ref, (q,)
+    """max_k ``|e_i(t_k)|`` over the window for each controlled output, e = z - y_ref, (q,)
     (NaN per column for an empty window)."""
     e = tracking_error(res)[_window(res, t_from, t_to)]
     return np.max(np.abs(e), axis=0) if len(e) else np.full(e.shape[1], np.nan)
 
 
 def settling_time(res: Result, t_from=None, t_to=None, band=None) -> np.ndarray:
-    """Settling time of each controlled output, s: the time from which on |e_i| <= b_i.
+    """Settling time of each controlled output, s: the time from which on ``|e_i| <= b_i``.
 
-    With k* the last row of the window with |e_i(t_k*)| > b_i (the last time e leaves the
+    With k* the last row of the window with ``|e_i(t_k*)| > b_i`` (the last time e leaves the
     band): t_s = t_(k*+1), the next row's time; t_s = t of the window's first row if no
     row is outside the band; and t_s = t_(last) + T (the end of the run, T = dt_control)
     if the last row is outside (never settled). ``band`` b (q,): default the plant's
@@ -122,7 +128,7 @@ def steady_rms_tracking_error(res: Result, t_from=None, t_to=None) -> np.ndarray
 
 
 def steady_max_tracking_error(res: Result, t_from=None, t_to=None) -> np.ndarray:
-    """max |e_i| over the last third of the horizon, t >= 2 H / 3, (q,): at most the band
+    """max ``|e_i|`` over the last third of the horizon, t >= 2 H / 3, (q,): at most the band
     b_i exactly when the output has settled into the band by 2 H / 3 (NaN if no row)."""
     return max_tracking_error(res, *steady_window(res, t_from, t_to))
 
@@ -208,6 +214,28 @@ def labelled(res: Result, metric: str, value):
     else:   # a result without labels for that array (a synthetic one): numbered columns
         labels, units = tuple(f"{array}[{i}]" for i in range(n)), ("",) * n
     return Labelled(value.tolist(), labels, tuple(unit_of(metric, u) for u in units))
+
+
+def labelled_array(res: Result, metric: str, value):
+    """``value`` of ``metric`` as a LabelledArray (a Count for a count)."""
+    if not isinstance(value, np.ndarray):
+        return labelled(res, metric, value)
+    lab = labelled(res, metric, value)
+    return LabelledArray(np.asarray(value, float), lab.labels, lab.units)
+
+
+def _returns_labelled(name: str, fn):
+    @functools.wraps(fn)
+    def metric(res: Result, *args, **kwargs):
+        return labelled_array(res, name, fn(res, *args, **kwargs))
+    return metric
+
+
+# the public functions return labelled values (compute_all stores them as Labelled lists,
+# the form summary.json and r.metrics have always had)
+for _name, _fn in list(ALL.items()):
+    ALL[_name] = globals()[_name] = _returns_labelled(_name, _fn)
+del _name, _fn
 
 
 def compute_all(res: Result) -> dict:
