@@ -177,7 +177,8 @@ def overrides(spec: TuneSpec, base, values: Mapping[str, Any]) -> tuple[str, ...
         order = values.get("observer.order", d[sec].get("order"))
         if sec == "observer" and d[sec].get("type") == "bdo" and order:
             n = int(order)   # a BDO has one pole per estimated derivative
-        out.append(f"{sec}.poles={_toml([-bw * (1.0 + spread * i) for i in range(n)])}")
+        poles = ", ".join(repr(-bw * (1.0 + spread * i)) for i in range(n))
+        out.append(f"{sec}.poles=[{poles}]")   # one line (tomli_w breaks arrays)
     return tuple(out)
 
 
