@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from ..errors import ConfigError
 from ..procpool import check_jobs
-from .common import note
+from ..progress import write_line as note   # a line on stderr from the first second
 
 
 def cmd_tune(args) -> int:
