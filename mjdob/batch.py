@@ -41,6 +41,7 @@ def group_key(sc: Scenario) -> tuple:
     from .kernels.select import module_for
     base = (sc.plant, sc.dt_control, sc.dt_physics, sc.horizon, sc.record_every,
             sc.observer.type, sc.observer.order, sc.observer.form, sc.observer.hold,
+            sc.observer.lumped,
             sc.controller_type, sc.reference_type, sc.sensor.active, sc.actuator.active,
             runs_in_loop(sc),
             tuple(dict.fromkeys(t.param for t in sc.drift)))   # the recorded theta columns

@@ -282,3 +282,120 @@ class Circle(Reference):
 
     def take(self, idx):
         return type(self)(take_params(self.p, idx))
+
+
+def hermite_quintic(start, end, duration) -> np.ndarray:
+    """Coefficients c0..c5 (lowest power first) of the quintic with value, slope and
+    curvature ``start = (p, p', p'')`` at s = 0 and ``end`` at s = ``duration``."""
+    a0, a1, a2 = (float(v) for v in start)
+    T = float(duration)
+    M = np.array([[T**3, T**4, T**5], [3 * T**2, 4 * T**3, 5 * T**4],
+                  [6 * T, 12 * T**2, 20 * T**3]])
+    rhs = np.asarray(end, float) - np.array([a0 + a1 * T + a2 * T**2 / 2, a1 + a2 * T, a2])
+    return np.concatenate([[a0, a1, a2 / 2], np.linalg.solve(M, rhs)])
+
+
+@dataclass(frozen=True)
+class TransferParams:
+    """A planned transfer onto a circle (:class:`Transfer`). ``start``: (X, Y, psi) at
+    rest at t = 0 (m, m, rad). The circle: ``radius`` m about ``center``, ``omega`` rad/s
+    (> 0 counter-clockwise), at angle ``join_angle`` rad when it is joined at
+    t = ``duration`` s, the heading on it the radius' angle plus ``heading_offset`` rad
+    (pi/2 with omega > 0: nose forward along the path). The heading turns from the start
+    to the join heading over [0, ``turn_duration``]; the position moves over
+    [``move_start``, ``duration``]. :func:`mjdob.plans.plan_transfer` picks them with the
+    nominal model's flat map so that the nominal input stays within a fraction of the
+    nominal limits."""
+
+    start: tuple[float, float, float] = (-4.0, 4.0, 0.0)
+    radius: float = 2.0
+    center: tuple[float, float] = (0.0, 0.0)
+    omega: float = 0.05
+    join_angle: float = 3 * math.pi / 4
+    heading_offset: float = math.pi / 2
+    turn_duration: float = 8.0
+    move_start: float = 0.0
+    duration: float = 30.0
+
+    def validate(self, where):
+        if len(self.start) != 3:
+            raise ConfigError(f"{where}.start: expected 3 values (X, Y, psi), got "
+                              f"{len(self.start)}")
+        if len(self.center) != 2:
+            raise ConfigError(f"{where}.center: expected 2 values (X, Y), got {len(self.center)}")
+        if not self.radius > 0:
+            raise ConfigError(f"{where}.radius: must be > 0 m, got {self.radius}")
+        for name in ("omega", "join_angle", "heading_offset"):
+            if not math.isfinite(getattr(self, name)):
+                raise ConfigError(f"{where}.{name}: must be finite, got {getattr(self, name)}")
+        if not 0 < self.turn_duration < self.duration:
+            raise ConfigError(f"{where}.turn_duration: must be in (0, duration = "
+                              f"{self.duration}) s, got {self.turn_duration}")
+        if not 0 <= self.move_start < self.duration:
+            raise ConfigError(f"{where}.move_start: must be in [0, duration = "
+                              f"{self.duration}) s, got {self.move_start}")
+
+
+class Transfer(Reference):
+    """(X, Y, psi) from rest at ``start`` onto a circle, then along it.
+
+    psi: a rest-to-rest quintic from the start heading to the join heading over
+    [0, turn_duration], then the quintic with value, rate and curvature matched to the
+    circle's at ``duration`` (rate ``omega``). X, Y: held until ``move_start``, then the
+    quintic from rest to the circle's position, velocity and acceleration at
+    ``duration``. Every piece matches value, first and second derivative at its ends, so
+    the flat outputs' second derivatives, hence the nominal input (14), are continuous.
+    After ``duration``: the circle, heading ``theta + heading_offset``.
+
+    Parameters
+    ----------
+    p : TransferParams
+    """
+
+    def __init__(self, p: TransferParams):
+        self.p = p
+        end = self._circle(p.duration, 2)
+        # the join heading's branch nearest the start heading: no extra turn
+        self._wrap = -2 * math.pi * round((end[0, 2] - p.start[2]) / (2 * math.pi))
+        end[0, 2] += self._wrap
+        psi_j = end[0, 2]
+        tb = p.duration - p.move_start
+        self._pieces = [  # (t0, t1, output, coefficients)
+            (0.0, p.turn_duration, 2, hermite_quintic((p.start[2], 0, 0), (psi_j, 0, 0),
+                                                      p.turn_duration)),
+            (p.turn_duration, p.duration, 2, hermite_quintic(
+                (psi_j, 0, 0), end[:, 2], p.duration - p.turn_duration)),
+            (p.move_start, p.duration, 0, hermite_quintic((p.start[0], 0, 0), end[:, 0], tb)),
+            (p.move_start, p.duration, 1, hermite_quintic((p.start[1], 0, 0), end[:, 1], tb))]
+        self._pieces = [(a, b, i, derivative_coefficients(c, 5)) for a, b, i, c in self._pieces]
+
+    def _circle(self, t: float, order: int) -> np.ndarray:
+        p = self.p
+        th = p.join_angle + p.omega * (t - p.duration)
+        out = np.zeros((order + 1, 3))
+        for k in range(order + 1):
+            a = p.radius * p.omega**k
+            out[k, 0] = a * math.cos(th + k * math.pi / 2)
+            out[k, 1] = a * math.sin(th + k * math.pi / 2)
+        out[0, 0] += p.center[0]
+        out[0, 1] += p.center[1]
+        out[0, 2] = th + p.heading_offset
+        if order >= 1:
+            out[1, 2] = p.omega
+        return out
+
+    def derivatives(self, t: float, order: int) -> np.ndarray:
+        p = self.p
+        if t >= p.duration:
+            out = self._circle(t, order)
+            out[0, 2] += self._wrap
+            return out
+        out = np.zeros((order + 1, 3))
+        out[0] = p.start   # held before a piece starts
+        for t0, t1, i, dc in self._pieces:
+            if t0 <= t < t1:
+                for k in range(min(order, 5) + 1):
+                    out[k, i] = _horner(dc[k], t - t0)
+            elif t >= t1 and i == 2:   # the turn done: the join heading, at rest
+                out[0, i] = _horner(dc[0], t1 - t0)
+        return out

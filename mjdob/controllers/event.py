@@ -163,6 +163,10 @@ class EventFlatness(Batchable, Controller):
         of deviations beyond ``eps`` for up to ``min_dwell``.
     state_from : callable ``(y (..., p), est) -> x (..., n)``, optional
         The nominal model's state from the measurement (default: ``y`` itself).
+    u_limit : (m,) array, optional
+        Nominal input limits |u_i| <= u_limit_i the replans (20) keep to: a replan whose
+        planned nominal input would leave them decays more slowly (:meth:`_replan`);
+        None (the default): the paper's K at every replan.
 
     Attributes
     ----------
@@ -181,11 +185,11 @@ class EventFlatness(Batchable, Controller):
     """
 
     _batched = ("nominal", "reference", "K", "eps", "use", "_powK", "u_prev", "latched",
-                "coeffs", "_dc", "t_e", "deviation", "min_dwell")
+                "coeffs", "_dc", "t_e", "deviation", "min_dwell", "Kn", "_powKn")
 
     def __init__(self, nominal, reference, K, eps: float, use_estimate: str,
                  state_from: Callable[[np.ndarray, Estimate], np.ndarray] | None = None,
-                 min_dwell: float = 0.0):
+                 min_dwell: float = 0.0, u_limit=None):
         if use_estimate not in ESTIMATE_USES:
             raise ConfigError(f"controller.use_estimate: allowed: {', '.join(ESTIMATE_USES)}; "
                               f"got {use_estimate!r}")
@@ -200,9 +204,14 @@ class EventFlatness(Batchable, Controller):
         self.min_dwell = float(min_dwell)
         self.nominal, self.reference = nominal, reference
         self.K, self.eps, self.use = K, float(eps), use_estimate
+        #: the decay rates of the plan in force (K, or K slowed to keep a replan within
+        #: u_limit)
+        self.Kn = K
         self.state_from = state_from or _measured_state
         self.rmax = max(self.orders)
         self._powK = neg_powers(K, self.rmax)
+        self._powKn = self._powK
+        self.u_limit = None if u_limit is None else np.asarray(u_limit, float)
         orders = np.array(self.orders)
         #: which padded coefficients exist (None: every output has degree r_max)
         self._degree_mask = (None if np.all(orders == self.rmax) else
@@ -224,7 +233,7 @@ class EventFlatness(Batchable, Controller):
     def _estimate(self, est: Estimate) -> Estimate:
         return self._select(est, self.latched)
 
-    def _fit(self, t: float, x: np.ndarray, est: Estimate) -> np.ndarray:
+    def _fit(self, t: float, x: np.ndarray, est: Estimate, powK=None) -> np.ndarray:
         """Eq. (20): coefficients of plans that start at the measured outputs and the
         current input, (..., n_out, r_max + 1)."""
         ys = self.nominal.flat_outputs(x, est)
@@ -235,21 +244,22 @@ class EventFlatness(Batchable, Controller):
         for i, r in enumerate(self.orders):
             E[..., i, :r] = ys[i][..., :r] - R[..., :r, i]
             E[..., i, r] = top[..., i] - R[..., r, i]
-        a = fit_plans(E, self._powK)
+        a = fit_plans(E, self._powK if powK is None else powK)
         if self._degree_mask is not None:
             a = np.where(self._degree_mask, a, 0.0)
         return a
 
-    def _planned(self, t: float, order: int, dc=None, t_e=None, coeffs=None) -> np.ndarray:
+    def _planned(self, t: float, order: int, dc=None, t_e=None, coeffs=None, K=None,
+                 powK=None) -> np.ndarray:
         """Planned y_ir and derivatives up to ``order`` for every output,
         (..., n_out, order + 1), from the current plan or the one given."""
         if dc is None:
             dc, t_e, coeffs = self._dc, self.t_e, self.coeffs
+        if K is None:
+            K, powK = self.Kn, self._powKn
         if order > self.rmax:
-            dc, powK = derivative_table(coeffs, order), neg_powers(self.K, order)
-        else:
-            powK = self._powK
-        P = plan_values(dc, self.K, powK, t - t_e, order)
+            dc, powK = derivative_table(coeffs, order), neg_powers(K, order)
+        P = plan_values(dc, K, powK, t - t_e, order)
         R = self.reference.derivatives(t, order)
         return P + np.swapaxes(R[..., :order + 1, :len(self.orders)], -1, -2)
 
@@ -260,12 +270,47 @@ class EventFlatness(Batchable, Controller):
         return [P[..., i, :(r if order is None else order) + 1]
                 for i, r in enumerate(self.orders)]
 
-    def _input(self, t: float, w: Estimate, dc, t_e, coeffs) -> np.ndarray:
-        P = self._planned(t, self.rmax, dc, t_e, coeffs)
+    def _input(self, t: float, w: Estimate, dc, t_e, coeffs, K=None, powK=None) -> np.ndarray:
+        P = self._planned(t, self.rmax, dc, t_e, coeffs, K, powK)
         yr = [P[..., i, :r + 1] for i, r in enumerate(self.orders)]
         xr = self.nominal.flat_state(yr, w)
         v = stack_last(*(P[..., i, r] for i, r in enumerate(self.orders)))
         return self.nominal.flat_input(xr, v, w)
+
+    #: the slower decays a replan may take to keep its nominal input within u_limit
+    SLOWER = (1.0, 0.5, 0.25, 0.125)
+    #: samples of a replan's input checked against u_limit, over 4 / K s
+    CHECKS = 16
+
+    def _replan(self, t: float, x: np.ndarray, w: Estimate):
+        """Eq. (20) at ``t``: the plan's coefficients and decay rates. Without
+        ``u_limit``: K. With it: per member the fastest of ``K * SLOWER`` whose nominal
+        input (the flat map of the plan, eq. (14)) stays within ``|u_i| <= u_limit_i`` at
+        CHECKS points over 4 / K s; the slowest where none does."""
+        if self.u_limit is None:
+            return self._fit(t, x, w), self.K, self._powK
+        done = None
+        for scale in self.SLOWER:
+            K = self.K * scale
+            powK = neg_powers(K, self.rmax)
+            a = self._fit(t, x, w, powK)
+            dc = derivative_table(a, self.rmax)
+            worst = 0.0
+            for s in np.linspace(0.0, 4.0 / float(np.min(K)), self.CHECKS):
+                u = self._input(t + s, w, dc, t, a, K, powK)
+                worst = np.maximum(worst, np.max(np.abs(u) / self.u_limit, axis=-1))
+            ok = np.asarray(worst <= 1.0)
+            if done is None:
+                a_s, K_s, P_s, done = a, np.broadcast_to(K, a.shape[:-1]), powK, ok
+            else:
+                take = ~done
+                a_s = np.where(take[..., None, None], a, a_s)
+                K_s = np.where(take[..., None], K, K_s)
+                P_s = np.where(take[..., None, None], powK, P_s)
+                done = done | ok
+            if np.all(done):
+                break
+        return a_s, K_s, P_s
 
     # ---- Controller interface ------------------------------------------------------------
     def reset(self, t, y, est):
@@ -279,7 +324,7 @@ class EventFlatness(Batchable, Controller):
             self.latched = est if use == "events" else zero_estimate(est)
         else:
             self.latched = est.where(use_mask(use, "events"), zero_estimate(est))
-        self.coeffs = self._fit(t, x, self._estimate(est))
+        self.coeffs, self.Kn, self._powKn = self._replan(t, x, self._estimate(est))
         self._dc = derivative_table(self.coeffs, self.rmax)
         self.t_e = t if not batch else np.full(batch, float(t))
         self.deviation = 0.0 if not batch else np.zeros(batch)
@@ -300,22 +345,27 @@ class EventFlatness(Batchable, Controller):
         if np.any(self.min_dwell > 0):  # (skipped without a dwell: the paper's numbers)
             event = event & (t - self.t_e >= self.min_dwell - 1e-9)
         latched, coeffs, dc, t_e = self.latched, self.coeffs, self._dc, self.t_e
+        Kn, powKn = self.Kn, self._powKn
         if np.ndim(event) == 0:
             if event:
                 if isinstance(self.use, str) and self.use == "events":
                     latched = est
-                coeffs = self._fit(t, x, self._select(est, latched))
+                coeffs, Kn, powKn = self._replan(t, x, self._select(est, latched))
                 dc, t_e = derivative_table(coeffs, self.rmax), t
         elif event.any():
             latched = est.where(event & use_mask(self.use, "events"), latched)
-            new = self._fit(t, x, self._select(est, latched))
+            new, Knew, Pnew = self._replan(t, x, self._select(est, latched))
             coeffs = np.where(event[..., None, None], new, coeffs)
+            if self.u_limit is not None:
+                Kn = np.where(event[..., None], Knew, Kn)
+                powKn = np.where(event[..., None, None], Pnew, powKn)
             dc = derivative_table(coeffs, self.rmax)
             t_e = np.where(event, float(t), t_e)
         w = self._select(est, latched)
-        u = self._input(t, w, dc, t_e, coeffs)
+        u = self._input(t, w, dc, t_e, coeffs, Kn, powKn)
         self.deviation, self.latched, self.coeffs, self._dc, self.t_e = \
             deviation, latched, coeffs, dc, t_e
+        self.Kn, self._powKn = Kn, powKn
         self.u_prev = u
         return ControlOutput(u, bool(event) if np.ndim(event) == 0 else event, plan=plan,
                              deviation=deviation)

@@ -492,6 +492,10 @@ def unsupported(parts, scenario) -> str | None:
         return f"the plant {type(plant).__name__} / model {type(parts.nominal).__name__}"
     if plant.input_low.shape != (2,) or plant.input_high.shape != (2,):
         return "input limits of another size"
+    if scenario.observer.lumped:
+        return f"observer.lumped {scenario.observer.lumped!r} (the flux-channel BDO)"
+    if getattr(scenario.controller, "flux_estimate", False):
+        return "controller.flux_estimate (the flux errors cancelled in (25))"
     if obs is not None:
         if type(obs) is not BDO or type(obs.nominal) is not AMBModel:
             return f"the observer {type(obs).__name__}"

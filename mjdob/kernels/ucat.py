@@ -578,6 +578,9 @@ def unsupported(parts, scenario) -> str | None:
             return f"observer.form {obs.form!r} / hold {obs.hold!r}"
     else:
         return f"observer.type {scenario.observer.type!r}"
+    for opt in ("condition", "limit_replans"):
+        if getattr(scenario.controller, opt, False):
+            return f"controller.{opt} (the nominal-limit options of issue 20)"
     if _name(ref) not in ("CircleReference", "Circle") or not hasattr(ref, "p") or \
             not hasattr(ref, "psi") or _name(ref.psi) != "Quintic":
         return f"the reference {_name(ref)}"

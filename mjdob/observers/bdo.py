@@ -208,6 +208,14 @@ class BDO(Batchable, Observer):
 
 
 def build_bdo(spec, nominal: NominalModel) -> BDO:
-    """The BDO an :class:`~mjdob.observers.spec.ObserverSpec` asks for."""
+    """The BDO an :class:`~mjdob.observers.spec.ObserverSpec` asks for; with
+    ``spec.lumped`` on the nominal model's lumped form (more disturbance channels, the same
+    gain design per channel)."""
+    if spec.lumped:
+        lumped = getattr(nominal, "lumped", None)
+        if lumped is None:
+            raise ConfigError(f"observer.lumped: {type(nominal).__name__} offers no lumped "
+                              f"channels (got {spec.lumped!r}); leave it empty")
+        nominal = lumped(spec.lumped)
     return BDO(nominal, spec.poles, spec.order, spec.x0, form=spec.form, hold=spec.hold,
                poles_z=spec.poles_z)

@@ -44,6 +44,9 @@ class ObserverSpec:
     hold: how y (ESO) or the state in the nominal drift (BDO) is held between samples:
     ESO ``midpoint`` (predictive default), ``zoh`` (current default), ``foh``; BDO ``foh``
     (trapezoid, the default) or ``zoh``. Empty: the form's default.
+    lumped: extra lumped-error channels the BDO estimates besides the model's disturbance,
+    by a name the nominal model offers (``nominal.lumped(name)``): AMB ``flux``, the
+    errors of the flux equations (24) (docs/FLUX_OBSERVER.md). Empty (the default): none.
     """
 
     type: str = "none"
@@ -53,6 +56,7 @@ class ObserverSpec:
     form: str = "predictive"
     poles_z: tuple[float, ...] = ()
     hold: str = ""
+    lumped: str = ""
 
     def validate(self, where):
         check_choice(f"{where}.type", self.type, OBSERVERS)
@@ -64,5 +68,8 @@ class ObserverSpec:
                               f"disturbance derivatives, w .. w^(k-1); beyond {MAX_ORDER} they "
                               f"are peaking and rounding), got {self.order}")
         check_finite(f"{where}.poles", self.poles)
+        if self.lumped and self.type != "bdo":
+            raise ConfigError(f"{where}.lumped: only the 'bdo' observer estimates lumped "
+                              f"channels, got type {self.type!r} with lumped {self.lumped!r}")
         if self.x0 is not None:
             check_finite(f"{where}.x0", self.x0)

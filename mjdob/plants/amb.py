@@ -151,6 +151,11 @@ class AMBModel(NominalModel):
         g2[..., 1, 0] = 1.0 / p.m
         self.g2 = g2
 
+    def lumped(self, name: str) -> "AMBModel":
+        """The model an observer with ``observer.lumped = name`` is built on: "flux" adds
+        the lumped errors of the flux equations (:class:`AMBFluxModel`)."""
+        return lumped_model(self, name)
+
     def dynamics(self, x, u, w):
         """Eq. (24).
 
@@ -207,6 +212,56 @@ class AMBModel(NominalModel):
                   - w_dot / (m * th1 * x4))
         u2 = N * (v2 - th2 * x4 - th3 * x1 * x3)
         return stack_last(u1, u2)
+
+
+#: the flux-channel observer's disturbance: the force of (24) and the lumped errors e3, e4
+#: of the two flux equations (docs/FLUX_OBSERVER.md)
+FORCE_AND_FLUX = Signals(("w", "e3", "e4"), ("N", "Wb/s", "Wb/s"))
+
+
+class AMBFluxModel(AMBModel):
+    """Eq. (24) with a lumped error in each flux equation (docs/FLUX_OBSERVER.md)::
+
+        x3' = u1 / N + th2 x3 + th3 x1 x4 + e3
+        x4' = u2 / N + th2 x4 + th3 x1 x3 + e4
+
+    ``w = (w, e3, e4)`` (N, Wb/s, Wb/s) enters through the constant
+    ``g2 = [e2 / m, e3, e4]`` (4, 3). The flux errors are matched: the voltages enter the
+    same rows, so (25) cancels them with ``u1 -= N e3_hat``, ``u2 -= N e4_hat``. An error
+    in R, N, mu0 or A of the flux equations (e.g. ``e3 = dth2 x3 + dth3 x1 x4`` for an R
+    error) is what e3, e4 lump; the force equation's errors stay in w.
+    """
+
+    disturbance = FORCE_AND_FLUX
+    #: the disturbance names of observer.lumped this model answers
+    LUMPED = ("flux",)
+
+    def __init__(self, p: AMBParams):
+        super().__init__(p)
+        g2 = np.zeros(np.shape(p.m) + (4, 3))
+        g2[..., 1, 0] = 1.0 / p.m
+        g2[..., 2, 1] = g2[..., 3, 2] = 1.0
+        self.g2 = g2
+
+    def dynamics(self, x, u, w):
+        """Eq. (24) plus (e3, e4) in the flux rows; ``w`` (..., 3) in N, Wb/s, Wb/s."""
+        f = super().dynamics(x, u, w)
+        return stack_last(col(f, 0), col(f, 1), col(f, 2) + col(w, 1), col(f, 3) + col(w, 2))
+
+    def flat_input(self, x, v, est: Estimate):
+        """Eq. (25) with the flux estimates cancelled (matched): ``u_i -= N e_hat``.
+        ``est.w`` (..., 3): force (N), e3, e4 (Wb/s)."""
+        u1, u2 = cols(super().flat_input(x, v, est))
+        N = self.p.N
+        return stack_last(u1 - N * col(est.w, 1), u2 - N * col(est.w, 2))
+
+
+def lumped_model(nominal: AMBModel, name: str) -> AMBModel:
+    """The model of ``observer.lumped = name`` ("flux": :class:`AMBFluxModel`)."""
+    if name != "flux":
+        raise ConfigError(f"observer.lumped: the AMB model offers 'flux' (the lumped errors "
+                          f"of the flux equations (24)), got {name!r}")
+    return AMBFluxModel(nominal.p)
 
 
 class _AMBPlantBase(Plant):
@@ -452,12 +507,16 @@ class AMBFlatnessParams:
     """Eqs. (25)-(26). q1 = (q10, q11, q12), q2 = (q20,) (paper: 64000, 4800, 120; 40).
     use_estimate: none or continuous (w_hat and its derivative estimate in (25)-(26)).
     x4_min: |x4| below this (Wb) is singular for (25) (it divides by x4): a configured
-    x4(0) there is refused at start-up; reaching it during a run fails the run."""
+    x4(0) there is refused at start-up; reaching it during a run fails the run.
+    flux_estimate: also cancel the lumped flux errors e3, e4 (:class:`AMBFluxModel`)."""
 
     q1: tuple[float, float, float] = (64000.0, 4800.0, 120.0)
     q2: tuple[float] = (40.0,)
     use_estimate: str = "continuous"
     x4_min: float = 1e-6
+    #: cancel the flux-channel estimates e3, e4 in (25) (needs observer.lumped = "flux";
+    #: docs/FLUX_OBSERVER.md); off: the paper's (25)-(26)
+    flux_estimate: bool = False
 
     def validate(self, where):
         q10, q11, q12 = self.q1
@@ -484,6 +543,8 @@ class AMBSetpointParams:
 
 def _build_controller(params, nominal, reference):
     from ..controllers.flatness import FeedbackLinearization, GuardedFlatness
+    if params.flux_estimate:   # the estimate's columns 1, 2 are e3, e4 (check() holds it)
+        nominal = AMBFluxModel(nominal.p)
     inner = FeedbackLinearization(nominal, reference, [params.q1, params.q2],
                                   params.use_estimate, lambda y, est: y)
     # (25) divides by x4 (measured: y = x)
@@ -512,6 +573,10 @@ def check(scenario) -> None:
         raise ConfigError(f"params.x0: x4(0) = {x40} Wb is singular for controller (25), "
                           f"which divides by x4; start with |x4(0)| >= controller.x4_min = "
                           f"{ctrl.x4_min} Wb (paper: 0.5e-3)")
+    if ctrl.flux_estimate and not (obs.type == "bdo" and obs.lumped == "flux"):
+        raise ConfigError("controller.flux_estimate: needs the flux-channel estimate, "
+                          "observer.type = 'bdo' with observer.lumped = 'flux' (got type "
+                          f"{obs.type!r}, lumped {obs.lumped!r})")
     if ctrl.use_estimate == "continuous" and obs.type == "bdo" and obs.order < 2:
         raise ConfigError("observer.order: controller (25) uses the estimate of w' as well; "
                           "use a BDO of order >= 2 (paper: 2) or use_estimate = 'none'")

@@ -25,7 +25,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..errors import ConfigError, PlantFailure
-from ..references import Circle, CircleParams
+from ..references import Circle, CircleParams, Transfer, TransferParams
 from ..registry import Component, PlantKind, register_plant
 from ..signals import (ESTIMATE_USES, Channel, Estimate, NominalModel, Signals, cols, cos_sin,
                        stack_last)
@@ -436,14 +436,33 @@ class UCATEventParams:
     """Event-based flatness control (19)-(20) on (X, Y, psi). K: decay rates K_i in 1/s;
     eps: event threshold on ||(X, Y, psi) - planned|| (m and rad mixed, as in the paper);
     use_estimate: none, continuous or events; min_dwell: minimum time between events, s
-    (0, the default: none; a guard against Zeno behaviour)."""
+    (0, the default: none; a guard against Zeno behaviour). u_max, du_max: the design's
+    nominal thrust limits and rates; condition: clip the command to them, so the observer
+    is fed what the thrusters can give (:mod:`mjdob.controllers.conditioning`);
+    limit_replans: replans keep the planned nominal input within u_max. Both off by
+    default (the paper's design)."""
 
     K: tuple[float, float, float] = (2.0, 2.0, 2.0)
     eps: float = 0.05
     use_estimate: str = "continuous"
     min_dwell: float = 0.0
+    #: the design's nominal thrust limits (N, N, N m) and rates (per s); empty: none
+    u_max: tuple[float, ...] = ()
+    du_max: tuple[float, ...] = ()
+    #: send (and feed the observer) the command clipped to u_max / du_max (conditioning)
+    condition: bool = False
+    #: replans (19)-(20) slow their decay to keep the planned nominal input within u_max
+    limit_replans: bool = False
 
     def validate(self, where):
+        for name in ("u_max", "du_max"):
+            v = getattr(self, name)
+            if v and (len(v) != 3 or min(v) <= 0):
+                raise ConfigError(f"{where}.{name}: expected 3 limits > 0 (u1, u2, u3) or "
+                                  f"none, got {list(v)}")
+        if (self.condition or self.limit_replans) and not self.u_max:
+            raise ConfigError(f"{where}.u_max: condition and limit_replans need the nominal "
+                              "thrust limits (3 values, N, N, N m)")
         if self.use_estimate not in ESTIMATE_USES:
             raise ConfigError(f"{where}.use_estimate: allowed: {', '.join(ESTIMATE_USES)}; "
                               f"got {self.use_estimate!r}")
@@ -471,8 +490,13 @@ class UCATFlatnessParams:
 
 def _build_event(params, nominal, reference):
     from ..controllers.event import EventFlatness
-    return EventFlatness(nominal, reference, params.K, params.eps, params.use_estimate,
-                         min_dwell=params.min_dwell)
+    ctrl = EventFlatness(nominal, reference, params.K, params.eps, params.use_estimate,
+                         min_dwell=params.min_dwell,
+                         u_limit=params.u_max if params.limit_replans else None)
+    if not params.condition:
+        return ctrl
+    from ..controllers.conditioning import Conditioned
+    return Conditioned(ctrl, params.u_max, params.du_max or (np.inf,) * 3)
 
 
 def _build_flatness(params, nominal, reference):
@@ -496,7 +520,9 @@ def _register():
             "flatness": Component(UCATFlatnessParams, _build_flatness,
                                   "feedback linearization (18) on X, Y, psi (baseline)")},
         references={"circle": Component(CircleParams, Circle,
-                                        "circle for (X, Y), quintic for psi")},
+                                        "circle for (X, Y), quintic for psi"),
+                    "transfer": Component(TransferParams, Transfer,
+                                          "planned transfer from rest onto a circle")},
         doc="U-CAT underwater robot, eq. (28), MuJoCo with exact added mass",
         scene=("ucat", "scene.xml"), qpos_from_result=qpos_from_result, view=_view))
 

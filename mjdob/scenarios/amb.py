@@ -69,3 +69,17 @@ def fig2(results, out_dir):
     from ..viz.plots_amb import amb_figure
     return [amb_figure(results["amb-paper"], results["amb-paper-nodob"],
                        out_dir / "fig2_amb.png")]
+
+
+@scenario("amb-robust")
+def amb_robust() -> dict:
+    """amb-paper with the flux-channel estimate (docs/FLUX_OBSERVER.md): the BDO also
+    estimates the lumped errors e3, e4 of the flux equations (24), with the same gain
+    design (poles -40, -160 1/s per channel), and (25) cancels them through the voltages."""
+    spec = _paper("continuous")
+    spec["tags"] = ["amb", "robust"]
+    spec["observer"] = {**spec["observer"], "lumped": "flux"}
+    spec["controller"] = {**spec["controller"], "flux_estimate": True}
+    spec["description"] = ("amb-paper plus the flux-channel estimate: BDO (27) extended with "
+                           "the lumped errors of the flux equations (24), cancelled in (25)")
+    return spec

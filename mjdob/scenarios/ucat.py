@@ -182,3 +182,47 @@ def figs34(results, out_dir):
     return [fig3(results["ucat-paper"], Path(out_dir) / "fig3_ucat.png"),
             fig4(results["ucat-paper-events"], results["ucat-paper-nodob"],
                  Path(out_dir) / "fig4_ucat.png")]
+
+
+# ---- real thrust: conditioning and a flyable reference (issue 20) ---------------------
+#: share of the nominal thrust limits the planned reference's nominal input may use;
+#: the rest is authority for the disturbance estimate (the mean current alone takes 1 N
+#: per axis, the OU part 0.5 N rms)
+REFERENCE_FRACTION = 0.7
+#: the flyable reference planned for U-CAT's thrust (references.Transfer): the circle of
+#: ucat-paper (radius 2 m about the origin, counter-clockwise) joined at its tangent point
+#: seen from the start (-4, 4), nose forward along the path, at 0.05 rad/s (0.1 m/s; the
+#: paper's 0.2 rad/s needs 9 N of surge against the drag Xuu (0.4 m/s)^2), the heading
+#: turned in 8 s and the join at 40 s. The numbers come from
+#: mjdob.references.plan_transfer on the nominal model (tests/test_flyable.py checks the
+#: nominal input through eq. (28) by its own code).
+FLYABLE = {"type": "transfer", "start": [-4.0, 4.0, 0.0], "radius": 2.0,
+           "center": [0.0, 0.0], "omega": 0.05, "join_angle": 3.5656236930805343,
+           "heading_offset": 1.5707963267948966, "turn_duration": 8.0, "move_start": 0.0,
+           "duration": 40.0}
+
+
+def _real_thrust(use_estimate: str) -> dict:
+    spec = ucat_limited()
+    f, f2, m = UCAT_THRUST_LIMITS
+    spec["tags"] = ["ucat", "limits", "robust"]
+    spec["reference"] = dict(FLYABLE)
+    spec["controller"] = {**spec["controller"], "use_estimate": use_estimate,
+                          "u_max": [f, f2, m], "condition": True, "limit_replans": True}
+    spec["description"] = (
+        f"U-CAT with its real thrust (|u1|, |u2| <= {f} N, |u3| <= {m} N m): the command "
+        "clipped to the nominal limits before the observer sees it (conditioning), a planned "
+        f"transfer onto the ucat-paper circle at 0.05 rad/s (nominal input within "
+        f"{REFERENCE_FRACTION:.0%} of the limits), replans within the limits; estimate use: "
+        f"{use_estimate}")
+    return spec
+
+
+@scenario("ucat-real-thrust")
+def ucat_real_thrust() -> dict:
+    return _real_thrust("continuous")
+
+
+@scenario("ucat-real-thrust-nodob")
+def ucat_real_thrust_nodob() -> dict:
+    return _real_thrust("none")
