@@ -47,45 +47,55 @@ def supports(scenario) -> bool:
 
 
 def _parts(scenario):
-    from .observers.gains import bdo_gains
-    from .plants.amb import AMBModel
+    from .observers.gains import bdo_channel_gains, bdo_gains
+    from .plants.amb import AMBFluxModel, AMBModel
     if not supports(scenario):
         raise ConfigError(f"amb_stability: an AMB scenario is needed, got plant "
                           f"{scenario.plant!r}")
     nominal, true = AMBModel(scenario.params), AMBModel(scenario.true_params())
     obs = scenario.observer
+    # the observer's model: with observer.lumped = "flux" the flux errors too (rho = 3)
+    onom = AMBFluxModel(scenario.params) if obs.lumped == "flux" else nominal
     k = int(obs.order)
-    L = np.stack([g[0] for g in bdo_gains(nominal.g2, list(obs.poles))])    # (k, 4)
+    if onom is nominal or not obs.lumped_poles:
+        L = np.stack(bdo_gains(onom.g2, list(obs.poles)))           # (k, rho, 4)
+    else:   # the force channel on observer.poles, e3 and e4 on observer.lumped_poles
+        L = np.stack(bdo_channel_gains(onom.g2, [list(obs.poles)] +
+                                       [list(obs.lumped_poles)] * 2))
     c = scenario.controller
+    cnom = AMBFluxModel(scenario.params) if c.flux_estimate else nominal
     q1, q2 = np.asarray(c.q1, float), np.asarray(c.q2, float)
     ref = scenario.reference
     use = c.use_estimate == "continuous"
-    return nominal, true, L, k, q1, q2, (float(ref.x1), float(ref.x4)), use
+    return onom, cnom, true, L, k, q1, q2, (float(ref.x1), float(ref.x4)), use
 
 
 def field(scenario):
-    """(f, scale): the closed loop's vector field over (x1..x4, z_0..z_(k-1)) and a scale
-    per state (m, m/s, Wb, Wb, N, N/s...)."""
+    """(f, scale): the closed loop's vector field over (x1..x4, z_0..z_(k-1)) (each z_i
+    rho values: the force, and with ``observer.lumped = "flux"`` e3, e4) and a scale per
+    state (m, m/s, Wb, Wb, N, N/s...)."""
     from .signals import Estimate
-    nominal, true, L, k, q1, q2, (r1, r4), use = _parts(scenario)
+    onom, cnom, true, L, k, q1, q2, (r1, r4), use = _parts(scenario)
+    rho = L.shape[1]
+    ctrl_rho = len(cnom.disturbance)
 
     def f(xi):
-        x, z = xi[:4], xi[4:]
-        w = z + L @ x                                   # w_0, w_1, ... (N, N/s, ...)
-        est = Estimate(w[:1], tuple(w[i:i + 1] for i in range(1, k)))
-        ec = est if use else Estimate(np.zeros(1), tuple(np.zeros(1) for _ in range(1, k)))
-        y1, y2 = nominal.flat_outputs(x, ec)
+        x, z = xi[:4], xi[4:].reshape(k, rho)
+        w = z + L @ x                                   # (k, rho): w_0, w_1, ...
+        est = Estimate(w[0, :ctrl_rho], tuple(w[i, :ctrl_rho] for i in range(1, k)))
+        ec = est if use else Estimate(np.zeros(ctrl_rho),
+                                      tuple(np.zeros(ctrl_rho) for _ in range(1, k)))
+        y1, y2 = cnom.flat_outputs(x, ec)
         v1 = -np.dot(q1, y1 - np.array([r1, 0.0, 0.0]))
         v2 = -q2[0] * (y2[0] - r4)
-        u = nominal.flat_input(x, np.array([v1, v2]), ec)
+        u = cnom.flat_input(x, np.array([v1, v2]), ec)
         xdot = true.dynamics(x, u, np.zeros(1))
-        drift = nominal.dynamics(x, u, np.zeros(1))
-        g2 = nominal.g2[:, 0]
-        zdot = np.array([-(L[i] @ (drift + g2 * w[0])) + (w[i + 1] if i + 1 < k else 0.0)
+        drift = onom.dynamics(x, u, np.zeros(rho))
+        zdot = np.array([-(L[i] @ (drift + onom.g2 @ w[0])) + (w[i + 1] if i + 1 < k else 0.0)
                          for i in range(k)])
-        return np.concatenate([xdot, zdot])
+        return np.concatenate([xdot, zdot.ravel()])
 
-    scale = np.array([1e-4, 1e-2, 1e-3, 1e-3] + [1.0] * k)
+    scale = np.array([1e-4, 1e-2, 1e-3, 1e-3] + [1.0] * (k * rho))
     return f, scale
 
 
@@ -95,8 +105,8 @@ def equilibrium(scenario) -> np.ndarray:
     f, scale = field(scenario)
     r = scenario.reference
     x0 = np.array([float(r.x1), 0.0, 0.0, float(r.x4)])
-    L = _parts(scenario)[2]
-    xi = np.concatenate([x0, -L @ x0])              # w = z + L x = 0
+    L = _parts(scenario)[3]
+    xi = np.concatenate([x0, -(L @ x0).ravel()])    # w = z + L x = 0
     for _ in range(50):
         r = f(xi)
         if np.all(np.abs(r / scale) < 1e-12):

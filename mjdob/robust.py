@@ -15,6 +15,9 @@ The specs are data files in ``mjdob/suites/`` (:mod:`mjdob.suites`):
     :func:`mjdob.margin.replicate_margin`), and ``[sizes.<size>]`` with ``set``
     (overrides for every run of the plant at that size) and ``margin``. docs/SWEEP.md
     documents every key.
+``<name>.toml`` with ``plant`` naming another file's plant (``amb_flux.toml``,
+    ``ucat_real.toml``): a design level of that plant, its own base and designs, listed
+    beside the plant's rows (issue 20).
 ``<plant>-<study>.toml``
     ``title``, ``question``, ``[sweep]`` (a sweep spec of :mod:`mjdob.sweep`; ``base``
     defaults to the plant's; the design factor is added as the last grid factor, so the
@@ -93,6 +96,15 @@ class PlantSuite:
     studies: tuple[Study, ...] = field(default=())
     notes: tuple[str, ...] = ()
     interval: str = "wilson"
+    #: the plant kind (the file's ``plant``); a suite whose name differs from it (e.g.
+    #: ``amb_flux``) is a design level of that plant: the same requirement vocabulary on
+    #: a base with another design (issue 20), with fewer studies
+    kind: str = ""
+
+    @property
+    def is_level(self) -> bool:
+        """Whether this suite is a design level of another plant's suite."""
+        return bool(self.kind) and self.kind != self.plant
 
     @property
     def settled(self) -> tuple[str, ...]:
@@ -154,7 +166,8 @@ def load_plant(plant: str, size: str = "default") -> PlantSuite:
                        tuple(data["designs"]), data["headline"], reqs, margin,
                        dict(sz.get("set", {})), notes=tuple(data.get("notes", ())),
                        interval=check_interval(data.get("interval", "wilson"),
-                                               f"{where}: interval"))
+                                               f"{where}: interval"),
+                       kind=str(data.get("plant", plant)))
     studies = []
     for path in sorted(SUITES.glob(f"{plant}-*.toml"), key=lambda p: _rank(p.stem)):
         studies += _studies(suite, path, size)

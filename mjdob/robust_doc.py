@@ -19,7 +19,8 @@ import numpy as np
 
 #: design values with a plain-words name
 WORDS = {"none": "without estimate", "continuous": "with estimate",
-         "events": "estimate at events"}
+         "events": "estimate at events", "False": "force estimate only",
+         "True": "force and flux estimates"}
 
 
 def _name(value) -> str:
@@ -39,6 +40,9 @@ def summarize_study(suite, study, rows: list[dict]) -> dict:
     from .robust import lost, spec_ratio
     d = suite.design
     others = [k for k in study.spec.grid if k != d]
+    # runs.csv gives text for a boolean design (True -> "True"): back to the design value
+    typed = {str(v): v for v in suite.designs}
+    rows = [{**r, d: typed.get(str(r[d]), r[d])} if d in r else r for r in rows]
 
     def block(rs):
         n, nl = len(rs), sum(lost(suite, r) for r in rs)

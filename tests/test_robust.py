@@ -21,14 +21,18 @@ def test_every_suite_file_loads_and_every_run_validates(plant, size):
     suite = robust.load_plant(plant, size)
     assert suite.studies and set(suite.bands()) == set(suite.settled)
     groups = {s.group for s in suite.studies}
-    assert {"mismatch", "mc20", "mc50", "noise", "chirp", "pulse", "impulse"} <= groups
+    # a design level (issue 20: amb_flux, ucat_real) runs the Monte Carlo studies at least
+    need = ({"mc20", "mc50"} if suite.is_level else
+            {"mismatch", "mc20", "mc50", "noise", "chirp", "pulse", "impulse"})
+    assert need <= groups
+    assert suite.kind in mjdob.registry.PLANTS
     for s in suite.studies:
         plans = sweep.expand(s.spec)
         sweep.scenarios(s.spec, plans)           # every run's scenario is valid
         assert list(s.spec.grid)[-1] == suite.design
         assert tuple(s.spec.grid[suite.design]) == suite.designs
     # one parameter at a time covers every margin parameter (default and full sizes)
-    if size != "quick":
+    if size != "quick" and not suite.is_level:
         assert {s.param for s in suite.studies if s.param} == set(suite.margin["params"])
         import dataclasses
         floats = {f.name for f in dataclasses.fields(mjdob.get_scenario(suite.base).params)

@@ -48,7 +48,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..signals import Batchable, NominalModel, Signals, matvec
 from .base import Estimate, Observer
-from .gains import (bdo_error_matrix, bdo_gains, check_poles, check_poles_z, discrete_poles,
+from .gains import (bdo_channel_gains, bdo_error_matrix, bdo_gains, check_poles, check_poles_z, discrete_poles,
                     place_observer_z, pole_list)
 
 
@@ -89,7 +89,8 @@ class BDO(Batchable, Observer):
     FORMS = {"predictive": ("foh", "zoh"), "current": ("foh", "zoh")}
 
     def __init__(self, nominal: NominalModel, poles, order: int, x0=None,
-                 form: str = "predictive", hold: str | None = None, poles_z=None):
+                 form: str = "predictive", hold: str | None = None, poles_z=None,
+                 channel_poles=None):
         if nominal.g2 is None:
             raise ConfigError("observer.type: 'bdo' needs a nominal model with constant g2 "
                               f"(disturbance entering linearly); {type(nominal).__name__} has none")
@@ -115,7 +116,17 @@ class BDO(Batchable, Observer):
         elif poles_z is not None and len(poles_z):
             raise ConfigError("observer.poles_z: only the 'current' form is designed in "
                               "discrete time; the 'predictive' form takes observer.poles")
-        gains = bdo_gains(self.g2, poles)
+        if channel_poles is None:
+            gains = bdo_gains(self.g2, poles)
+        else:   # a design per channel (observer.lumped_poles); the predictive form only
+            if form != "predictive" or len(channel_poles) != self.rho:
+                raise ConfigError("observer.lumped_poles: poles per channel need the "
+                                  f"predictive form and {self.rho} channels")
+            for ps in channel_poles:
+                if len(ps) != order:
+                    raise ConfigError(f"observer.lumped_poles: order {order} needs {order} "
+                                      f"poles, got {len(ps)} ({pole_list(ps)})")
+            gains = bdo_channel_gains(self.g2, channel_poles)
         self.L_stack = np.concatenate(gains, axis=0)
         self.S = shift_matrix(order, self.rho)
         self.error_matrix = bdo_error_matrix(gains, self.g2)
@@ -216,6 +227,15 @@ def build_bdo(spec, nominal: NominalModel) -> BDO:
         if lumped is None:
             raise ConfigError(f"observer.lumped: {type(nominal).__name__} offers no lumped "
                               f"channels (got {spec.lumped!r}); leave it empty")
+        own = len(nominal.disturbance)
         nominal = lumped(spec.lumped)
+        if spec.lumped_poles:
+            extra = len(nominal.disturbance) - own
+            return BDO(nominal, spec.poles, spec.order, spec.x0, form=spec.form,
+                       hold=spec.hold, poles_z=spec.poles_z,
+                       channel_poles=[spec.poles] * own + [spec.lumped_poles] * extra)
+    elif spec.lumped_poles:
+        raise ConfigError("observer.lumped_poles: poles of the lumped channels need "
+                          "observer.lumped")
     return BDO(nominal, spec.poles, spec.order, spec.x0, form=spec.form, hold=spec.hold,
                poles_z=spec.poles_z)

@@ -178,6 +178,18 @@ def bdo_gains(g2: np.ndarray, poles) -> list[np.ndarray]:
     return [c * pinv for c in coeffs]
 
 
+def bdo_channel_gains(g2: np.ndarray, channel_poles) -> list[np.ndarray]:
+    """:func:`bdo_gains` with poles of its own per disturbance channel: ``channel_poles``
+    (rho lists of k poles). ``L_i = diag(c_{i+1}^(j)) g2^+``, so ``L_i g2`` is diagonal
+    and channel j's error system (6) has ``prod (s - p_j)`` (the same design channel by
+    channel)."""
+    per = [bdo_gains(g2, p) for p in channel_poles]        # each: k gains (rho, n)
+    if len({len(g) for g in per}) != 1:
+        raise ConfigError("observer: every channel needs the same number of poles (the "
+                          f"order k), got {[len(g) for g in per]}")
+    return [np.stack([per[j][i][j] for j in range(len(per))]) for i in range(len(per[0]))]
+
+
 def bdo_error_matrix(gains: list[np.ndarray], g2: np.ndarray) -> np.ndarray:
     """State matrix of the error system (6) for constant gains (rho*k x rho*k)."""
     k = len(gains)

@@ -47,6 +47,8 @@ class ObserverSpec:
     lumped: extra lumped-error channels the BDO estimates besides the model's disturbance,
     by a name the nominal model offers (``nominal.lumped(name)``): AMB ``flux``, the
     errors of the flux equations (24) (docs/FLUX_OBSERVER.md). Empty (the default): none.
+    lumped_poles: error poles of the lumped channels (``order`` of them, the same design
+    per channel); empty: ``poles``.
     """
 
     type: str = "none"
@@ -57,6 +59,7 @@ class ObserverSpec:
     poles_z: tuple[float, ...] = ()
     hold: str = ""
     lumped: str = ""
+    lumped_poles: tuple[float, ...] = ()
 
     def validate(self, where):
         check_choice(f"{where}.type", self.type, OBSERVERS)
@@ -71,5 +74,6 @@ class ObserverSpec:
         if self.lumped and self.type != "bdo":
             raise ConfigError(f"{where}.lumped: only the 'bdo' observer estimates lumped "
                               f"channels, got type {self.type!r} with lumped {self.lumped!r}")
+        check_finite(f"{where}.lumped_poles", self.lumped_poles)
         if self.x0 is not None:
             check_finite(f"{where}.x0", self.x0)

@@ -75,10 +75,14 @@ def fig2(results, out_dir):
 def amb_robust() -> dict:
     """amb-paper with the flux-channel estimate (docs/FLUX_OBSERVER.md): the BDO also
     estimates the lumped errors e3, e4 of the flux equations (24), with the same gain
-    design (poles -40, -160 1/s per channel), and (25) cancels them through the voltages."""
+    design per channel (poles -200, -800 1/s; the force keeps (27)'s -40, -160), and (25)
+    cancels them through the voltages."""
     spec = _paper("continuous")
     spec["tags"] = ["amb", "robust"]
-    spec["observer"] = {**spec["observer"], "lumped": "flux"}
+    # e3, e4 on poles five times the force channel's: the linearized loop then holds
+    # R, N, mu0, A errors of +-50 % (with -40, -160 R only up to +9.5 %; FLUX_OBSERVER.md)
+    spec["observer"] = {**spec["observer"], "lumped": "flux",
+                        "lumped_poles": [-200.0, -800.0]}
     spec["controller"] = {**spec["controller"], "flux_estimate": True}
     spec["description"] = ("amb-paper plus the flux-channel estimate: BDO (27) extended with "
                            "the lumped errors of the flux equations (24), cancelled in (25)")
