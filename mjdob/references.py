@@ -399,3 +399,53 @@ class Transfer(Reference):
             elif t >= t1 and i == 2:   # the turn done: the join heading, at rest
                 out[0, i] = _horner(dc[0], t1 - t0)
         return out
+
+
+# ---- planning a flyable transfer (belief side: the nominal model's flat map) ----------
+def nominal_input_ratio(ref: Reference, nominal, limits, t_end: float,
+                        dt: float = 0.05) -> np.ndarray:
+    """max over t in [0, t_end] of |u_i(t)| / limits_i, u the nominal input along ``ref``
+    through the nominal model's flat map (phi_x and phi_u, eqs. (13)-(14)) with w = 0:
+    (m,)."""
+    from .signals import Estimate
+    ts = np.arange(0.0, t_end + dt / 2, dt)
+    D = np.array([ref.derivatives(float(t), 2) for t in ts])          # (n, 3, outputs)
+    zero = Estimate(w=np.zeros(len(nominal.disturbance)), derivatives=())
+    x = nominal.flat_state([D[:, :2, i] for i in range(D.shape[2])], zero)
+    u = nominal.flat_input(x, D[:, 2, :], zero)
+    return np.max(np.abs(u) / np.asarray(limits, float), axis=0)
+
+
+def tangent_angle(start, center, radius: float, omega: float) -> float:
+    """The circle's angle at the point where its tangent passes through ``start`` and the
+    motion (counter-clockwise for omega > 0) leads away from it: a straight approach
+    joins the circle there without a turn."""
+    dx, dy = start[0] - center[0], start[1] - center[1]
+    d = math.hypot(dx, dy)
+    if d <= radius:
+        raise ConfigError(f"reference.start: inside the circle (distance {d:.3g} m <= "
+                          f"radius {radius} m); no tangent point")
+    return math.atan2(dy, dx) + math.copysign(math.acos(radius / d), omega)
+
+
+def plan_transfer(nominal, limits, fraction: float, start, radius: float, center,
+                  omegas, durations, turn_durations, t_check: float = 60.0) -> TransferParams:
+    """The fastest circle speed in ``omegas``, then the earliest join in ``durations`` and
+    the first turn time in ``turn_durations``, whose nominal input stays within
+    ``fraction`` of ``limits`` up to ``duration + t_check`` (:func:`nominal_input_ratio`).
+    The join is the tangent point seen from the start, nose forward. Raises ConfigError
+    if none does."""
+    for om in sorted(omegas, key=abs, reverse=True):
+        th = tangent_angle(start, center, radius, om)
+        for T in sorted(durations):
+            for Ta in sorted(turn_durations):
+                if not Ta < T:
+                    continue
+                p = TransferParams(tuple(start), radius, tuple(center), om, th,
+                                   math.copysign(math.pi / 2, om), Ta, 0.0, T)
+                if np.all(nominal_input_ratio(Transfer(p), nominal, limits, T + t_check)
+                          <= fraction):
+                    return p
+    raise ConfigError(f"reference: no transfer among the speeds {list(omegas)} and joins "
+                      f"{list(durations)} s keeps the nominal input within {fraction:.0%} "
+                      "of the limits")

@@ -261,3 +261,44 @@ def test_amb_robust_holds_an_R_error_that_puts_the_paper_design_on_its_bearings(
     paper, paper_touch = run("amb-paper")
     assert held <= 2e-5 and touch == 0
     assert paper > 2e-5 and paper_touch > 0
+
+
+def test_the_planner_returns_the_shipped_plan_and_a_faster_circle_would_not_fit():
+    from mjdob.references import plan_transfer
+    from mjdob.scenarios.ucat import PLAN_GRID
+    p = plan_transfer(UCATModel(UCATParams()), LIMITS, REFERENCE_FRACTION, (-4.0, 4.0, 0.0),
+                      2.0, (0.0, 0.0), **PLAN_GRID)
+    assert p == flyable().p
+    # the next speed of the grid at the same join and turn leaves the fraction (own check)
+    import dataclasses
+    faster = Transfer(dataclasses.replace(p, omega=0.09))
+    u = thrust_of(faster, UCATParams(), np.arange(0.0, 120.0, 0.01))
+    assert np.max(np.abs(u) / LIMITS) > REFERENCE_FRACTION
+
+
+def test_lumped_poles_give_the_flux_channels_their_own_error_polynomial():
+    from mjdob.registry import OBSERVERS
+    sc = mjdob.get_scenario("amb-robust")
+    bdo = OBSERVERS["bdo"].build(sc.observer, AMBModel(sc.params))
+    p = sc.params
+    # force: (27)'s 200, 6400 (times m on x2); e3, e4: (s + 200)(s + 800) = s^2 + 1000 s + 160000
+    np.testing.assert_allclose([bdo.L[0, 0, 1], bdo.L[1, 0, 1]], [200 * p.m, 6400 * p.m])
+    np.testing.assert_allclose([bdo.L[0, 1, 2], bdo.L[1, 1, 2], bdo.L[0, 2, 3], bdo.L[1, 2, 3]],
+                               [1000.0, 160000.0, 1000.0, 160000.0])
+    eig = np.sort(np.linalg.eigvals(bdo.error_matrix).real)
+    np.testing.assert_allclose(eig, [-800, -800, -200, -200, -160, -40], rtol=1e-9)
+    with pytest.raises(ConfigError, match="observer.lumped_poles"):
+        build(mjdob.apply_overrides(mjdob.get_scenario("amb-paper"),
+                                    ["observer.lumped_poles=[-1.0, -2.0]"]))
+    with pytest.raises(ConfigError, match="observer.lumped_poles"):
+        build(mjdob.apply_overrides(sc, ["observer.lumped_poles=[-1.0]"]))
+
+
+def test_the_flux_loop_linearized_holds_what_the_paper_design_loses():
+    """mjdob.amb_stability on the flux-channel loop: the paper's R edge +0.575 % (docs/
+    ROBUSTNESS.md) against amb-robust at +-5 %, where its rightmost pole is left of zero."""
+    from mjdob.amb_stability import abscissa
+    paper, robust = mjdob.get_scenario("amb-paper"), mjdob.get_scenario("amb-robust")
+    for R in (0.05, -0.05):
+        assert abscissa(paper, "R", R) > 0
+        assert abscissa(robust, "R", R) < 0

@@ -191,15 +191,19 @@ def figs34(results, out_dir):
 REFERENCE_FRACTION = 0.7
 #: the flyable reference planned for U-CAT's thrust (references.Transfer): the circle of
 #: ucat-paper (radius 2 m about the origin, counter-clockwise) joined at its tangent point
-#: seen from the start (-4, 4), nose forward along the path, at 0.05 rad/s (0.1 m/s; the
-#: paper's 0.2 rad/s needs 9 N of surge against the drag Xuu (0.4 m/s)^2), the heading
-#: turned in 8 s and the join at 40 s. The numbers come from
-#: mjdob.references.plan_transfer on the nominal model (tests/test_flyable.py checks the
-#: nominal input through eq. (28) by its own code).
+#: seen from the start (-4, 4), nose forward along the path, at 0.08 rad/s (0.16 m/s; the
+#: paper's 0.2 rad/s would need 9 N of surge against the drag Xuu (0.4 m/s)^2), the
+#: heading turned in 10 s and the join at 40 s. These are what
+#: ``references.plan_transfer(UCATModel(UCATParams()), UCAT_THRUST_LIMITS, 0.7, ...)``
+#: returns for PLAN_GRID (tests/test_real_actuators.py replans it, and checks the nominal
+#: input through eq. (28) by its own code).
 FLYABLE = {"type": "transfer", "start": [-4.0, 4.0, 0.0], "radius": 2.0,
-           "center": [0.0, 0.0], "omega": 0.05, "join_angle": 3.5656236930805343,
-           "heading_offset": 1.5707963267948966, "turn_duration": 8.0, "move_start": 0.0,
+           "center": [0.0, 0.0], "omega": 0.08, "join_angle": 3.565623693080534,
+           "heading_offset": 1.5707963267948966, "turn_duration": 10.0, "move_start": 0.0,
            "duration": 40.0}
+#: the speeds (rad/s), joins (s) and turn times (s) the plan was chosen from
+PLAN_GRID = {"omegas": (0.1, 0.09, 0.08, 0.07, 0.06, 0.05, 0.04),
+             "durations": (30.0, 35.0, 40.0), "turn_durations": (6.0, 8.0, 10.0)}
 
 
 def _real_thrust(use_estimate: str) -> dict:
@@ -212,7 +216,7 @@ def _real_thrust(use_estimate: str) -> dict:
     spec["description"] = (
         f"U-CAT with its real thrust (|u1|, |u2| <= {f} N, |u3| <= {m} N m): the command "
         "clipped to the nominal limits before the observer sees it (conditioning), a planned "
-        f"transfer onto the ucat-paper circle at 0.05 rad/s (nominal input within "
+        f"transfer onto the ucat-paper circle at 0.08 rad/s (nominal input within "
         f"{REFERENCE_FRACTION:.0%} of the limits), replans within the limits; estimate use: "
         f"{use_estimate}")
     return spec
