@@ -107,10 +107,15 @@ def equilibrium(scenario) -> np.ndarray:
     x0 = np.array([float(r.x1), 0.0, 0.0, float(r.x4)])
     L = _parts(scenario)[3]
     xi = np.concatenate([x0, -(L @ x0).ravel()])    # w = z + L x = 0
+    prev = np.inf
     for _ in range(50):
         r = f(xi)
-        if np.all(np.abs(r / scale) < 1e-12):
+        res = float(np.max(np.abs(r / scale)))
+        # converged; or at the rounding floor (the flux channels' z' carry gains of 1.6e5
+        # on x4 ~ 1e-3 Wb: their residual stalls near 1e-12 without getting smaller)
+        if res < 1e-12 or (res < 1e-9 and res >= prev):
             return xi
+        prev = res
         try:
             xi = xi - np.linalg.solve(_jac(f, scale, xi), r)
         except np.linalg.LinAlgError:
