@@ -184,6 +184,16 @@ def figs34(results, out_dir):
                  Path(out_dir) / "fig4_ucat.png")]
 
 
+@report("errors-ucat", "ucat-paper", "ucat-paper-events", "ucat-paper-nodob")
+def tracking_error_panel(results, out_dir):
+    """errors_ucat.png: the three modes' tracking errors against time, one panel."""
+    from ..viz.plots_ucat import tracking_errors
+    return [tracking_errors({"no estimate": results["ucat-paper-nodob"],
+                             "estimate at events": results["ucat-paper-events"],
+                             "estimate continuously": results["ucat-paper"]},
+                            Path(out_dir) / "errors_ucat.png")]
+
+
 # ---- real thrust: conditioning and a flyable reference (issue 20) ---------------------
 #: share of the nominal thrust limits the planned reference's nominal input may use;
 #: the rest is authority for the disturbance estimate (the mean current alone takes 1 N
