@@ -34,20 +34,22 @@ def test_the_thread_count_is_read_from_the_environment_and_checked(monkeypatch):
     assert base.threads() == base.cores()
 
 
-def _scenarios(*sets):
-    sc = mjdob.apply_overrides(mjdob.get_scenario("ucat-paper"), ["horizon=0.5", *sets])
+def _scenarios(*sets, name="ucat-paper", horizon=0.5):
+    sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={horizon}", *sets])
     return [mjdob.apply_overrides(sc, [f"seed={i}"]) for i in range(5)]
 
 
 def test_auto_jobs_one_process_for_kernel_runs_one_per_core_for_the_generic_loop(monkeypatch):
     monkeypatch.setattr(base, "cores", lambda: 4)
     assert procpool.auto_jobs(_scenarios()) == 1
-    drift = ("drift.0.param=m", "drift.0.amount=0.2", "drift.0.start=0.1")  # MuJoCo mass
-    assert procpool.auto_jobs(_scenarios(*drift)) == 4        # drift: the generic loop
-    mixed = _scenarios() + _scenarios(*drift)
+    # the AMB's unbalance drift: the generic loop
+    unbalance = dict(name="amb-unbalance", horizon=0.01)
+    drift = ("drift.0.param=unbalance_mass", "drift.0.amount=0.2", "drift.0.start=0.001")
+    assert procpool.auto_jobs(_scenarios(*drift, **unbalance)) == 4
+    mixed = _scenarios() + _scenarios(*drift, **unbalance)
     assert procpool.auto_jobs(mixed, sample=16) == 4
     assert procpool.auto_jobs([]) == 1
     monkeypatch.setenv("MJDOB_KERNELS", "0")          # kernels off: the generic loop
     assert procpool.auto_jobs(_scenarios()) == 4
     monkeypatch.setattr(base, "cores", lambda: 1)
-    assert procpool.auto_jobs(_scenarios(*drift)) == 1
+    assert procpool.auto_jobs(_scenarios(*drift, **unbalance)) == 1
