@@ -79,7 +79,7 @@ def test_the_bound_is_per_state(monkeypatch):
 @pytest.mark.parametrize("name, sets, reason", [
     ("amb-unbalance", ["drift.0.param=unbalance_mass", "drift.0.amount=0.1"],
      "drift of unbalance_mass (the MuJoCo rotor's unbalance and spin)"),
-    ("hvac-paper", ["observer.form=current"], "observer.form 'current'"),
+    ("amb-robust", [], "observer.lumped 'flux' (the flux-channel BDO)"),
 ])
 def test_a_run_leaving_the_compiled_loop_says_why_once(monkeypatch, capsys, name, sets,
                                                        reason):
