@@ -16,6 +16,18 @@ from .errors import ResultError
 from .jsonfile import read_json
 from .validation import show
 
+
+#: the scenario baselines: the paper's scenarios, and every other registered one
+SCENARIO_SETS = ("paper", "catalog")
+
+
+def scenario_names(which: str) -> list[str]:
+    """``paper``: the scenarios tagged paper; ``catalog``: every other registered one."""
+    from .scenarios import names as registered
+    paper = registered("paper")
+    return paper if which == "paper" else [n for n in registered() if n not in paper]
+
+
 KINDS = ("scenarios", "robust")
 #: the texts a non-finite number is stored as
 NONFINITE = ("nan", "inf", "-inf")
@@ -59,7 +71,6 @@ def check(data: Any, path: Path, name: str) -> dict:
     if not isinstance(entries, dict) or not entries:
         raise bad("'entries' must be a non-empty table")
     if kind == "scenarios":
-        from .baselines import SCENARIO_SETS, scenario_names
         if data["name"] not in SCENARIO_SETS:
             raise bad(f"name is {show(data['name'])}; a scenarios baseline is one of "
                       f"{', '.join(SCENARIO_SETS)}")

@@ -41,6 +41,7 @@ import json
 import math
 from pathlib import Path
 
+from .baseline_files import SCENARIO_SETS, scenario_names  # noqa: F401  (the sets)
 from .errors import ConfigError
 
 
@@ -91,16 +92,6 @@ def scenario_kpis(scenarios: dict) -> dict:
 
 
 #: the scenario baselines and the registered scenarios each holds
-SCENARIO_SETS = ("paper", "catalog")
-
-
-def scenario_names(which: str) -> list[str]:
-    """``paper``: the scenarios tagged paper; ``catalog``: every other registered one."""
-    from .scenarios import names as registered
-    paper = registered("paper")
-    return paper if which == "paper" else [n for n in registered() if n not in paper]
-
-
 def paper_scenarios(overrides: dict | None = None, which: str = "paper") -> dict:
     """The scenarios of baseline ``which`` (:data:`SCENARIO_SETS`), with ``overrides``
     {name: [--set strings]}."""

@@ -211,8 +211,6 @@ LAZY_CYCLES_ALLOWED: dict[frozenset, str] = {
         "pending: the sweep's parts and records are split after issue 21 lands",
     frozenset({"mjdob.robust", "mjdob.robust_doc", "mjdob.viz.plots_robust"}):
         "pending: the suite's documents are split after issues 20 and 21 land",
-    frozenset({"mjdob.baseline_files", "mjdob.baselines"}):
-        "pending: with the robust split",
 }
 
 
