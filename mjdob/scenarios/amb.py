@@ -69,3 +69,21 @@ def fig2(results, out_dir):
     from ..viz.plots_amb import amb_figure
     return [amb_figure(results["amb-paper"], results["amb-paper-nodob"],
                        out_dir / "fig2_amb.png")]
+
+
+@scenario("amb-robust")
+def amb_robust() -> dict:
+    """amb-paper with the flux-channel estimate (docs/FLUX_OBSERVER.md): the BDO also
+    estimates the lumped errors e3, e4 of the flux equations (24), with the same gain
+    design per channel (poles -200, -800 1/s; the force keeps (27)'s -40, -160), and (25)
+    cancels them through the voltages."""
+    spec = _paper("continuous")
+    spec["tags"] = ["amb", "robust"]
+    # e3, e4 on poles five times the force channel's: the linearized loop then holds
+    # R, N, mu0, A errors of +-50 % (with -40, -160 R only up to +9.5 %; FLUX_OBSERVER.md)
+    spec["observer"] = {**spec["observer"], "lumped": "flux",
+                        "lumped_poles": [-200.0, -800.0]}
+    spec["controller"] = {**spec["controller"], "flux_estimate": True}
+    spec["description"] = ("amb-paper plus the flux-channel estimate: BDO (27) extended with "
+                           "the lumped errors of the flux equations (24), cancelled in (25)")
+    return spec
