@@ -373,7 +373,7 @@ def _tries(err) -> str:
 
 def dead_row(plan, why: str) -> dict:
     """The row of a run whose worker process died every time it ran it (no metrics)."""
-    from .sweep import row
+    from .sweep_rows import row
     failure = (f"the worker process died every time it ran this run ({why}); try it alone "
                "with 'mjdob run' and the run's overrides")
     return row(plan, SimpleNamespace(status="failed", failure=failure, metrics={},

@@ -190,6 +190,12 @@ def spec_ratio(reqs, row) -> float:
     return max((r.ratio(row) for r in reqs), default=0.0)
 
 
+def lost_by(reqs, row) -> bool:
+    """Whether the run of ``row`` loses the specification (its spec ratio is not <= 1:
+    above the bound, a failed run, or a missing value)."""
+    return not spec_ratio(reqs, row) <= 1.0
+
+
 def knife_edge(ratio: float, fraction: float = KNIFE_EDGE) -> bool:
     """A nominal spec ratio within ``fraction`` of the bound (but holding)."""
     return math.isfinite(ratio) and 1.0 - fraction <= ratio <= 1.0

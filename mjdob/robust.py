@@ -236,7 +236,8 @@ def spec_ratio(suite: PlantSuite, row: dict) -> float:
 
 
 def lost(suite: PlantSuite, row: dict) -> bool:
-    return not spec_ratio(suite, row) <= 1.0
+    from .requirements import lost_by
+    return lost_by(suite.requirements, row)
 
 
 def cause(suite: PlantSuite, row: dict) -> str:

@@ -17,14 +17,8 @@ from pathlib import Path
 
 from .statistics import INTERVAL_WORDS, quantiles, ratio
 
-#: design values with a plain-words name
-WORDS = {"none": "without estimate", "continuous": "with estimate",
-         "events": "estimate at events", "False": "force estimate only",
-         "True": "force and flux estimates"}
-
-
-def _name(value) -> str:
-    return WORDS.get(value, str(value))
+from .robust_words import ci as _ci
+from .robust_words import name as _name
 
 
 def _q(v, qs=(0.05, 0.5, 0.95)):
@@ -36,7 +30,7 @@ def summarize_study(suite, study, rows: list[dict]) -> dict:
     """Per design: runs, failures, P(fail) [Wilson], headline and spec-ratio quantiles;
     the paired ratios; per level of the other grid factor, the same per design."""
     from .requirements import breakdown, interval
-    from .robust import lost, spec_ratio
+    from .requirements import lost_by, spec_ratio
     d = suite.design
     others = [k for k in study.spec.grid if k != d]
     # runs.csv gives text for a boolean design (True -> "True"): back to the design value
@@ -44,15 +38,15 @@ def summarize_study(suite, study, rows: list[dict]) -> dict:
     rows = [{**r, d: typed.get(str(r[d]), r[d])} if d in r else r for r in rows]
 
     def block(rs):
-        n, nl = len(rs), sum(lost(suite, r) for r in rs)
+        n, nl = len(rs), sum(lost_by(suite.requirements, r) for r in rs)
         lo, hi = interval(nl, n, suite.interval)
         head = [r.get(suite.headline) for r in rs if r["status"] == "ok"]
+        ratios = [spec_ratio(suite.requirements, r) for r in rs]
         return {"runs": n, "failed": sum(r["status"] != "ok" for r in rs), "lost": nl,
                 "causes": breakdown(suite.requirements, rs),
                 "p_fail": nl / n if n else math.nan, "p_lo": lo, "p_hi": hi,
                 "headline": dict(zip(("q05", "q50", "q95"), _q(head))),
-                "ratio": dict(zip(("q05", "q50", "q95"), _q([spec_ratio(suite, r)
-                                                              for r in rs])))}
+                "ratio": dict(zip(("q05", "q50", "q95"), _q(ratios)))}
 
     per = {str(v): block([r for r in rows if r[d] == v]) for v in suite.designs}
     paired = _paired(suite, rows, others)
@@ -300,10 +294,6 @@ def plant_lines(p: dict, figures: dict | None = None) -> list[str]:
 
 
 KNIFE = 0.2     # mjdob.requirements.KNIFE_EDGE
-def _ci(p) -> str:
-    return f"95 % {INTERVAL_WORDS.get(p.get('interval', 'wilson'), 'Wilson')}"
-
-
 def margin_cell(m, limit) -> str:
     if m is None:
         return "-"

@@ -44,6 +44,8 @@ import numpy as np
 
 from .errors import ConfigError
 from .statistics import cvar, wilson_interval  # noqa: F401  (the report's; mjdob.sweep.cvar kept)
+from .sweep_rows import cell_value as _number
+from .sweep_rows import metric_columns, row  # noqa: F401  (runs.csv rows; mjdob.sweep.row kept)
 from .validation import check_known
 
 _log = logging.getLogger(__name__)
@@ -386,34 +388,6 @@ def _rows(specs: list[dict], plans: list[RunPlan], keep: str | None = None) -> l
     return [row(p, r) for p, r in zip(plans, results)]
 
 
-def row(plan: RunPlan, res) -> dict:
-    """One run's row: index, replicate, seed, factors, status, failure, metrics."""
-    out = {"run": plan.index, "replicate": plan.replicate, "seed": plan.seed}
-    out.update({k: v for k, v in plan.factors.items()})
-    out["status"] = res.status
-    out["failure"] = res.failure
-    out.update(metric_columns(res))
-    return out
-
-
-def metric_columns(res) -> dict[str, float]:
-    """Every metric of ``res`` as flat columns named ``metric.signal [unit]`` (a count:
-    ``metric [unit]``), from the labels and units each metric carries."""
-    cols = {}
-    for name, value in res.metrics.items():
-        if isinstance(value, int) and hasattr(value, "units"):      # a Count
-            cols[f"{name} [{value.units[0]}]"] = int(value)
-        elif hasattr(value, "labels"):                              # a Labelled list
-            for lab, u, v in zip(value.labels, value.units, value):
-                cols[f"{name}.{lab} [{u}]"] = float(v)
-        elif isinstance(value, list):
-            for i, v in enumerate(value):
-                cols[f"{name}.{i}"] = float(v)
-        else:
-            cols[name] = value
-    return cols
-
-
 def _write_part(path: Path, rows: list[dict]) -> None:
     from .results import atomic_write_bytes
     atomic_write_bytes(path, json.dumps(rows, default=_plain).encode())
@@ -451,17 +425,6 @@ def read_runs(path: str | Path) -> list[dict]:
     """runs.csv rows with numbers as numbers."""
     with open(path, newline="") as fh:
         return [{k: _number(v) for k, v in r.items()} for r in csv.DictReader(fh)]
-
-
-def _number(text: str):
-    try:
-        return int(text)
-    except ValueError:
-        pass
-    try:
-        return float(text)
-    except ValueError:
-        return text
 
 
 # ---- statistics over a sweep -----------------------------------------------------------

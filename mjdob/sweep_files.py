@@ -232,7 +232,7 @@ def read_sweep(folder: str | Path) -> tuple[dict, list[dict]]:
     """(sweep.json, the rows of runs.csv) of a finished sweep folder, both checked: one row
     per run of sweep.json, in order, with its replicate and seed, every factor's column,
     a status, and numbers in the metric columns."""
-    from .sweep import _number
+    from .sweep_rows import cell_value as _number
     folder = Path(folder)
     meta = read_meta(folder / "sweep.json")
     path = folder / "runs.csv"

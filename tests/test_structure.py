@@ -204,14 +204,9 @@ def test_module_level_imports_have_no_cycle():
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
-#: import cycles that exist only through imports inside functions, each with its reason;
-#: empty is the goal (issue 24)
-LAZY_CYCLES_ALLOWED: dict[frozenset, str] = {
-    frozenset({"mjdob.cluster", "mjdob.sweep", "mjdob.sweep_files"}):
-        "pending: the sweep's parts and records are split after issue 21 lands",
-    frozenset({"mjdob.robust", "mjdob.robust_doc", "mjdob.viz.plots_robust"}):
-        "pending: the suite's documents are split after issues 20 and 21 land",
-}
+#: import cycles that exist only through imports inside functions, each with its reason
+#: (none left: issue 24 removed the last ones)
+LAZY_CYCLES_ALLOWED: dict[frozenset, str] = {}
 
 
 def strongly_connected(graph: dict[str, set[str]]) -> list[frozenset]:

@@ -48,7 +48,7 @@ def _req(plant: dict, width: int = 110) -> str:
 
 
 def _label(v):
-    from ..robust_doc import _name
+    from ..robust_words import name as _name
     return _name(v)
 
 
@@ -215,7 +215,7 @@ def pfail_figure(summary: dict, path: Path) -> Path | None:
             ax.errorbar(xx, b["p_fail"], yerr=err, color="k", capsize=2, lw=1)
     ax.set_xticks(range(len(groups)), groups, fontsize=8, rotation=20)
     ax.set_ylim(0, 1.05)
-    from ..robust_doc import _ci
+    from ..robust_words import ci as _ci
     ax.set_ylabel(f"P(fail), {_ci(summary['plants'][0])}", fontsize=8)
     reqs = "; ".join(f"{p['plant']}: {p.get('requirement', '')}" for p in summary["plants"])
     import textwrap
