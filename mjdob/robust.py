@@ -271,8 +271,7 @@ def _margin_task(task) -> dict:
     plant, _design, value, spec, param, margin = task
     from .margin import FromRows, replicate_margin, search
     from .requirements import parse
-    from .scenario import apply_overrides, from_spec
-    from .sweep import _toml
+    from .scenario import from_spec, with_values
     sc = from_spec(spec)
     req = FromRows(parse(margin["requirement"]))
     t0 = time.perf_counter()
@@ -282,7 +281,7 @@ def _margin_task(task) -> dict:
     out = {"plant": plant, "design": value, **res.to_dict(), "tol": margin["tol"],
            "limit": limit, "words": req.words(), "sentence": res.sentence()}
     if margin.get("replicates"):
-        noisy = apply_overrides(sc, [f"{k}={_toml(v)}" for k, v in margin.get("set", {}).items()])
+        noisy = with_values(sc, margin.get("set", {}))
         out["replicated"] = replicate_margin(
             noisy, param, req, margin["replicates"], margin.get("level", 0.5), limit,
             margin.get("rep_step", 0.025), margin.get("rep_growth", 1.6),
@@ -296,13 +295,11 @@ def margin_tasks(suite: PlantSuite) -> list[tuple]:
     """(plant, design, value, scenario spec, param, margin settings) per design and param:
     the base with the plant's size settings, deterministic (no noise)."""
     from .requirements import to_dicts
-    from .scenario import apply_overrides
+    from .scenario import with_values
     from .scenarios import get
-    from .sweep import _toml
     out = []
     for value in suite.designs:
-        over = [f"{k}={_toml(v)}" for k, v in suite.set.items()]
-        sc = apply_overrides(get(suite.base), over + [f"{suite.design}={_toml(value)}"])
+        sc = with_values(get(suite.base), {**suite.set, suite.design: value})
         for p in suite.margin["params"]:
             out.append((suite.plant, suite.design, value, sc.to_dict(), p,
                         {**suite.margin, "requirement": to_dicts(suite.requirements),
@@ -366,7 +363,7 @@ def run_suite(plant_names: list[str], size: str, out: str | Path, pool=None, job
 def validate(suites) -> None:
     """Every run's scenario of every study, and every margin probe's extremes, checked
     before anything runs (a ConfigError names the study)."""
-    from .scenario import apply_overrides
+    from .scenario import with_values
     from .sweep import expand, scenarios
     for su in suites:
         for s in su.studies:
@@ -380,7 +377,7 @@ def validate(suites) -> None:
             lim = t[5].get("limits", {}).get(p, t[5]["limit"])
             for rel in (-min(lim, 0.999), lim):
                 try:
-                    apply_overrides(sc, [f"mismatch.{p}={rel!r}"])
+                    with_values(sc, {f"mismatch.{p}": rel})
                 except ConfigError as err:
                     raise ConfigError(f"suites/{su.plant}.toml: margin of {p} up to "
                                       f"{rel:+g}: {err}; set margin.limits.{p}") from None

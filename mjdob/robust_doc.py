@@ -151,14 +151,13 @@ def _stability(suite) -> dict:
     """The AMB loop's linear stability interval per margin parameter and design
     (:mod:`mjdob.amb_stability`); {} for other plants."""
     from .amb_stability import stable_interval, supports
-    from .scenario import apply_overrides
+    from .scenario import with_values
     from .scenarios import get
-    from .sweep import _toml
     if not supports(get(suite.base)):
         return {}
     out = {}
     for v in suite.designs:
-        sc = apply_overrides(get(suite.base), [f"{suite.design}={_toml(v)}"])
+        sc = with_values(get(suite.base), {suite.design: v})
         lims = suite.margin.get("limits", {})
         out[str(v)] = {p: list(stable_interval(sc, p, min(lims.get(p, 0.5), 0.5)))
                        for p in suite.margin["params"]}

@@ -190,10 +190,10 @@ def draw(dist: Mapping[str, Any], rng: np.random.Generator, where: str = "truncn
 
 def base_scenario(spec: SweepSpec):
     """The base scenario (a registered name or a .toml path) with the ``set`` overrides."""
-    from .scenario import apply_overrides, load_toml
+    from .scenario import load_toml, with_values
     from .scenarios import get
     sc = load_toml(spec.base) if spec.base.endswith(".toml") else get(spec.base)
-    return apply_overrides(sc, [f"{k}={_toml(v)}" for k, v in spec.set.items()])
+    return with_values(sc, spec.set)
 
 
 def expand(spec: SweepSpec) -> list[RunPlan]:
