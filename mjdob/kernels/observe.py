@@ -9,6 +9,8 @@ from .jitcache import jit
 
 # bdo_predictive and bdo_current call these plain helpers: registered so that the jitted
 # callers compile them (a plain function is otherwise an untyped global to numba)
+register_jitable(bdo_tick._Ly)
+register_jitable(bdo_tick._from_estimates)
 register_jitable(bdo_tick._drift)
 register_jitable(bdo_tick._finish)
 bdo_start = jit(bdo_tick.bdo_start)

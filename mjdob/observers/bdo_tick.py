@@ -45,14 +45,25 @@ class BDOArrays(NamedTuple):
 def bdo_start(L, w0, y, z, w_hat, x_prev):
     """BDO.reset at the first measurement ``y``: ``hat(w^(i)) = z_i + L_i x``, so
     ``z_i = w0_i - L_i y``."""
+    _from_estimates(L, w0, y, z, w_hat, x_prev)
+
+
+def _Ly(L, y, i, a):
+    """(L_i y)_a, summed in j order."""
+    acc = 0.0
+    for j in range(L.shape[2]):
+        acc += L[i, a, j] * y[j]
+    return acc
+
+
+def _from_estimates(L, w, y, z, w_hat, x_prev):
+    """The observer at estimates ``w`` and measurement ``y``: ``w_hat = w``,
+    ``z = w - L y`` (since hat(w^(i)) = z_i + L_i x), and ``y`` kept for the next tick."""
     k, rho, n = L.shape
     for i in range(k):
         for a in range(rho):
-            acc = 0.0
-            for j in range(n):
-                acc += L[i, a, j] * y[j]
-            z[i, a] = w0[i, a] - acc
-            w_hat[i, a] = w0[i, a]
+            z[i, a] = w[i, a] - _Ly(L, y, i, a)
+            w_hat[i, a] = w[i, a]
     for j in range(n):
         x_prev[j] = y[j]
 
@@ -107,15 +118,7 @@ def bdo_current(L, Phi, Hm, Lc, g2p, T, y, f0, f1, foh, z, w_hat, x_prev, v, m, 
         for a in range(rho):
             corr += Lc[p, a] * m[a]
         om[p // rho, p % rho] = acc + corr
-    for i in range(k):            # z = omega - L y, w_hat = omega
-        for a in range(rho):
-            acc = 0.0
-            for j in range(n):
-                acc += L[i, a, j] * y[j]
-            z[i, a] = om[i, a] - acc
-            w_hat[i, a] = om[i, a]
-    for j in range(n):
-        x_prev[j] = y[j]
+    _from_estimates(L, om, y, z, w_hat, x_prev)   # z = omega - L y, w_hat = omega
 
 
 def _finish(L, y, z_new, z, w_hat, x_prev):
@@ -124,10 +127,7 @@ def _finish(L, y, z_new, z, w_hat, x_prev):
     for i in range(k):
         for a in range(rho):
             z[i, a] = z_new[i, a]
-            acc = 0.0
-            for j in range(n):
-                acc += L[i, a, j] * y[j]
-            w_hat[i, a] = z[i, a] + acc
+            w_hat[i, a] = z[i, a] + _Ly(L, y, i, a)
     for j in range(n):
         x_prev[j] = y[j]
 
