@@ -199,6 +199,17 @@ class Stack(Reference):
         return type(self)(tuple(p.take(idx) for p in self.parts))
 
 
+def circle_rows(out, radius, omega, center, th, order: int) -> None:
+    """Rows 0..order of a circle's (X, Y) at angle ``th`` into ``out[:, :2]``:
+    d^k/dt^k cos(th) = omega^k cos(th + k pi/2), the centre added to row 0."""
+    for k in range(order + 1):
+        a = radius * omega**k
+        out[k, 0] = a * math.cos(th + k * math.pi / 2)
+        out[k, 1] = a * math.sin(th + k * math.pi / 2)
+    out[0, 0] += center[0]
+    out[0, 1] += center[1]
+
+
 @dataclass(frozen=True)
 class CircleParams:
     """(X, Y) on a circle of ``radius`` m about ``center`` at ``omega`` rad/s, starting at
@@ -264,14 +275,7 @@ class Circle(Reference):
             out[..., :, 2] = self.psi.derivatives(t, order)[..., 0]
             return out
         out = np.empty((order + 1, 3))
-        th = p.phase + p.omega * t
-        for k in range(order + 1):
-            # d^k/dt^k cos(th) = omega^k cos(th + k pi/2)
-            a = p.radius * p.omega**k
-            out[k, 0] = a * math.cos(th + k * math.pi / 2)
-            out[k, 1] = a * math.sin(th + k * math.pi / 2)
-        out[0, 0] += p.center[0]
-        out[0, 1] += p.center[1]
+        circle_rows(out, p.radius, p.omega, p.center, p.phase + p.omega * t, order)
         out[:, 2] = self.psi.derivatives(t, order)[:, 0]
         return out
 
@@ -373,12 +377,7 @@ class Transfer(Reference):
         p = self.p
         th = p.join_angle + p.omega * (t - p.duration)
         out = np.zeros((order + 1, 3))
-        for k in range(order + 1):
-            a = p.radius * p.omega**k
-            out[k, 0] = a * math.cos(th + k * math.pi / 2)
-            out[k, 1] = a * math.sin(th + k * math.pi / 2)
-        out[0, 0] += p.center[0]
-        out[0, 1] += p.center[1]
+        circle_rows(out, p.radius, p.omega, p.center, th, order)
         out[0, 2] = th + p.heading_offset
         if order >= 1:
             out[1, 2] = p.omega

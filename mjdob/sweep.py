@@ -91,15 +91,19 @@ class RunPlan:
 
 
 # ---- the spec ----------------------------------------------------------------------------
-def load_spec(path: str | Path) -> SweepSpec:
+def read_toml(path: str | Path, what: str = "sweep spec") -> dict:
+    """A spec file's TOML table; one-line ConfigErrors naming ``what`` and the file."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except OSError as err:
-        raise ConfigError(f"sweep spec {path}: cannot read ({err.strerror})") from None
+        raise ConfigError(f"{what} {path}: cannot read ({err.strerror})") from None
     except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"sweep spec {path}: malformed TOML: {err}") from None
-    return spec_from_dict(data)
+        raise ConfigError(f"{what} {path}: malformed TOML: {err}") from None
+
+
+def load_spec(path: str | Path) -> SweepSpec:
+    return spec_from_dict(read_toml(path))
 
 
 def spec_from_dict(data: Mapping[str, Any]) -> SweepSpec:

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -73,13 +72,9 @@ class TuneSpec:
 
 # ---- the spec ----------------------------------------------------------------------------
 def load_spec(path: str | Path) -> TuneSpec:
+    from .sweep import read_toml
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as err:
-        raise ConfigError(f"tune spec {path}: cannot read ({err.strerror})") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"tune spec {path}: malformed TOML: {err}") from None
+    data = read_toml(path, "tune spec")
     base = data.get("base")
     if isinstance(base, str) and base.endswith(".toml") and not Path(base).is_absolute():
         data = {**data, "base": str(path.parent / base)}   # relative to the spec
