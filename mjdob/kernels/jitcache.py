@@ -120,7 +120,8 @@ def _cache_dir(folder: str | None):
 #: the sources compiled kernels are made of: the kernels and the component modules whose
 #: tick functions they call (mjdob/sensors, actuators, drift)
 DEPENDENCIES = ("kernels/*.py", "sensors.py", "actuators.py", "drift.py",
-                "observers/bdo_tick.py", "observers/eso_tick.py", "plants/ucat_flow.py")
+                "observers/bdo_tick.py", "observers/eso_tick.py", "plants/ucat_flow.py",
+                "reference_tick.py", "controllers/conditioning_tick.py")
 
 
 @functools.cache

@@ -26,6 +26,7 @@ Per tick k of a member (t_k = k T)::
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -33,7 +34,9 @@ import numpy as np
 from ..observers.compiled import CompiledObserver
 from .. import drift
 from ..plants import ucat_flow
+from .. import reference_tick
 from . import base, mjconst, observe, perturb, user
+from .ticks import condition_command as _condition, pose_rows as _pose_rows
 from .base import NOT_FINITE_INPUT, NOT_FINITE_STATE, OK, PLANT_FAILURE, STATE_BOUND
 from .jitcache import jit
 
@@ -54,10 +57,6 @@ DRIFT_FIELDS = ("m", "Iz", "a11", "a22", "a33", "Xuu", "Yvv", "Nrr")
 # eq. (28) parameters (true ones for the plant, nominal ones for observer and controller)
 H_M11, H_M22, H_M33, H_XUU, H_YVV, H_NRR, H_M, H_IZ = range(8)
 N_HYDRO = 8
-# circle (X, Y) + quintic psi reference: phase, omega, centre, radius omega^k, k pi / 2,
-# psi duration and end; the quintic's derivative coefficients are in a (6, 6) table
-R_PHASE, R_OMEGA, R_CX, R_CY, R_AMP, R_OFF, R_DUR, R_END = 0, 1, 2, 3, 4, 7, 10, 11
-N_REF = 12
 R_ORDER = 2          # rows r, r', r'' (every flat output has relative degree 2)
 # estimate use (controllers.base.ESTIMATE_USES) and controller kinds
 USE_NONE, USE_CONTINUOUS, USE_EVENTS = 0, 1, 2
@@ -178,33 +177,6 @@ def nominal_drift(H, x, u, f):
     f[3], f[4], f[5] = dv + 0.0, r, dr + 0.0
 
 
-# ---- reference: circle for (X, Y), quintic for psi (CircleReference / references.Circle)
-@jit
-def horner(c, s):
-    acc = 0.0
-    for j in range(c.shape[0] - 1, -1, -1):
-        acc = acc * s + c[j]
-    return acc
-
-
-@jit
-def circle_reference(Rf, dc, t, R):
-    """Rows r, r', r'' of (X, Y, psi) at t: d^k/dt^k cos(th) = omega^k cos(th + k pi/2)."""
-    th = Rf[R_PHASE] + Rf[R_OMEGA] * t
-    for k in range(R_ORDER + 1):
-        a = Rf[R_AMP + k]
-        R[k, 0] = a * math.cos(th + Rf[R_OFF + k])
-        R[k, 1] = a * math.sin(th + Rf[R_OFF + k])
-    R[0, 0] += Rf[R_CX]
-    R[0, 1] += Rf[R_CY]
-    if t >= Rf[R_DUR]:          # references.Quintic: held at the end after the duration
-        R[0, 2], R[1, 2], R[2, 2] = Rf[R_END], 0.0, 0.0
-    else:
-        s = max(t, 0.0)
-        for k in range(R_ORDER + 1):
-            R[k, 2] = horner(dc[k], s)
-
-
 # ---- flatness maps of U-CAT, relations (16)/(17), nominal parameters --------------------
 @jit
 def flat_rates(H, x, u, w):
@@ -283,13 +255,14 @@ def event_replan(H, K, powK, comb, fact, R, t, x, u_prev, w, coeffs, t_e, e, dp)
 
 
 @jit
-def event_step(H, K, powK, comb, fact, eps, dwell, use, R, t, x, w_obs, u_prev, latched,
-               coeffs, t_e, wz, pd, yr, e, dp, u, pdev):
+def event_step(H, Kd, K, powK, comb, fact, eps, dwell, use, R, t, x, w_obs, u_prev, latched,
+               coeffs, t_e, wz, pd, yr, e, dp, u, pdev, limit, ulim, PR, b, L):
     """EventFlatness.step: planned outputs (19), the event test ||(X, Y, psi) - planned||
     > eps (and, with a minimum dwell, t - t_e >= dwell), the replan (20) at an event
     (latching the estimate in use 'events'), then
     u = phi_u(y_r, y_r', y_r'', w) with phi_x from the plan. Returns the event flag;
-    ``pdev`` gets the planned outputs compared with (0..2) and the deviation norm (3)."""
+    ``pdev`` gets the planned outputs compared with (0..2) and the deviation norm (3).
+    ``K``, ``powK``: the plan in force's decay rates; ``Kd`` the design's (:func:`replan`)."""
     dev = 0.0
     for i in range(3):
         plan_derivatives(coeffs, i, K, powK, comb, fact, t - t_e[0], 0, dp, pd)
@@ -304,22 +277,89 @@ def event_step(H, K, powK, comb, fact, eps, dwell, use, R, t, x, w_obs, u_prev, 
         if use == USE_EVENTS:
             for a in range(3):
                 latched[a] = w_obs[a]
-        event_replan(H, K, powK, comb, fact, R, t, x, u_prev,
-                     estimate_in_use(use, w_obs, latched, wz), coeffs, t_e, e, dp)
+        replan(H, Kd, K, powK, comb, fact, R, t, x, u_prev,
+               estimate_in_use(use, w_obs, latched, wz), coeffs, t_e, e, dp, limit, ulim, PR,
+               b, L)
     w = estimate_in_use(use, w_obs, latched, wz)
-    for i in range(3):
-        plan_derivatives(coeffs, i, K, powK, comb, fact, t - t_e[0], 2, dp, pd)
-        for j in range(3):
-            yr[i, j] = pd[j] + R[j, i]
-    # phi_x, relations (13)/(16), from the planned (X, X'), (Y, Y'), (psi, psi')
-    psi, r = yr[2, 0], yr[2, 1]
-    c, s = math.cos(psi), math.sin(psi)
-    dX, dY = yr[0, 1], yr[1, 1]
-    flat_input(H, yr[0, 0], c * dX + s * dY, yr[1, 0], -s * dX + c * dY, psi, r,
-               yr[0, 2], yr[1, 2], yr[2, 2], w, u)
+    plan_input(H, K, powK, comb, fact, coeffs, t - t_e[0], R, w, pd, dp, yr, u)
     for a in range(3):
         u_prev[a] = u[a]
     return event
+
+
+@jit
+def plan_input(H, K, powK, comb, fact, coeffs, s, R, w, pd, dp, yr, u):
+    """EventFlatness._input: u = phi_u(y_r, y_r', y_r'', w) of the plan (19) at s = t - t_e
+    with the reference's rows R at t; phi_x, relations (13)/(16), from the planned
+    (X, X'), (Y, Y'), (psi, psi')."""
+    for i in range(3):
+        plan_derivatives(coeffs, i, K, powK, comb, fact, s, 2, dp, pd)
+        for j in range(3):
+            yr[i, j] = pd[j] + R[j, i]
+    psi, r = yr[2, 0], yr[2, 1]
+    c, sn = math.cos(psi), math.sin(psi)
+    dX, dY = yr[0, 1], yr[1, 1]
+    flat_input(H, yr[0, 0], c * dX + sn * dY, yr[1, 0], -sn * dX + c * dY, psi, r,
+               yr[0, 2], yr[1, 2], yr[2, 2], w, u)
+
+
+class LimitScratch(NamedTuple):
+    """Scratch of one limited replan (:func:`replan`): the trial decay rates (3,), their
+    powers (3, 3), the trial plan (3, 3), the reference's rows (3, 3) and the plan's values
+    (3), (3), (3, 3) and nominal input (3) at a checked point."""
+
+    K: np.ndarray
+    powK: np.ndarray
+    coeffs: np.ndarray
+    R: np.ndarray
+    pd: np.ndarray
+    dp: np.ndarray
+    yr: np.ndarray
+    u: np.ndarray
+
+
+#: EventFlatness.SLOWER and CHECKS: the slower decays a limited replan may take, and the
+#: samples of its nominal input checked against u_limit over 4 / K s
+SLOWER = (1.0, 0.5, 0.25, 0.125)
+CHECKS = 16
+
+
+@jit
+def replan(H, Kd, K, powK, comb, fact, R, t, x, u_prev, w, coeffs, t_e, e, dp, limit, ulim,
+           PR, b, L):
+    """EventFlatness._replan: eq. (20) with the design's decay rates ``Kd``; with
+    ``limit`` (limited replans, issue 20), the fastest of ``Kd * SLOWER`` whose planned
+    nominal input (14) stays within |u_i| <= ulim_i at CHECKS points over 4 / K s (the
+    slowest where none does). The plan in force goes to ``coeffs``, ``K``, ``powK``;
+    ``L``: the LimitScratch."""
+    if not limit:
+        event_replan(H, K, powK, comb, fact, R, t, x, u_prev, w, coeffs, t_e, e, dp)
+        return
+    for si in range(len(SLOWER)):
+        Ks, Ps = L.K, L.powK
+        for i in range(3):   # (-K)^m as event.neg_powers computes it
+            Ks[i] = Kd[i] * SLOWER[si]
+            Ps[i, 0], Ps[i, 1], Ps[i, 2] = 1.0, -Ks[i], Ks[i] * Ks[i]
+        event_replan(H, Ks, Ps, comb, fact, R, t, x, u_prev, w, L.coeffs, t_e, e, dp)
+        stop = 4.0 / min(Ks[0], min(Ks[1], Ks[2]))
+        step = stop / (CHECKS - 1)       # np.linspace's points
+        worst = 0.0
+        for n in range(CHECKS):
+            tt = t + (n * step + 0.0 if n < CHECKS - 1 else stop)
+            _pose_rows(PR, b, tt, L.R)
+            plan_input(H, Ks, Ps, comb, fact, L.coeffs, tt - t, L.R, w, L.pd, L.dp, L.yr,
+                       L.u)
+            for a in range(3):
+                v = abs(L.u[a]) / ulim[a]
+                if v > worst or v != v:  # np.maximum: a NaN stays
+                    worst = v
+        if worst <= 1.0 or si == len(SLOWER) - 1:
+            for i in range(3):
+                K[i] = Ks[i]
+                for j in range(3):
+                    powK[i, j] = Ps[i, j]
+                    coeffs[i, j] = L.coeffs[i, j]
+            return
 
 
 @jit
@@ -376,12 +416,13 @@ def user_tick(addr, P, S, X, Hn, T, k, y, u, x_prev, w_hat, f0, fm, f1, xm, cu):
 @jit
 def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_kind, has_obs,
                 mj_step, m_addr, d_addr, buf, body, HP, G, HN, bound, u_lo, u_hi,
-                O, Rf, dc, K, powK, comb, fact, eps, dwell, use, q,
+                O, PR, Kd, K, powK, comb, fact, eps, dwell, use, q,
                 z, w_hat, x_prev, u_app, u_prev, latched, coeffs, t_e, n_phys,
                 status, ticks, fail_kind, fail_t, fail_v,
                 r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref, r_event, r_plan, r_dev,
                 has_sens, S, SD, has_act, A, r_ucmd, has_drift, DR, target, PV, r_theta,
-                has_cur, CUR, n_cur, user_obs, UP, US, UX, UA, r_xhat, RB, set_const):
+                has_cur, CUR, n_cur, user_obs, UP, US, UX, UA, r_xhat, RB, set_const,
+                limit, ulim, cond, CU, CD, crate):
     """Ticks k0 <= k < k1 of members lo <= b < hi that are still running (sim.run_loop).
 
     buf[b] holds the addresses of member b's qpos, qvel, ctrl, qfrc_applied, xfrc_applied
@@ -391,7 +432,11 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
     ``PV``, the members' true parameters in DRIFT_FIELDS order; ``CUR`` (B, terms, 5) the
     water currents (``n_cur[b]`` of them), added into ``D`` in place before each step;
     ``user_obs``: the members' observers are compiled user observers (kernels/user: params
-    ``UP``, states ``US``, state estimates ``UX``, start / step addresses ``UA``)."""
+    ``UP``, states ``US``, state estimates ``UX``, start / step addresses ``UA``). ``PR``:
+    the references (reference_tick.PoseReference); ``Kd`` the design's decay rates, ``K``,
+    ``powK`` the plan in force's; ``limit``, ``ulim``: limited replans and their nominal
+    limits; ``cond``, ``CU``, ``CD``, ``crate``: observer conditioning and its nominal
+    range, rate and whether any rate is finite (controllers/conditioning_tick)."""
     n, rho = 6, 3
     k_obs = O.L.shape[1]
     x = np.empty(n)
@@ -409,6 +454,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
     pdev = np.empty(4)
     xs = np.empty(n)
     rel, vals = np.empty(DR.base.shape[1]), np.empty(DR.base.shape[1])
+    L = LimitScratch(np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)),
+                     np.empty(3), np.empty(3), np.empty((3, 3)), np.empty(3))
+    c_prev = np.empty(3)
     for b in range(lo, hi):
         if status[b] != OK:
             continue
@@ -418,7 +466,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
         qfrc = numba.carray(_as_ptr(buf[b, 3]), 3)
         xfrc = numba.carray(_as_ptr(buf[b, 4]), 6 * buf[b, 5])
         # this member's numbers and state (views, taken once per chunk)
-        Hp, Hn, Rb, dcb, Gb, Db, Nb = HP[b], HN[b], Rf[b], dc[b], G[b], D[b], Nz[b]
+        Hp, Hn, Gb, Db, Nb = HP[b], HN[b], G[b], D[b], Nz[b]
         zb, whb, xpb = z[b], w_hat[b], x_prev[b]
         Kb, powKb, qb, cb, teb = K[b], powK[b], q[b], coeffs[b], t_e[b:b + 1]
         ub, upb, latb = u_app[b], u_prev[b], latched[b]
@@ -450,18 +498,26 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
                     nominal_drift(Hn, xpb, ub, f0)
                     nominal_drift(Hn, y, ub, f1)
                     observe.bdo_step(O, b, T, y, f0, f1, zb, whb, xpb, s_n, s_rho, s_k)
-            circle_reference(Rb, dcb, t, R)
+            _pose_rows(PR, b, t, R)
             event = False
             if ctrl_kind == CTRL_EVENT:
                 if k == 0:                               # first plan, not an event
                     for a in range(3):
                         upb[a] = 0.0
                         latb[a] = w_obs[a] if useb == USE_EVENTS else 0.0
-                    event_replan(Hn, Kb, powKb, comb, fact, R, t, y, upb,
-                                 estimate_in_use(useb, w_obs, latb, wz), cb, teb, e, dp)
-                event = event_step(Hn, Kb, powKb, comb, fact, epsb, dwell[b], useb, R, t,
-                                   y, w_obs, upb, latb, cb, teb, wz, pd, yr, e, dp, u_cmd,
-                                   pdev)
+                    replan(Hn, Kd[b], Kb, powKb, comb, fact, R, t, y, upb,
+                           estimate_in_use(useb, w_obs, latb, wz), cb, teb, e, dp, limit[b],
+                           ulim[b], PR, b, L)
+                for a in range(3):                       # c_{k-1} (conditioning)
+                    c_prev[a] = upb[a]
+                event = event_step(Hn, Kd[b], Kb, powKb, comb, fact, epsb, dwell[b], useb,
+                                   R, t, y, w_obs, upb, latb, cb, teb, wz, pd, yr, e, dp,
+                                   u_cmd, pdev, limit[b], ulim[b], PR, b, L)
+                if cond[b]:                              # the command the design can send
+                    _condition(u_cmd, CU[b], CD[b], crate[b], k == 0, c_prev,
+                                            t - (k - 1) * T)
+                    for a in range(3):                   # eq. (20) continues from it
+                        upb[a] = u_cmd[a]
             else:
                 flatness_step(Hn, qb, useb, R, y, w_obs, wz, u_cmd)
             if not math.isfinite(u_cmd[0] + u_cmd[1] + u_cmd[2]):
@@ -560,6 +616,11 @@ def _name(obj) -> str:
     return type(obj).__name__
 
 
+def _inner(ctrl):
+    """The controller under observer conditioning (Conditioned), or ``ctrl`` itself."""
+    return ctrl.inner if _name(ctrl) == "Conditioned" else ctrl
+
+
 def _identity_state(ctrl) -> bool:
     """The controller's state_from gives the measurement itself (U-CAT measures x)."""
     probe = np.array([0.5, -0.25, 2.0, 0.125, 1.5, -0.75])
@@ -576,9 +637,10 @@ def supports(parts, scenario) -> bool:
 
 def unsupported(parts, scenario) -> str | None:
     """Why the kernel cannot run this (None: it can). It runs UCATPlant + UCATModel, a
-    BDO (any order, either form and hold), a user's CompiledObserver or no observer, EventFlatness (any estimate use
-    and minimum dwell) or FeedbackLinearization (18), the circle reference, and any sensor
-    and actuator model (mjdob/sensors, actuators)."""
+    BDO (any order, either form and hold), a user's CompiledObserver or no observer,
+    EventFlatness (any estimate use and minimum dwell, limited replans, under observer
+    conditioning or not) or FeedbackLinearization (18), the circle or transfer reference
+    (mjdob/reference_tick), and any sensor and actuator model (mjdob/sensors, actuators)."""
     plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
                                       parts.controller, parts.reference)
     in_kernel = DRIFT_FIELDS if mjconst.available() else DRIFT_FIELDS[2:]
@@ -605,12 +667,23 @@ def unsupported(parts, scenario) -> str | None:
             return f"the observer {_name(obs)}"
     else:
         return f"observer.type {scenario.observer.type!r}"
-    for opt in ("condition", "limit_replans"):
-        if getattr(scenario.controller, opt, False):
-            return f"controller.{opt} (the nominal-limit options of issue 20)"
-    if _name(ref) not in ("CircleReference", "Circle") or not hasattr(ref, "p") or \
-            not hasattr(ref, "psi") or _name(ref.psi) != "Quintic":
+    if not reference_tick.supported(ref):
         return f"the reference {_name(ref)}"
+    if _name(ctrl) == "Conditioned":
+        inner = ctrl.inner
+        if _name(inner) != "EventFlatness" or np.shape(ctrl.u_max) != (3,) or \
+                np.shape(ctrl.du_max) != (3,):
+            return f"controller.condition on the controller {_name(inner)}"
+        ctrl = inner
+    elif getattr(scenario.controller, "condition", False):
+        return f"controller.condition with the controller {_name(ctrl)}"
+    if getattr(ctrl, "u_limit", None) is not None and (
+            np.shape(ctrl.u_limit) != (3,) or tuple(ctrl.SLOWER) != SLOWER or
+            ctrl.CHECKS != CHECKS):
+        return "controller.limit_replans with other limits or checks than the kernel's"
+    if getattr(scenario.controller, "limit_replans", False) and \
+            getattr(ctrl, "u_limit", None) is None:
+        return f"controller.limit_replans with the controller {_name(ctrl)}"
     if getattr(ctrl, "nominal", None) is not nominal or ctrl.reference is not ref or \
             not _identity_state(ctrl):
         return f"the controller {_name(ctrl)}"
@@ -632,24 +705,6 @@ def _pack_hydro(p) -> np.ndarray:
     row[H_M11], row[H_M22], row[H_M33] = p.m11, p.m22, p.m33
     row[H_XUU], row[H_YVV], row[H_NRR], row[H_M], row[H_IZ] = p.Xuu, p.Yvv, p.Nrr, p.m, p.Iz
     return row
-
-
-def _pack_reference(ref) -> tuple[np.ndarray, np.ndarray]:
-    from ..references import derivative_coefficients, quintic_coefficients
-    p, psi = ref.p, ref.psi
-    row = np.empty(N_REF)
-    row[R_PHASE], row[R_OMEGA] = p.phase, p.omega
-    row[R_CX], row[R_CY] = p.center[0], p.center[1]
-    for k in range(R_ORDER + 1):  # as CircleReference.derivatives computes them
-        row[R_AMP + k] = p.radius * p.omega**k
-        row[R_OFF + k] = k * math.pi / 2
-    row[R_DUR], row[R_END] = psi.duration, psi.end
-    dcs = getattr(psi, "_dc", None) or derivative_coefficients(
-        quintic_coefficients(psi.start, psi.end, psi.duration), 5)
-    dc = np.zeros((6, 6))  # zero-padded high powers leave Horner's result unchanged
-    for i, c in enumerate(dcs):
-        dc[i, :len(c)] = c
-    return row, dc
 
 
 def _rigid_bodies(plants):
@@ -724,7 +779,8 @@ class Group:
         self.U = user.UserObservers(observers, self.T)
         self._no_xhat = np.zeros((B, 1, 0))
         # controller
-        ctrls = [pt.controller for pt in parts_list]
+        sent = [pt.controller for pt in parts_list]   # a Conditioned one or the controller
+        ctrls = [_inner(c) for c in sent]
         self.ctrl_kind = CTRL_EVENT if _name(ctrls[0]) == "EventFlatness" else CTRL_FLATNESS
         self.use = np.array([USES[c.use] for c in ctrls], dtype=np.int64)
         self.K = np.ones((B, 3))
@@ -742,9 +798,9 @@ class Group:
                 self.q[b] = np.stack([np.asarray(g, float) for g in c.gains])
         self.comb = np.array([[float(comb(j, l)) for l in range(3)] for j in range(3)])
         self.fact = np.array([float(factorial(j)) for j in range(3)])
-        refs = [_pack_reference(pt.reference) for pt in parts_list]
-        self.Rf = np.stack([r for r, _ in refs])
-        self.dc = np.stack([d for _, d in refs])
+        self.PR = reference_tick.pack([pt.reference for pt in parts_list])
+        self.Kd = self.K.copy()    # the design's; self.K: the plan in force's
+        self._pack_limits(ctrls, sent)
         # running state
         self.z = np.zeros((B, k_obs, 3))
         self.w_hat = np.zeros((B, k_obs, 3))
@@ -772,6 +828,21 @@ class Group:
         self.has_cur, self.CUR, self.n_cur = _stacked_currents(parts_list)
         self.RB, self.set_const = _rigid_bodies(plants)
 
+    def _pack_limits(self, ctrls, sent):
+        """Limited replans (EventFlatness.u_limit) and conditioning (Conditioned's u_max,
+        du_max) per member; inert rows where a member has neither."""
+        B = len(ctrls)
+        self.limit = np.array([getattr(c, "u_limit", None) is not None for c in ctrls])
+        self.ulim = np.ones((B, 3))
+        self.cond = np.array([_name(c) == "Conditioned" for c in sent])
+        self.CU, self.CD = np.full((B, 3), np.inf), np.full((B, 3), np.inf)
+        for b, (c, w) in enumerate(zip(ctrls, sent)):
+            if self.limit[b]:
+                self.ulim[b] = c.u_limit
+            if self.cond[b]:
+                self.CU[b], self.CD[b] = w.u_max, w.du_max
+        self.crate = np.isfinite(self.CD).any(axis=1) & self.cond
+
     def run(self, k0, k1, D, N, rec):
         if self.has_cur and not (D.flags.c_contiguous and D.dtype == np.float64):
             raise RuntimeError("ucat kernel: the currents are added into the driver's "
@@ -783,7 +854,7 @@ class Group:
             run_members, len(self.status), k0, k1, self.n_ticks, self.T, self.sub, D, N,
             rec.row_of, rec.next_row, self.ctrl_kind, self.has_obs, self.mj_step, self.m_addr,
             self.d_addr, self.buf, self.body, self.HP, self.G, self.HN, self.bound,
-            self.u_lo, self.u_hi, self.O, self.Rf, self.dc, self.K,
+            self.u_lo, self.u_hi, self.O, self.PR, self.Kd, self.K,
             self.powK, self.comb, self.fact, self.eps, self.dwell, self.use, self.q,
             self.z, self.w_hat, self.x_prev, self.u_app, self.u_prev, self.latched,
             self.coeffs, self.t_e, self.n_phys, self.status, self.ticks, self.fail_kind,
@@ -794,7 +865,8 @@ class Group:
             self.A, a.get("u_cmd", self._no_ucmd), self.has_drift, self.DR, self.target,
             self.PV, a.get("theta", self._no_theta), self.has_cur, self.CUR, self.n_cur,
             self.U.any, self.U.P, self.U.S, self.U.X, self.U.addr,
-            a.get("x_hat", self._no_xhat), self.RB, self.set_const, min_per_thread=1)
+            a.get("x_hat", self._no_xhat), self.RB, self.set_const, self.limit, self.ulim,
+            self.cond, self.CU, self.CD, self.crate, min_per_thread=1)
         for pt, n in zip(self.parts, self.n_phys):  # the plants' own step counters
             pt.plant.k = int(n)
             pt.plant.t = pt.plant.k * pt.plant.dt
