@@ -205,14 +205,15 @@ def test_flux_options_refuse_what_they_cannot_do():
 
 
 @pytest.mark.parametrize("name", ["amb-robust", "ucat-real-thrust"])
-def test_the_kernels_say_why_they_do_not_run_the_new_options(name):
+def test_the_kernels_run_the_new_options(name):
+    """Issue 24: the compiled loops implement these options (tests/test_kernel_amb_flux.py
+    and test_kernel_ucat_limits.py compare them with the generic loop)."""
     from mjdob.kernels.select import module_for
     sc = mjdob.get_scenario(name)
     parts = build(sc)
     try:
-        assert kernel_for(parts, sc) is None
-        reason = module_for(sc.plant).unsupported(parts, sc)
-        assert reason and ("lumped" in reason or "condition" in reason), reason
+        assert module_for(sc.plant).unsupported(parts, sc) is None
+        assert kernel_for(parts, sc) is not None
     finally:
         parts.plant.close()
 

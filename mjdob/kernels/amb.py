@@ -43,9 +43,10 @@ N_P = 12
 # nominal model (24): theta1..3, m, N
 NOM_TH1, NOM_TH2, NOM_TH3, NOM_M, NOM_N = range(5)
 # controller (18), (25)-(26): gains, setpoints, guard, estimate use
+# and C_FLUX: (25) also cancels the flux-channel estimates e3, e4 (controller.flux_estimate)
 (C_Q10, C_Q11, C_Q12, C_Q20, C_R1, C_R2, C_X4MIN, C_GUARD, C_GUARD_INDEX,
- C_USE) = range(10)
-N_C = 10
+ C_USE, C_FLUX) = range(11)
+N_C = 11
 # float member state: fluxes of magnet 1 and 2, magnetic force of the last step, guard
 # sign, input applied over the last period (u1, u2)
 S_PHI1, S_PHI2, S_FORCE, S_SIGN, S_U1, S_U2 = range(6)
@@ -215,7 +216,9 @@ def control_tick(k, t, x, y, fs, z, w_hat, x_prev, O, b, has_obs, nom_obs, nom_c
                  cp, lo, hi, bound, T, u, sat, f0, f1, s_n, s_rho, s_k):
     """Measurement y (noise added) -> observer -> guarded controller -> input check ->
     clip -> state check, in the order of sim._loop. Writes u and the saturated flags;
-    returns a failure code of :mod:`.base` (0: go on)."""
+    returns a failure code of :mod:`.base` (0: go on). The BDO has rho = 1 channel (the
+    force, (27)) or 3 (force, e3, e4: observer.lumped = "flux", docs/FLUX_OBSERVER.md);
+    the force's estimate and rate are column 0 either way."""
     if has_obs:                  # BDO (4): reset / update (observers/bdo_tick)
         if k == 0:
             observe.bdo_start(O.L[b], O.w0[b], y, z, w_hat, x_prev)
@@ -235,6 +238,9 @@ def control_tick(k, t, x, y, fs, z, w_hat, x_prev, O, b, has_obs, nom_obs, nom_c
         if w_hat.shape[0] > 1:
             w_dot = w_hat[1, 0]
     uc1, uc2 = flatness_input(nom_ctrl, cp, y, w, w_dot)
+    if cp[C_FLUX] != 0.0 and cp[C_USE] != 0.0 and has_obs:   # AMBFluxModel.flat_input
+        uc1 = uc1 - nom_ctrl[NOM_N] * w_hat[0, 1]
+        uc2 = uc2 - nom_ctrl[NOM_N] * w_hat[0, 2]
     if not math.isfinite(uc1 + uc2):
         u[0] = uc1
         u[1] = uc2
@@ -266,8 +272,10 @@ def record_row(r, b, t, x, y, u, sat, w, w_hat, zr, yr, extra, rec_t, rec_x, rec
     rec_z[b, r, 0] = x[0]
     rec_z[b, r, 1] = x[3]
     rec_w[b, r, 0] = w
-    for i in range(rec_w_hat.shape[2]):
-        rec_w_hat[b, r, i] = w_hat[i, 0]
+    rho = w_hat.shape[1]
+    for i in range(rec_w_hat.shape[2] // rho):   # (w, w', ..) per order, channels inside
+        for a in range(rho):
+            rec_w_hat[b, r, i * rho + a] = w_hat[i, a]
     for i in range(6):
         rec_extra[b, r, i] = extra[i]
 
@@ -305,10 +313,11 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
     y = np.empty(4)
     u = np.empty(2)
     sat = np.zeros(2, dtype=np.uint8)
-    f0, f1, s_n, s_rho, mi = np.empty(4), np.empty(4), np.empty(4), np.empty(1), np.empty(1)
-    s_k = np.empty((max(z.shape[1], 1), 1))
+    rho = z.shape[2]
+    f0, f1, s_n, s_rho, mi = np.empty(4), np.empty(4), np.empty(4), np.empty(rho), np.empty(1)
+    s_k = np.empty((max(z.shape[1], 1), rho))
     extra = np.empty(6)
-    nobs = z.shape[1]
+    nobs = z.shape[1] * rho
     for b in range(lo_b, hi_b):
         if status[b] != base.OK:
             continue
@@ -342,9 +351,10 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                     y[i] = x[i] + N[b, k - k0, i] if noisy[b] else x[i]
             if k == 0:
                 y0[b, :] = y
-            for i in range(nobs):
-                fail_pre[b, i] = z[b, i, 0]
-                fail_pre[b, nobs + i] = w_hat[b, i, 0]
+            for i in range(z.shape[1]):
+                for a in range(rho):
+                    fail_pre[b, i * rho + a] = z[b, i, a]
+                    fail_pre[b, nobs + i * rho + a] = w_hat[b, i, a]
             for i in range(4):
                 fail_pre[b, 2 * nobs + i] = x_prev[b, i]
             fail_pre[b, 2 * nobs + 4] = fsb[S_U1]
@@ -436,10 +446,10 @@ def _guard_of(ctrl):
 
 
 def _is_amb_flatness(inner) -> bool:
-    from ..plants.amb import AMBModel
+    from ..plants.amb import AMBFluxModel, AMBModel
     if type(inner).__name__ != "FeedbackLinearization":
         return False
-    if type(getattr(inner, "nominal", None)) is not AMBModel:
+    if type(getattr(inner, "nominal", None)) not in (AMBModel, AMBFluxModel):
         return False
     if getattr(inner, "use", None) not in ("none", "continuous"):
         return False
@@ -461,11 +471,12 @@ def supports(parts, scenario) -> bool:
 
 def unsupported(parts, scenario) -> str | None:
     """Why the kernel cannot run this (None: it can). It runs AMBPlant / AMBODEPlant, no
-    observer or a BDO on the AMB model (either form and hold), the (guarded) feedback
-    linearization (25)-(26), the setpoint reference, and any sensor and actuator model
-    (mjdob/sensors, actuators)."""
+    observer or a BDO on the AMB model (either form and hold) or on its flux-channel form
+    (observer.lumped = "flux", AMBFluxModel), the (guarded) feedback linearization
+    (25)-(26), with the flux estimates cancelled or not (controller.flux_estimate), the
+    setpoint reference, and any sensor and actuator model (mjdob/sensors, actuators)."""
     from ..observers.bdo import BDO
-    from ..plants.amb import AMBModel, AMBODEPlant, AMBPlant
+    from ..plants.amb import AMBFluxModel, AMBModel, AMBODEPlant, AMBPlant
     plant, obs = parts.plant, parts.observer
     in_kernel = DRIFT_FIELDS if mjconst.available() else DRIFT_FIELDS[:6]
     reason = perturb.live_unsupported(getattr(parts, "live", None), in_kernel,
@@ -476,16 +487,19 @@ def unsupported(parts, scenario) -> str | None:
         return f"the plant {type(plant).__name__} / model {type(parts.nominal).__name__}"
     if plant.input_low.shape != (2,) or plant.input_high.shape != (2,):
         return "input limits of another size"
-    if scenario.observer.lumped:
-        return f"observer.lumped {scenario.observer.lumped!r} (the flux-channel BDO)"
-    if getattr(scenario.controller, "flux_estimate", False):
-        return "controller.flux_estimate (the flux errors cancelled in (25))"
+    if scenario.observer.lumped not in ("", "flux"):
+        return f"observer.lumped {scenario.observer.lumped!r}"
     if obs is not None:
-        if type(obs) is not BDO or type(obs.nominal) is not AMBModel:
+        model, rho = ((AMBFluxModel, 3) if scenario.observer.lumped else (AMBModel, 1))
+        if type(obs) is not BDO or type(obs.nominal) is not model:
             return f"the observer {type(obs).__name__}"
-        if obs.g2.shape != (4, 1) or np.asarray(obs.L).shape != (obs.k, 1, 4):
+        if obs.g2.shape != (4, rho) or np.asarray(obs.L).shape != (obs.k, rho, 4):
             return "a BDO of another shape"
     inner, index, _ = _guard_of(parts.controller)
+    if getattr(scenario.controller, "flux_estimate", False) and (
+            obs is None or obs.rho != 3 or type(getattr(inner, "nominal", None)) is not
+            AMBFluxModel):
+        return "controller.flux_estimate without the flux-channel BDO"
     if index is not None and not 0 <= index < 4:
         return "a guard on another signal"
     if not _is_amb_flatness(inner):
@@ -530,6 +544,7 @@ class Group:
         self.has_obs = obs0 is not None
         k = obs0.k if self.has_obs else 0
         self.k_obs = k
+        self.rho = obs0.rho if self.has_obs else 1   # 3 with the flux channels
         self.status = np.zeros(B, dtype=np.int64)
         self.ticks = np.zeros(B, dtype=np.int64)
         self.pp = np.zeros((B, N_P))
@@ -539,7 +554,7 @@ class Group:
         self.addr = np.zeros((B, 7), dtype=np.int64)
         self.jidx = np.zeros((B, 8), dtype=np.int64)
         # the BDO's numbers (observers/bdo_tick.BDOArrays), or inert zero rows
-        self.O = observe.stacked([pt.observer for pt in parts_list], max(k, 1), 1, 4,
+        self.O = observe.stacked([pt.observer for pt in parts_list], max(k, 1), self.rho, 4,
                                  self.T)
         self.nom_obs = np.zeros((B, 5))
         self.nom_ctrl = np.zeros((B, 5))
@@ -549,10 +564,10 @@ class Group:
         self.bound = np.full((B, 4), np.inf)
         self.yref = np.zeros((B, 2))
         self.noisy = np.zeros(B, dtype=np.bool_)
-        self.z = np.zeros((B, k, 1))
-        self.w_hat = np.zeros((B, k, 1))
+        self.z = np.zeros((B, k, self.rho))
+        self.w_hat = np.zeros((B, k, self.rho))
         self.x_prev = np.zeros((B, 4))
-        self.fail_pre = np.zeros((B, 2 * k + 6))
+        self.fail_pre = np.zeros((B, 2 * k * self.rho + 6))
         self.fail_x = np.zeros((B, 4))
         self.fail_y = np.zeros((B, 4))
         self.fail_u = np.zeros((B, 2))
@@ -601,6 +616,7 @@ class Group:
             c[C_GUARD_INDEX] = 3 if index is None else index
             c[C_X4MIN] = 0.0 if threshold is None else threshold
             c[C_USE] = 1.0 if inner.use == "continuous" else 0.0
+            c[C_FLUX] = 1.0 if type(inner.nominal).__name__ == "AMBFluxModel" else 0.0
             self.nom_ctrl[b] = _nominal_row(inner.nominal)
             self.lim_lo[b], self.lim_hi[b] = plant.input_low, plant.input_high
             if plant.state_bound is not None:
@@ -660,10 +676,11 @@ class Group:
         from ..loop_parts import check_state as _check_state
         pt, k = self.parts[b], int(self.ticks[b])
         t = k * self.T
-        obs, ctrl, kk = pt.observer, pt.controller, self.k_obs
+        obs, ctrl, kk, rho = pt.observer, pt.controller, self.k_obs, self.rho
         y, x = self.fail_y[b].copy(), self.fail_x[b].copy()
         pre = self.fail_pre[b]
-        u_prev = pre[2 * kk + 4:2 * kk + 6].copy()
+        kr = kk * rho
+        u_prev = pre[2 * kr + 4:2 * kr + 6].copy()
         with np.errstate(all="raise"):
             try:
                 if obs is None:
@@ -672,9 +689,9 @@ class Group:
                     obs.reset(y, np.zeros(2))
                     est = obs.estimate()
                 else:
-                    obs.z = pre[:kk].reshape(kk, 1).copy()
-                    obs.w_hat = pre[kk:2 * kk].reshape(kk, 1).copy()
-                    obs.x_prev = pre[2 * kk:2 * kk + 4].copy()
+                    obs.z = pre[:kr].reshape(kk, rho).copy()
+                    obs.w_hat = pre[kr:2 * kr].reshape(kk, rho).copy()
+                    obs.x_prev = pre[2 * kr:2 * kr + 4].copy()
                     obs.update(y, u_prev, self.T)
                     est = obs.estimate()
                 ctrl.reset(0.0, y if k == 0 else self.y0[b].copy(), est)
