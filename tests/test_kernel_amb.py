@@ -256,11 +256,33 @@ def test_drift_of_the_flux_constants_matches_the_generic_loop(generic, sets):
     assert np.ptp(got.arrays["theta"], axis=0).min() > 0
 
 
-def test_drift_of_the_unbalance_and_spin_takes_the_generic_loop():
-    for p in ("unbalance_mass", "spin_speed"):
-        sc = scenario("amb-unbalance", 0.01, f"drift.0.param={p}", "drift.0.amount=0.1")
-        reason = amb.unsupported(sim.build(sc), sc)
-        assert reason is not None and p in reason
+@pytest.mark.parametrize("sets", [
+    ("drift.0.param=unbalance_mass", "drift.0.shape=ramp", "drift.0.start=0.005",
+     "drift.0.duration=0.02", "drift.0.amount=0.5"),
+    ("drift.0.param=unbalance_radius", "drift.0.amount=-0.3", "drift.0.start=0.01",
+     "drift.1.param=spin_speed", "drift.1.shape=sine", "drift.1.period=0.02",
+     "drift.1.amount=0.2"),
+    ("drift.0.param=spin_speed", "drift.0.shape=ramp", "drift.0.duration=0.03",
+     "drift.0.amount=0.5", "drift.1.param=m", "drift.1.amount=0.1", "drift.1.start=0.02"),
+], ids=["unbalance mass ramp", "radius step, spin sine", "spin ramp, m step"])
+def test_drift_of_the_unbalance_and_spin_matches_the_generic_loop(generic, sets):
+    """The unbalance's mass and radius in the rotor's own model copy (with the rotor's
+    m - unbalance_mass, mj_setConst: kernels/mjconst) and the spin drive's set point, as
+    AMBRotorPlant.set_true_params does; the copy gets its built values back."""
+    sc = scenario("amb-unbalance", 0.04, *sets)
+    parts = sim.build(sc)
+    assert amb.unsupported(parts, sc) is None
+    got, = kernel([sc], parts=[parts])
+    ref = generic(sc)
+    assert ref.ok and got.engine == "kernel"
+    assert_matches(got, ref, sc, str(sets))
+    assert np.ptp(got.arrays["theta"], axis=0).min() > 0
+    # the drift reached the rotor: the unbalance's force is not the undrifted run's
+    still = generic(scenario("amb-unbalance", 0.04))
+    assert np.max(np.abs(ref.w - still.w)) > 1e-3 * np.max(np.abs(still.w))
+    pl = parts.plant
+    assert pl.model.body_mass[pl._unbalance] == pl.p.unbalance_mass
+    assert pl.model.body_pos[pl._unbalance, 0] == pl.p.unbalance_radius
 
 
 @pytest.mark.parametrize("name, sets", [

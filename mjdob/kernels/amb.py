@@ -30,10 +30,13 @@ _as_ptr = base.as_ptr()
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
 _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
 _drift_values = perturb.drift_values
-#: the true parameters eq. (24)'s constants are made of, the kernel's order; m lives in
-#: the MuJoCo rotor too (the member's own model copy, kernels/mjconst); the unbalance and
-#: the spin take the generic loop
-DRIFT_FIELDS = ("s0", "R", "N", "mu0", "A", "kf", "m")
+#: the true parameters the kernel drifts, in its order: eq. (24)'s constants; m, the
+#: unbalance's mass and radius live in the MuJoCo rotor too (the member's own model copy,
+#: kernels/mjconst), the spin speed in the spin drive's set point (ctrl[0])
+DRIFT_FIELDS = ("s0", "R", "N", "mu0", "A", "kf", "m", "unbalance_mass", "unbalance_radius",
+                "spin_speed")
+#: the ones written into the MuJoCo model
+MODEL_FIELDS = ("m", "unbalance_mass", "unbalance_radius")
 
 # ---- packed columns ----------------------------------------------------------------------
 # true plant (both engines; unused columns stay 0)
@@ -53,9 +56,9 @@ S_PHI1, S_PHI2, S_FORCE, S_SIGN, S_U1, S_U2 = range(6)
 # integer member state: physics steps taken, touchdowns, steps in contact, in contact now
 I_STEPS, I_TOUCHDOWNS, I_CONTACT_STEPS, I_IN_CONTACT = range(4)
 # MuJoCo addresses per member: mj_step arguments and the MjData buffers viewed
-A_MODEL, A_DATA, A_QPOS, A_QVEL, A_QACC, A_QFRC, A_XFRC = range(7)
+A_MODEL, A_DATA, A_QPOS, A_QVEL, A_QACC, A_QFRC, A_XFRC, A_CTRL = range(8)
 # MuJoCo indices per member: qpos/dof of x1 and spin, rotor body, buffer sizes
-J_QX, J_VX, J_QS, J_VS, J_ROTOR, J_NQ, J_NV, J_NBODY = range(8)
+J_QX, J_VX, J_QS, J_VS, J_ROTOR, J_NQ, J_NV, J_NBODY, J_NU = range(9)
 # recorded extras (mjdob.plants.amb.EXTRA)
 E_SPIN, E_SPIN_RATE, E_FMAG, E_CONTACT, E_TOUCHDOWNS, E_TOUCHDOWN_TIME = range(6)
 
@@ -69,23 +72,30 @@ def rhs24(th1, th2, th3, m, N, x1, x2, x3, x4, u1, u2, w):
 
 
 @jit
-def drift_step(DR, target, b, t, pv, rel, vals, pp, rb, set_const, model, mi):
+def drift_step(DR, target, b, t, pv, rel, vals, pp, rb, set_const, model, mi, ctrl):
     """Member b's drifting true parameters at time t (drift.drift_values) into its
     parameter vector ``pv`` (DRIFT_FIELDS order) and eq. (24)'s constants in its row
-    (as AMBParams.theta1..3 and the plant compute them). A new m also goes into the
-    MuJoCo rotor's own model copy as m - unbalance_mass (``rb``: its kernels/mjconst
-    row, zero for the ODE engine; ``mi``: scratch of 1), as AMBRotorPlant.set_true_params
-    does."""
+    (as AMBParams.theta1..3 and the plant compute them). A new m, unbalance mass or
+    radius also goes into the MuJoCo rotor's own model copy as the rotor's mass
+    m - unbalance_mass, the unbalance's mass and its x position (``rb``: its
+    kernels/mjconst row, zero for the ODE engine; ``mi``: scratch of 3), and the spin
+    speed into the spin drive's set point ``ctrl[0]`` (None for the ODE engine), as
+    AMBRotorPlant.set_true_params does."""
     _drift_values(DR.param[b], DR.shape[b], DR.start[b], DR.amount[b], DR.duration[b],
                   DR.period[b], DR.base[b], t, rel, vals)
-    m_old = pv[6]
+    m_old, mu_old, ru_old = pv[6], pv[7], pv[8]
     for i in range(vals.shape[0]):
         if target[b, i] >= 0:
             pv[target[b, i]] = vals[i]
     pp[P_M] = pv[6]
-    if pv[6] != m_old and rb[mjconst.SCRATCH] != 0:
-        mi[0] = pv[6] - pp[P_UNB_MASS]
+    pp[P_UNB_MASS] = pv[7]
+    pp[P_MUE] = pv[7] * pv[8]
+    pp[P_HAS_UNB] = 0.0 if pv[7] == 0 else 1.0
+    if (pv[6] != m_old or pv[7] != mu_old or pv[8] != ru_old) and rb[mjconst.SCRATCH] != 0:
+        mi[0], mi[1], mi[2] = pv[6] - pv[7], pv[7], pv[8]
         mjconst.write_and_refresh(rb, mi, set_const, model)
+    if ctrl.shape[0] > 0:
+        ctrl[0] = pv[9]
     s0, R, N, mu0, A, kf, m = pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6]
     pp[P_KFORCE] = kf / (mu0 * A)
     pp[P_TH1] = kf / (mu0 * m * A)
@@ -314,9 +324,10 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
     u = np.empty(2)
     sat = np.zeros(2, dtype=np.uint8)
     rho = z.shape[2]
-    f0, f1, s_n, s_rho, mi = np.empty(4), np.empty(4), np.empty(4), np.empty(rho), np.empty(1)
+    f0, f1, s_n, s_rho, mi = np.empty(4), np.empty(4), np.empty(4), np.empty(rho), np.empty(3)
     s_k = np.empty((max(z.shape[1], 1), rho))
     extra = np.empty(6)
+    no_ctrl = np.empty(0)
     nobs = z.shape[1] * rho
     for b in range(lo_b, hi_b):
         if status[b] != base.OK:
@@ -327,8 +338,10 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
             qacc = numba.carray(_as_ptr(addr[b, A_QACC]), jidx[b, J_NV])
             qfrc = numba.carray(_as_ptr(addr[b, A_QFRC]), jidx[b, J_NV])
             xfrc = numba.carray(_as_ptr(addr[b, A_XFRC]), 6 * jidx[b, J_NBODY])
+            ctrl = numba.carray(_as_ptr(addr[b, A_CTRL]), jidx[b, J_NU])
         else:  # never read for the ODE plant; typed like the views above
             qpos = qvel = qacc = qfrc = xfrc = xode[b]
+            ctrl = no_ctrl
         model, data = addr[b, A_MODEL], addr[b, A_DATA]
         qx, vx, qs, vs = jidx[b, J_QX], jidx[b, J_VX], jidx[b, J_QS], jidx[b, J_VS]
         xfrc_x = 6 * jidx[b, J_ROTOR]
@@ -369,7 +382,7 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
             d0 = D[b, j0, 0]  # held over the tick's first physics step
             if has_drift:                                # the drift of physics step k sub
                 drift_step(DR, target, b, k * sub * pb[P_H], PV[b], rel, vals, pb, RB[b],
-                           set_const, model, mi)
+                           set_const, model, mi, ctrl)
             if has_act:                                  # range, rate, delay
                 _command(A.low[b], A.high[b], A.step[b], A.back[b], A.hist[b], A.r[b], a_app,
                          a_sat, A.delayed[b], k, u)
@@ -406,7 +419,7 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
             for j in range(sub):
                 if has_drift and j:
                     drift_step(DR, target, b, (k * sub + j) * pb[P_H], PV[b], rel, vals, pb,
-                               RB[b], set_const, model, mi)
+                               RB[b], set_const, model, mi, ctrl)
                 p1, p2 = (a_app[j, 0], a_app[j, 1]) if has_act else (u1, u2)
                 if ode:
                     ode_physics_step(xode[b], pb, istb, p1, p2, D[b, j0 + j, 0])
@@ -478,9 +491,10 @@ def unsupported(parts, scenario) -> str | None:
     from ..observers.bdo import BDO
     from ..plants.amb import AMBFluxModel, AMBModel, AMBODEPlant, AMBPlant
     plant, obs = parts.plant, parts.observer
-    in_kernel = DRIFT_FIELDS if mjconst.available() else DRIFT_FIELDS[:6]
+    in_kernel = DRIFT_FIELDS if mjconst.available() else \
+        tuple(f for f in DRIFT_FIELDS if f not in MODEL_FIELDS)
     reason = perturb.live_unsupported(getattr(parts, "live", None), in_kernel,
-                                      "the MuJoCo rotor's unbalance and spin")
+                                      "MuJoCo's stat.meaninertia not found")
     if reason is not None:
         return reason
     if type(plant) not in (AMBPlant, AMBODEPlant) or type(parts.nominal) is not AMBModel:
@@ -551,8 +565,8 @@ class Group:
         self.fs = np.zeros((B, 6))
         self.ist = np.zeros((B, 4), dtype=np.int64)
         self.xode = np.zeros((B, 4))
-        self.addr = np.zeros((B, 7), dtype=np.int64)
-        self.jidx = np.zeros((B, 8), dtype=np.int64)
+        self.addr = np.zeros((B, 8), dtype=np.int64)
+        self.jidx = np.zeros((B, 9), dtype=np.int64)
         # the BDO's numbers (observers/bdo_tick.BDOArrays), or inert zero rows
         self.O = observe.stacked([pt.observer for pt in parts_list], max(k, 1), self.rho, 4,
                                  self.T)
@@ -573,7 +587,7 @@ class Group:
         self.fail_u = np.zeros((B, 2))
         self.y0 = np.zeros((B, 4))
         for pt in parts_list:   # a drifting mass writes into the member's own model copy
-            if not self.ode and "m" in perturb.drifting(pt):
+            if not self.ode and perturb.drifting(pt) & set(MODEL_FIELDS):
                 drift.writable_model(pt.plant)
         for b, (pt, sc) in enumerate(zip(parts_list, scenarios)):
             plant, obs = pt.plant, pt.observer
@@ -601,10 +615,11 @@ class Group:
                 js = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "spin")
                 rotor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "rotor")
                 self.jidx[b] = (m.jnt_qposadr[jx], m.jnt_dofadr[jx], m.jnt_qposadr[js],
-                                m.jnt_dofadr[js], rotor, m.nq, m.nv, m.nbody)
+                                m.jnt_dofadr[js], rotor, m.nq, m.nv, m.nbody, m.nu)
                 self.addr[b] = (m._address, d._address, d.qpos.ctypes.data,
                                 d.qvel.ctypes.data, d.qacc.ctypes.data,
-                                d.qfrc_applied.ctypes.data, d.xfrc_applied.ctypes.data)
+                                d.qfrc_applied.ctypes.data, d.xfrc_applied.ctypes.data,
+                                d.ctrl.ctypes.data)
             if obs is not None:
                 self.nom_obs[b] = _nominal_row(obs.nominal)
             inner, index, threshold = _guard_of(pt.controller)
@@ -636,7 +651,10 @@ class Group:
         self.RB = np.zeros((self.B, mjconst.WIDTH), dtype=np.int64)
         for b, pt in enumerate(parts_list):
             if getattr(pt.plant, "_own_model", False):
-                self.RB[b] = mjconst.row_of(pt.plant, [("body_mass", pt.plant._rotor, 0)])
+                pl = pt.plant
+                self.RB[b] = mjconst.row_of(pl, [("body_mass", pl._rotor, 0),
+                                                 ("body_mass", pl._unbalance, 0),
+                                                 ("body_pos", pl._unbalance, 0)])
         self.set_const = mjconst.set_const_address(self.RB)
 
     def run(self, k0, k1, D, N, rec):
@@ -720,9 +738,12 @@ class Group:
 
     def close(self) -> None:
         """The plants belong to the caller; a member's own model copy gets its built rotor
-        mass back (the kernel drifted it there; plant.p holds the built values)."""
+        and unbalance back (the kernel drifted them there; plant.p holds the built
+        values)."""
         for pt in self.parts:
             pl = pt.plant
             if getattr(pl, "_own_model", False):
                 pl.model.body_mass[pl._rotor] = pl.p.m - pl.p.unbalance_mass
+                pl.model.body_mass[pl._unbalance] = pl.p.unbalance_mass
+                pl.model.body_pos[pl._unbalance, 0] = pl.p.unbalance_radius
                 drift.refresh_constants(pl)

@@ -17,7 +17,7 @@ from .jitcache import jit
 _call2 = base.call2()
 _as_ptr = base.as_ptr()
 SCRATCH, MEANINERTIA, DOF_M0, NV, FIELD = range(5)
-SLOTS = 2
+SLOTS = 3
 WIDTH = FIELD + SLOTS
 
 
