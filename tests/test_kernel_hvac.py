@@ -346,15 +346,17 @@ FORMS = {
 
 @pytest.mark.parametrize("case", sorted(FORMS))
 def test_observer_forms_match_the_generic_loop(case):
-    sc = short("hvac-paper", 3 * 3600.0, *FORMS[case])
+    # 5 min of the day (3,000 ticks): the generic loop's ESO forms cost ~0.4 ms a tick,
+    # and this module runs four times in CI (the numeric paths)
+    sc = short("hvac-paper", 300.0, *FORMS[case])
     (got,), (want,) = assert_matches_generic([sc])
     assert got.engine == "kernel" and want.engine == "numpy"
-    base, = kernel_runs([short("hvac-paper", 3 * 3600.0)])
+    base, = kernel_runs([short("hvac-paper", 300.0)])
     assert not np.array_equal(got.w_hat, base.w_hat)     # the form did change the estimate
 
 
 def test_a_batch_of_members_in_different_forms():
-    scs = [short("hvac-paper", 3600.0), short("hvac-paper", 3600.0, "observer.hold='foh'"),
-           short("hvac-paper", 3600.0, "observer.form='current'", "mismatch.R=0.1"),
-           short("hvac-paper", 3600.0, "observer.form='current'", "observer.hold='foh'")]
+    scs = [short("hvac-paper", 300.0), short("hvac-paper", 300.0, "observer.hold='foh'"),
+           short("hvac-paper", 300.0, "observer.form='current'", "mismatch.R=0.1"),
+           short("hvac-paper", 300.0, "observer.form='current'", "observer.hold='foh'")]
     assert_matches_generic(scs)
