@@ -134,10 +134,10 @@ def test_eso_current_deadbeat_is_exact_after_n_steps():
         assert np.max(np.abs(xbar[1] - xh[1])) > 1e-3
 
 
-def _gauss(f, n=40):
+def _gauss_nodes(n=40):
+    """40-point Gauss-Legendre nodes on [0, T] and their weights (times T / 2)."""
     s, wts = np.polynomial.legendre.leggauss(n)
-    tau = 0.5 * T * (s + 1)
-    return 0.5 * T * sum(wi * f(ti) for wi, ti in zip(wts, tau))
+    return 0.5 * T * (s + 1), 0.5 * T * wts
 
 
 @pytest.mark.parametrize("kind, order", CASES)
@@ -156,16 +156,17 @@ def test_eso_predictive_form_error_is_the_exact_discretization(kind, order, hold
     Phi = scipy.linalg.expm(ALC * T)
     E = np.zeros(N)
     E[-1] = 1.0
+    tau, wts = _gauss_nodes()
+    # e^{(A - LC)(T - s)} at the nodes: the same every tick, so computed once
+    kernels = [wi * scipy.linalg.expm(ALC * (T - si)) for wi, si in zip(wts, tau)]
     e = xbar[0] - xh[0]
     for k in range(1, len(t)):
         t0, y0, y1 = t[k - 1], xbar[k - 1, 0], xbar[k, 0]
-
-        def v(s):
-            y = truth(kind, t0 + s)[0]
-            yh = {"midpoint": 0.5 * (y0 + y1), "zoh": y0, "foh": y0 + (y1 - y0) * s / T}[hold]
-            return scipy.linalg.expm(ALC * (T - s)) @ (L[:, 0] * (y - yh)
-                                                       + E * w_high(kind, order, t0, s))
-        e = Phi @ e + _gauss(v)
+        y, w = truth(kind, t0 + tau)[:, 0], w_high(kind, order, t0, tau)
+        yh = {"midpoint": np.full_like(tau, 0.5 * (y0 + y1)), "zoh": np.full_like(tau, y0),
+              "foh": y0 + (y1 - y0) * tau / T}[hold]
+        e = Phi @ e + sum(Ki @ (L[:, 0] * (yi - yhi) + E * wi)
+                          for Ki, yi, yhi, wi in zip(kernels, y, yh, w))
         np.testing.assert_allclose(xbar[k] - xh[k], e, rtol=1e-7, atol=1e-10)
 
 
