@@ -180,6 +180,24 @@ def bench_perturbed(repeat: int) -> None:
     line("  perturbed / unperturbed", [y / x for x, y in zip(a, b)], "x", "ucat_perturbed")
 
 
+def bench_levels(repeat: int) -> None:
+    """Issue 20's design levels (robust's amb_flux and ucat_real bases) on the compiled
+    loop against the generic numpy loop, CPU time of one run each (the kernels run
+    conditioning, limited replans, the Transfer reference and the flux-channel BDO)."""
+    import mjdob
+    for name, horizon in (("ucat-real-thrust", 20.0), ("amb-robust", 0.5)):
+        sc = mjdob.apply_overrides(mjdob.get_scenario(name), [f"horizon={horizon}"])
+        engine = mjdob.run(sc).engine    # (compiled once, outside the timing)
+        kern, gen = [], []
+        for _ in range(repeat):
+            kern.append(cpu_timed(lambda: mjdob.run(sc)))
+            gen.append(cpu_timed(lambda: mjdob.run(sc, engine="numpy")))
+        print(f"{name}, {horizon:g} s: default engine {engine}")
+        line("  compiled loop, CPU s", kern, "s")
+        line("  generic loop, CPU s", gen, "s")
+        line("  generic / compiled", [g / k for k, g in zip(kern, gen)], "x")
+
+
 def bench_user(repeat: int) -> None:
     """scripts/custom_observer.py's observer (registered from the script) against the
     paper's BDO on the same 10-s U-CAT run, CPU time of each."""
@@ -437,7 +455,7 @@ def bench_step(repeat: int) -> None:
 
 SECTIONS = {"import": bench_import, "warm": bench_warm, "hvac": bench_hvac,
             "ucat": bench_ucat, "amb": bench_amb, "memory": bench_memory,
-            "perturbed": bench_perturbed, "user": bench_user, "reproduce": bench_reproduce, "sensors": bench_sensors,
+            "perturbed": bench_perturbed, "levels": bench_levels, "user": bench_user, "reproduce": bench_reproduce, "sensors": bench_sensors,
             "sweep": bench_sweep, "step": bench_step}
 
 
