@@ -106,11 +106,12 @@ def test_drifting_runs_are_deterministic_and_run_batch_gives_the_same_bits():
 @pytest.mark.parametrize("name, param, kernel", [
     ("ucat-paper", "m", True), ("ucat-paper", "a22", True),     # m: MuJoCo's mass too
     ("amb-paper", "m", True), ("amb-paper", "s0", True),        # m: the MuJoCo rotor too
-    ("amb-unbalance", "unbalance_mass", False), ("hvac-paper", "cp", True),
+    ("amb-unbalance", "unbalance_mass", True), ("amb-unbalance", "spin_speed", True),
+    ("hvac-paper", "cp", True),
 ])
 def test_which_drift_the_kernels_run_and_the_batch_loop_leaves(name, param, kernel):
-    """The kernels run drift of the numbers they hold and of a MuJoCo model's mass (issue
-    24), not the AMB's unbalance; the numpy lockstep loop runs none."""
+    """The kernels run drift of the numbers they hold and of a MuJoCo model's mass,
+    unbalance and spin (issue 24); the numpy lockstep loop runs none."""
     sc = spec(name, 10 * mjdob.get_scenario(name).dt_control, [{"param": param,
                                                                "amount": 0.1}])
     parts = build(sc)
@@ -130,6 +131,9 @@ def test_a_mixed_batch_keeps_the_kernel_for_members_without_drift(monkeypatch):
         on_kernel.extend(sc.name + (" drifting" if sc.drift else "") for sc in scs)
         return run_group(module, parts, scs, *args, **kw)
     monkeypatch.setattr(driver, "run_group", spy)
+    # a drift the AMB kernel leaves: its model fields, were stat.meaninertia not found
+    from mjdob.kernels import mjconst
+    monkeypatch.setattr(mjconst, "available", lambda: False)
     plain = spec("amb-unbalance", 0.004, [])
     drifting = spec("amb-unbalance", 0.004, [{"param": "unbalance_mass", "amount": 0.5}])
     a, b = run_batch([plain, drifting])

@@ -78,14 +78,17 @@ def test_the_bound_is_per_state(monkeypatch):
 
 @pytest.mark.parametrize("name, sets, reason", [
     ("amb-unbalance", ["drift.0.param=unbalance_mass", "drift.0.amount=0.1"],
-     "drift of unbalance_mass (the MuJoCo rotor's unbalance and spin)"),
-    ("amb-robust", [], "observer.lumped 'flux' (the flux-channel BDO)"),
+     "drift of unbalance_mass (MuJoCo's stat.meaninertia not found)"),
+    ("amb-paper", ["drift.0.param=m", "drift.0.amount=0.1"],
+     "drift of m (MuJoCo's stat.meaninertia not found)"),
 ])
 def test_a_run_leaving_the_compiled_loop_says_why_once(monkeypatch, capsys, name, sets,
                                                        reason):
     """One line on stderr per reason and process (issue 24), the engine in the result;
-    nothing with --quiet's switch off."""
-    from mjdob.kernels import jitcache
+    nothing with --quiet's switch off. (The AMB kernel runs every drift and the flux
+    channel now; a model-field drift leaves it where stat.meaninertia is not found.)"""
+    from mjdob.kernels import jitcache, mjconst
+    monkeypatch.setattr(mjconst, "available", lambda: False)
     monkeypatch.setattr(jitcache, "_TOLD", set())
     horizon = {"ucat": "horizon=0.1", "amb": "horizon=0.01"}.get(name[:4].rstrip("-"),
                                                                   "horizon=600")
