@@ -42,7 +42,9 @@ def _scenarios(*sets, name="ucat-paper", horizon=0.5):
 def test_auto_jobs_one_process_for_kernel_runs_one_per_core_for_the_generic_loop(monkeypatch):
     monkeypatch.setattr(base, "cores", lambda: 4)
     assert procpool.auto_jobs(_scenarios()) == 1
-    # the AMB's unbalance drift: the generic loop
+    # the AMB's unbalance drift where stat.meaninertia is not found: the generic loop
+    from mjdob.kernels import mjconst
+    monkeypatch.setattr(mjconst, "available", lambda: False)
     unbalance = dict(name="amb-unbalance", horizon=0.01)
     drift = ("drift.0.param=unbalance_mass", "drift.0.amount=0.2", "drift.0.start=0.001")
     assert procpool.auto_jobs(_scenarios(*drift, **unbalance)) == 4
