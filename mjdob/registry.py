@@ -88,6 +88,11 @@ class PlantKind:
     #: the module of the plant's compiled loop (``unsupported``, ``group_key``, ``Group``;
     #: mjdob/kernels/base.py), or None: its runs take the generic loop
     kernel: str | None = None
+    #: the plant's tick functions for the composed compiled loop (a
+    #: mjdob.plants.compiled.CompiledPlant: truth step over a true-parameter record, belief
+    #: maps over a nominal record), or None. With it and no ``kernel``, runs take
+    #: mjdob.kernels.composed: a fourth plant gets compiled runs without a kernel of its own
+    compiled: Any = None
 
 
 PLANTS: dict[str, PlantKind] = {}

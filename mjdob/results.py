@@ -173,8 +173,10 @@ class Result:
     versions: dict[str, str] = field(default_factory=dict)
     #: arrays that are another array itself (``{"y": "x"}``): stored once
     aliases: dict[str, str] = field(default_factory=dict)
-    #: what ran the loop: "kernel" (compiled, :mod:`mjdob.kernels`) or "numpy" (also where
-    #: a kernel could not be compiled); "" in folders saved before it was recorded
+    #: what ran the loop: "kernel" (a plant's own compiled kernel, :mod:`mjdob.kernels`),
+    #: "composed" (the loop composed from a plant's declared ticks, kernels/composed.py)
+    #: or "numpy" (also where neither could be compiled); "" in folders saved before it
+    #: was recorded
     engine: str = ""
 
     def __post_init__(self):

@@ -107,6 +107,68 @@ register_plant(PlantKind("toy", ToyParams, plant=ToyPlant, nominal=ToyModel,
                          references={"constant": Component(ToyRef, _reference)}))
 
 
+# ---- the same plant's compiled ticks (mjdob/plants/compiled.py): kind "toy_compiled" ----
+# true record (gain, limit); nominal record (gain,)
+def toy_step(tp, x, u, w, h, fail):
+    """ToyPlant.step: exact zero-order hold over h, with the same operations in order."""
+    a = tp[0] * u[0] + w[0]
+    x0 = x[0] + h * x[1] + 0.5 * a * h * h
+    x[1] = x[1] + a * h
+    x[0] = x0
+    if abs(x[0]) > tp[1]:
+        fail[0] = 1.0
+
+
+def toy_outputs(tp, x, y, z):
+    y[0], y[1] = x[0], x[1]
+    z[0] = x[0]
+
+
+def toy_applied(tp, d, w):
+    w[0] = d[0]
+
+
+def toy_drift(np_, x, u, f):
+    """ToyModel.dynamics(x, u, 0)."""
+    f[0] = x[1]
+    f[1] = np_[0] * u[0] + 0.0
+
+
+def toy_state_from(np_, y, w, xh, x):
+    x[0], x[1] = y[0], y[1]
+
+
+def toy_flat_outputs(np_, x, w, Y):
+    Y[0], Y[1] = x[0], x[1]
+
+
+def toy_flat_input(np_, x, v, w, u):
+    u[0] = (v[0] - w[0]) / np_[0]
+
+
+def _truth_record(plant):
+    return np.array([plant.p.gain, plant.p.limit]), np.array(plant.p.x0, float)
+
+
+def _failure_text(tp, x, t):
+    return f"|x1| exceeded {tp[1]} at t = {t:.4g} s"
+
+
+def compiled_ticks():
+    from mjdob.plants.compiled import BeliefTicks, CompiledPlant, TruthTicks
+    return CompiledPlant(
+        TruthTicks(toy_step, toy_outputs, toy_applied, _truth_record, _failure_text),
+        BeliefTicks(toy_drift, toy_state_from, toy_flat_outputs, toy_flat_input,
+                    lambda nominal: np.array([nominal.p.gain])),
+        controllers=("fl",))
+
+
+register_plant(PlantKind("toy_compiled", ToyParams, plant=ToyPlant, nominal=ToyModel,
+                         controllers={"fl": Component(ToyControl, _controller)},
+                         references={"constant": Component(ToyRef, _reference)},
+                         compiled=compiled_ticks()))
+
+
 def toy_spec(**changes):
     spec = {"name": "toy", "plant": "toy", "params": {},
             "controller": {"type": "fl"}, "reference": {"type": "constant"},

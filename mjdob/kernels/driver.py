@@ -84,7 +84,8 @@ def _result(rec: Recording, b: int, group, scenario, sig) -> Result:
     status = "ok" if group.status[b] == OK else "failed"
     failure = "" if status == "ok" else group.failure_text(b)
     res = Result(arrays=arrays, signals=sig, spec=scenario.to_dict(), status=status,
-                 failure=failure, versions=versions(), engine="kernel")
+                 failure=failure, versions=versions(),
+                 engine=getattr(group, "engine", "kernel"))
     from ..metrics import compute_all
     res.metrics = compute_all(res)
     return res

@@ -20,7 +20,7 @@ def module_for(plant: str):
     has none (or it cannot be imported: see :func:`kernel_for`)."""
     from ..registry import PLANTS
     kind = PLANTS.get(plant)
-    name = kind.kernel if kind is not None else None
+    name = kernel_name(kind)
     if name is None or name in _BROKEN or importlib.util.find_spec(name) is None:
         return None
     try:
@@ -30,6 +30,20 @@ def module_for(plant: str):
         return None
 
 
+def kernel_name(kind) -> str | None:
+    """The kernel module of a plant kind: its own (``kernel``), else the composed loop
+    where the kind declares its compiled ticks (``compiled``), else None."""
+    if kind is None:
+        return None
+    if kind.kernel is None and kind.compiled is not None:
+        return COMPOSED
+    return kind.kernel
+
+
+#: the loop composed from a plant's declared ticks (mjdob/kernels/composed.py)
+COMPOSED = "mjdob.kernels.composed"
+
+
 def kernel_for(parts, scenario):
     """The kernel module that implements every component of this run, or None."""
     if not kernels_enabled():
@@ -37,7 +51,8 @@ def kernel_for(parts, scenario):
     module = module_for(scenario.plant)
     from ..registry import PLANTS
     kind = PLANTS.get(scenario.plant)
-    broken = _BROKEN.get(kind.kernel) if kind is not None and kind.kernel else None
+    name = kernel_name(kind)
+    broken = _BROKEN.get(name) if name else None
     if broken is not None:
         jitcache.unavailable(scenario.plant, broken)
     if module is None:
