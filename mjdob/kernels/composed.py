@@ -214,7 +214,8 @@ def unsupported(parts, scenario) -> str | None:
         return reason
     obs, ctrl = parts.observer, parts.controller
     if type(obs) is not BDO:
-        return f"the observer {type(obs).__name__} (the composed loop runs the BDO)"
+        what = "no observer" if obs is None else f"the observer {type(obs).__name__}"
+        return f"{what} (the composed loop runs the BDO)"
     if scenario.controller_type not in cp.controllers or \
             type(ctrl) is not FeedbackLinearization:
         return f"the controller {scenario.controller_type!r} ({type(ctrl).__name__})"

@@ -1,0 +1,197 @@
+"""The composed compiled loop (mjdob/kernels/composed.py) on a fourth plant that declares
+its ticks and has no kernel of its own: the double integrator of tests/toy_plant.py as
+kind ``toy_compiled`` (PlantKind.compiled).
+
+Compared with the generic loop (``engine="numpy"``, the independent reference: the
+classes ToyPlant, ToyModel, BDO, FeedbackLinearization, Sensor, Actuator) within the
+derived tolerance of tests/equivalence.py; planted bugs in a tick and in the loop must
+fail that comparison; the loop run as plain Python (NUMBA_DISABLE_JIT=1, and the loop's
+own py_func in-process) agrees with the compiled run; the belief ticks only ever see the
+nominal record.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mjdob
+from equivalence import assert_same_run, differences
+from mjdob.registry import PLANTS
+from mjdob.scenario import from_spec
+from toy_plant import toy_spec
+
+HERE = Path(__file__).resolve().parent
+SINE = [{"kind": "sine", "channel": "force", "amplitude": 1.0, "frequency": 2.0},
+        {"kind": "step", "channel": "force", "value": 0.5, "time": 0.3}]
+#: the issue's perturbed case: a delayed sensor and a rate-limited actuator
+PERTURBED = {"sensor": {"delay": [0.004, 0.002]}, "actuator": {"rate": 40.0}}
+
+
+def scenario(**fields):
+    spec = toy_spec(plant="toy_compiled", disturbances=SINE, horizon=1.5,
+                    mismatch={"gain": 0.2})
+    spec.update(fields)
+    return from_spec(spec)
+
+
+@pytest.mark.parametrize("fields", [
+    {},
+    PERTURBED,
+    {**PERTURBED, "observer": {"type": "bdo", "poles": [-15.0, -30.0], "order": 2},
+     "noise": 0.001},
+    {"observer": {"type": "bdo", "poles": [-20.0], "order": 1, "form": "current"},
+     "controller": {"type": "fl", "use_estimate": "none"}},
+], ids=["plain", "delay+rate", "order2+noise", "current+none"])
+def test_composed_matches_generic_loop(fields):
+    sc = scenario(**fields)
+    got, want = mjdob.run(sc), mjdob.run(sc, engine="numpy")
+    assert got.engine == "composed" and want.engine == "numpy" and want.ok
+    assert_same_run(got, want, sc, "composed loop")
+    assert np.ptp(got.arrays["w_hat"]) > 0.5     # the BDO tracked the sine and the step
+
+
+def test_plant_failure_and_its_words():
+    """The toy's own failure (|x1| beyond its limit) raised in its step: same tick, same
+    words (the tick's failure_text), the record kept."""
+    sc = scenario(params={"limit": 1.05, "x0": [1.0, 0.0]},
+                  reference={"type": "constant", "value": 2.0})
+    got, want = mjdob.run(sc), mjdob.run(sc, engine="numpy")
+    assert want.status == "failed" and "exceeded 1.05" in want.failure
+    assert got.engine == "composed"
+    assert (got.status, got.failure, len(got.t)) == (want.status, want.failure, len(want.t))
+    assert_same_run(got, want, sc, "failing run")
+
+
+def _swap_tick(monkeypatch, side: str, **ticks):
+    kind = PLANTS["toy_compiled"]
+    part = dataclasses.replace(getattr(kind.compiled, side), **ticks)
+    monkeypatch.setitem(PLANTS, "toy_compiled", dataclasses.replace(
+        kind, compiled=dataclasses.replace(kind.compiled, **{side: part})))
+
+
+def bug_flat_input(np_, x, v, w, u):
+    """Planted: the estimate enters the flat map at 0.9 of its size."""
+    u[0] = (v[0] - 0.9 * w[0]) / np_[0]
+
+
+def test_planted_tick_bug_fails(monkeypatch):
+    sc = scenario(**PERTURBED)
+    want = mjdob.run(sc, engine="numpy")
+    _swap_tick(monkeypatch, "belief", flat_input=bug_flat_input)
+    got = mjdob.run(sc)
+    assert got.engine == "composed"
+    bad = differences(got, want, sc)
+    assert any(b.startswith("x[") for b in bad), bad
+
+
+def _python_loop(monkeypatch, **patch):
+    """The loop's own source as plain Python in this process (its py_func), with the
+    components' plain ticks behind the function numbers (cfuncs._PY), as under
+    NUMBA_DISABLE_JIT=1 (which the subprocess test sets for real)."""
+    from mjdob.kernels import cfuncs, composed
+    monkeypatch.setattr(cfuncs, "jit_disabled", lambda: True)
+    monkeypatch.setattr(composed, "run_members",
+                        getattr(composed.run_members, "py_func", composed.run_members))
+    for name, fn in patch.items():
+        monkeypatch.setattr(composed, name, fn)
+
+
+def bug_fl_virtual(q, orders, Y, R, v):
+    """Planted in the loop's controller step: the gains of eq. (18) swapped."""
+    n_out, r_max = q.shape
+    for i in range(n_out):
+        r = orders[i]
+        acc = 0.0
+        for j in range(r):
+            acc += q[i, r - 1 - j] * (Y[i * r_max + j] - R[j * n_out + i])
+        v[i] = R[r * n_out + i] - acc
+
+
+def test_python_loop_agrees_and_planted_loop_bug_fails(monkeypatch):
+    sc = scenario(**PERTURBED, horizon=0.5)
+    want = mjdob.run(sc, engine="numpy")
+    jitted = mjdob.run(sc)
+    _python_loop(monkeypatch)
+    plain = mjdob.run(sc)
+    assert plain.engine == jitted.engine == "composed"
+    assert_same_run(plain, jitted, sc, "py_func loop against the compiled one")
+    assert_same_run(plain, want, sc, "py_func loop against the generic loop")
+    _python_loop(monkeypatch, fl_virtual=bug_fl_virtual)
+    assert differences(mjdob.run(sc), want, sc)
+
+
+def test_belief_ticks_see_only_the_nominal_record(monkeypatch):
+    """The boundary in compiled code: every belief tick's record is the nominal gain,
+    never the true one (mismatch 0.2), and the truth step gets the true gain."""
+    import toy_plant as tp
+    seen = {"belief": set(), "truth": set()}
+
+    def spy(fn, side):
+        def tick(rec, *args):
+            seen[side].add(float(rec[0]))
+            fn(rec, *args)
+        tick.__qualname__ = f"spy_{fn.__name__}"
+        return tick
+    _swap_tick(monkeypatch, "belief", drift=spy(tp.toy_drift, "belief"),
+               flat_input=spy(tp.toy_flat_input, "belief"),
+               flat_outputs=spy(tp.toy_flat_outputs, "belief"),
+               state_from=spy(tp.toy_state_from, "belief"))
+    _swap_tick(monkeypatch, "truth", step=spy(tp.toy_step, "truth"))
+    _python_loop(monkeypatch)
+    res = mjdob.run(scenario(horizon=0.2))
+    assert res.engine == "composed" and res.ok
+    assert seen == {"belief": {1.0}, "truth": {1.2}}
+
+
+_NOJIT = """
+import json, sys
+sys.path.insert(0, {tests!r})
+import numba
+assert numba.config.DISABLE_JIT
+import mjdob
+import toy_plant  # registers toy_compiled
+from mjdob.scenario import from_spec
+res = mjdob.run(from_spec(json.loads({spec!r})))
+res.save({out!r})
+print(res.engine)
+"""
+
+
+def test_no_jit_run_agrees_with_compiled(tmp_path):
+    """With NUMBA_DISABLE_JIT=1 the same loop and ticks run as plain Python (no cfunc, no
+    intrinsic) and agree with the compiled run within the derived tolerance."""
+    sc = scenario(**PERTURBED, horizon=0.5)
+    out = tmp_path / "nojit"
+    code = _NOJIT.format(tests=str(HERE), spec=json.dumps(sc.to_dict()), out=str(out))
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.strip().splitlines()[-1] == "composed"
+    plain = mjdob.Result.load(out)
+    jitted = mjdob.run(sc)
+    assert plain.engine == jitted.engine == "composed"
+    assert_same_run(plain, jitted, sc, "NUMBA_DISABLE_JIT run against the compiled one")
+
+
+def test_unsupported_configurations_take_the_generic_loop(capsys):
+    """An option the composed loop has no code for: one line on stderr, engine numpy."""
+    from mjdob.kernels import jitcache
+    jitcache._TOLD.clear()
+    sc = scenario(observer={"type": "none"}, controller={"type": "fl",
+                                                         "use_estimate": "none"})
+    res = mjdob.run(sc)
+    assert res.engine == "numpy" and res.ok
+    err = capsys.readouterr().err
+    assert "toy_compiled runs with no observer (the composed loop runs the BDO) take the " \
+           "generic loop" in err
+    res = mjdob.run(scenario(), controller=lambda t, y, est, ref: [-y[0] - y[1]])
+    assert res.engine == "numpy" and res.ok
+    assert "runs with the controller 'fl' (" in capsys.readouterr().err
