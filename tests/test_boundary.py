@@ -163,3 +163,32 @@ def test_replay_from_measurements_alone_reproduces_estimates_and_inputs(name):
         # with an actuator spec the plant got u and the loop's side the command u_cmd
         assert np.array_equal(u, res.arrays.get("u_cmd", res.u)[k]), f"input differs at tick {k}"
         u_prev = u
+
+
+def test_composed_loop_belief_records_come_from_the_nominal_model_alone(monkeypatch):
+    """The composed loop (mjdob/kernels/composed.py): a plant kind's belief record is made
+    from the nominal model only (never a Plant, never the true parameters) and the truth
+    record from the plant; with a mismatch they differ, so a swap would show. The loop's
+    belief calls getting only that record is tests/test_composed_loop.py's spy test."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    import toy_plant
+    from mjdob.kernels import composed
+    from mjdob.registry import PLANTS
+    from mjdob.scenario import from_spec
+    kind = PLANTS["toy_compiled"]
+    got = []
+
+    def belief_record(nominal):
+        got.append(nominal)
+        return kind.compiled.belief.record(nominal)
+    belief = dataclasses.replace(kind.compiled.belief, record=belief_record)
+    monkeypatch.setitem(PLANTS, "toy_compiled", dataclasses.replace(
+        kind, compiled=dataclasses.replace(kind.compiled, belief=belief)))
+    sc = from_spec(toy_plant.toy_spec(plant="toy_compiled", mismatch={"gain": 0.5}))
+    parts = build(sc)
+    group = composed.Group([parts], [sc])
+    assert len(got) == 1 and got[0] is parts.nominal
+    assert not any(isinstance(o, FORBIDDEN) for o in reachable(got[0]))
+    assert group.NP[0, 0] == sc.params.gain == 1.0 and group.TP[0, 0] == 1.5
