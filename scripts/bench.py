@@ -435,10 +435,61 @@ def bench_step(repeat: int) -> None:
          [e / b for e, b in zip(fn, loop)], "x")
 
 
+def _toy_compiled(horizon: float, **fields):
+    """The composed loop's plant (tests/toy_plant.py, kind toy_compiled) with a BDO,
+    feedback linearization, a delayed sensor and a rate-limited actuator."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    from toy_plant import toy_spec
+
+    from mjdob.scenario import from_spec
+    spec = toy_spec(plant="toy_compiled", horizon=horizon, mismatch={"gain": 0.2},
+                    sensor={"delay": [0.004, 0.002]}, actuator={"rate": 40.0},
+                    disturbances=[{"kind": "sine", "channel": "force", "amplitude": 1.0,
+                                   "frequency": 2.0}])
+    spec.update(fields)
+    return from_spec(spec)
+
+
+_COMPOSED_WARM = ("import sys; sys.path.insert(0, {tests!r}); import mjdob, toy_plant; "
+                  "from mjdob.scenario import from_spec; r = mjdob.run(from_spec("
+                  "toy_plant.toy_spec(plant='toy_compiled', horizon=0.1))); "
+                  "assert r.engine == 'composed'")
+
+
+def bench_composed(repeat: int) -> None:
+    """The composed loop (mjdob/kernels/composed.py) on the double integrator, perturbed
+    (sensor delay, actuator rate limit): CPU time per physics step against the generic
+    loop on the same run, single and B = 64; and a fresh process's wall time (warm cache)."""
+    import mjdob
+    sc = _toy_compiled(20.0)
+    assert mjdob.run(sc).engine == "composed"
+    steps = (sc.n_ticks + 1) * sc.substeps
+    comp, gen = [], []
+    for _ in range(repeat):
+        comp.append(cpu_timed(lambda: mjdob.run(sc)) / steps * 1e6)
+        gen.append(cpu_timed(lambda: mjdob.run(sc, engine="numpy")) / steps * 1e6)
+    print(f"toy_compiled 20 s, {sc.substeps} physics steps per tick, delay + rate limit")
+    line("composed loop, us per physics step", comp, "us")
+    line("generic loop, us per physics step", gen, "us")
+    line("generic / composed, CPU time", [g / c for g, c in zip(gen, comp)], "x")
+    members = [_toy_compiled(5.0, seed=i, mismatch={"gain": 0.1 + 0.005 * i})
+               for i in range(64)]
+    steps = 64 * (members[0].n_ticks + 1) * members[0].substeps
+    batch = [cpu_timed(lambda: mjdob.run_batch(members, metrics_only=True)) / steps * 1e6
+             for _ in range(repeat)]
+    line("composed loop, B = 64, us per member-step", batch, "us")
+    tests = str(Path(__file__).resolve().parent.parent / "tests")
+    code = _COMPOSED_WARM.format(tests=tests)
+    subprocess.run([sys.executable, "-c", code], check=True)   # warm the cache
+    vals = [_subprocess_s([sys.executable, "-c", code]) for _ in range(repeat)]
+    line("fresh process, warm cache, a 0.1-s run, wall", vals, "s")
+
+
 SECTIONS = {"import": bench_import, "warm": bench_warm, "hvac": bench_hvac,
             "ucat": bench_ucat, "amb": bench_amb, "memory": bench_memory,
             "perturbed": bench_perturbed, "user": bench_user, "reproduce": bench_reproduce, "sensors": bench_sensors,
-            "sweep": bench_sweep, "step": bench_step}
+            "sweep": bench_sweep, "step": bench_step,
+            "composed": bench_composed}
 
 
 def main(argv: list[str] | None = None) -> int:
