@@ -478,6 +478,20 @@ def bench_composed(repeat: int) -> None:
     batch = [cpu_timed(lambda: mjdob.run_batch(members, metrics_only=True)) / steps * 1e6
              for _ in range(repeat)]
     line("composed loop, B = 64, us per member-step", batch, "us")
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    import dataclasses
+
+    import test_composed_loop as tc
+    from mjdob.registry import PLANTS, Component
+    kind = PLANTS["toy_compiled"]
+    PLANTS["toy_compiled"] = dataclasses.replace(kind, controllers={
+        **kind.controllers, "pd_user": Component(tc.PDParams, tc._pd)})
+    user = _toy_compiled(20.0, controller={"type": "pd_user"})
+    assert mjdob.run(user).engine == "composed"
+    own = [cpu_timed(lambda: mjdob.run(user)) for _ in range(repeat)]
+    fl = [cpu_timed(lambda: mjdob.run(sc)) for _ in range(repeat)]
+    line("user compiled controller / built-in (18), composed loop, CPU",
+         [o / f for o, f in zip(own, fl)], "x")
     tests = str(Path(__file__).resolve().parent.parent / "tests")
     code = _COMPOSED_WARM.format(tests=tests)
     subprocess.run([sys.executable, "-c", code], check=True)   # warm the cache

@@ -195,3 +195,48 @@ def test_unsupported_configurations_take_the_generic_loop(capsys):
     res = mjdob.run(scenario(), controller=lambda t, y, est, ref: [-y[0] - y[1]])
     assert res.engine == "numpy" and res.ok
     assert "runs with the controller 'fl' (" in capsys.readouterr().err
+
+
+# ---- a user's controller as a function pair (mjdob/controllers/compiled.py) ------------
+def pd_start(params, state, y, w):
+    state[0] = 0.0   # ticks so far
+
+
+def pd_step(params, state, c, y, w, R, u):
+    """Eq. (18) for the double integrator written by hand: v = r'' - q0 (x1 - r) -
+    q1 (x2 - r'), u = (v - w) / gain; params (q0, q1, nominal gain)."""
+    v = R[2] - (params[0] * (y[0] - R[0]) + params[1] * (y[1] - R[1]))
+    u[0] = (v - w[0]) / params[2]
+    state[0] = state[0] + 1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class PDParams:
+    q: tuple[float, float] = (2.0, 3.0)   # poles -1, -2: the toy's fl default
+
+
+def _pd(params, nominal, reference):
+    from mjdob.controllers.compiled import CompiledController
+    return CompiledController(reference, pd_start, pd_step,
+                              [*params.q, nominal.p.gain], state_size=1, m=1, order=2)
+
+
+@pytest.fixture
+def pd_registered(monkeypatch):
+    from mjdob.registry import Component
+    kind = PLANTS["toy_compiled"]
+    monkeypatch.setitem(PLANTS, "toy_compiled", dataclasses.replace(
+        kind, controllers={**kind.controllers, "pd_user": Component(PDParams, _pd)}))
+
+
+def test_user_controller_runs_in_the_composed_loop(pd_registered):
+    """The function pair in the composed loop against the built-in FeedbackLinearization
+    with the same gains on the generic loop (an independent implementation of the same
+    law), and against itself on the generic loop."""
+    sc = scenario(**PERTURBED, controller={"type": "pd_user"})
+    got, loop = mjdob.run(sc), mjdob.run(sc, engine="numpy")
+    assert got.engine == "composed" and loop.engine == "numpy" and loop.ok
+    assert_same_run(got, loop, sc, "user controller, composed vs generic loop")
+    fl = scenario(**PERTURBED)
+    want = mjdob.run(fl, engine="numpy")
+    assert_same_run(got, want, fl, "user controller against the built-in (18)")

@@ -50,6 +50,22 @@ def _call5_compiled(fn, a, b, c, d, e):
     return impl
 
 
+def call10(fn, a, b, c, d, e, f, g, h, i, j):
+    """Call function number ``fn`` with ten float64 arrays (plain Python: the adapter)."""
+    _PY[int(fn)](a, b, c, d, e, f, g, h, i, j)
+
+
+@overload(call10, jit_options={"nogil": True})
+def _call10_compiled(fn, a, b, c, d, e, f, g, h, i, j):
+    """Compiled ``call10``: the C function at address ``fn`` with the arrays' data."""
+    call = base.call_ptrs(10)
+
+    def impl(fn, a, b, c, d, e, f, g, h, i, j):
+        call(fn, a.ctypes.data, b.ctypes.data, c.ctypes.data, d.ctypes.data, e.ctypes.data,
+             f.ctypes.data, g.ctypes.data, h.ctypes.data, i.ctypes.data, j.ctypes.data)
+    return impl
+
+
 # ---- the roles: five arrays onto each tick's own signature ---------------------------
 def _truth_step(f):
     def adapter(tp, x, c, w, fail):    # c = (h, u_1, ..., u_m)
@@ -81,11 +97,17 @@ def _all5(f):
     return adapter
 
 
+def _first7(f):   # ten pointers (call10)
+    def adapter(a, b, c, d, e, g, h, i, j, k):
+        f(a, b, c, d, e, g, h)
+    return adapter
+
+
 #: role -> adapter maker; the tick signatures of mjdob/plants/compiled.py and
 #: mjdob/reference_ticks.py
 ROLES = {"step": _truth_step, "outputs": _first4, "applied": _first3, "drift": _first4,
          "state_from": _all5, "flat_outputs": _first4, "flat_input": _all5,
-         "reference": _first3}
+         "reference": _first3, "ctrl_start": _first4, "ctrl_step": _first7}
 
 
 def jit_disabled() -> bool:
@@ -123,12 +145,21 @@ def _wrapper(role: str, fn: Callable, sizes: tuple[int, ...], tag: int):
     from numba import carray, types
     from numba.extending import register_jitable
     register_jitable(fn)
-    s0, s1, s2, s3, s4 = sizes
+    s0, s1, s2, s3, s4 = sizes[:5]
     ptr = types.CPointer(types.float64)
     sig = types.void(ptr, ptr, ptr, ptr, ptr)
     cache, folder = jitcache.cache_choice()
     with jitcache._cache_dir(folder):
-        if role == "step":
+        if role == "ctrl_step":   # a user controller's step: seven arrays of ten
+            s5, s6 = sizes[5:7]
+
+            @numba.cfunc(types.void(*[ptr] * 10), nogil=True, cache=cache)
+            def wrapper(p0, p1, p2, p3, p4, p5, p6, p7, p8, p9):
+                if tag == 0:
+                    return
+                fn(carray(p0, s0), carray(p1, s1), carray(p2, s2), carray(p3, s3),
+                   carray(p4, s4), carray(p5, s5), carray(p6, s6))
+        elif role == "step":
             @numba.cfunc(sig, nogil=True, cache=cache)
             def wrapper(p0, p1, p2, p3, p4):
                 if tag == 0:
@@ -159,7 +190,7 @@ def _wrapper(role: str, fn: Callable, sizes: tuple[int, ...], tag: int):
 
 
 @functools.lru_cache(maxsize=256)
-def address(role: str, fn: Callable, sizes: tuple[int, int, int, int, int]):
+def address(role: str, fn: Callable, sizes: tuple[int, ...]):
     """(number, keep-alive) of tick ``fn`` in ``role`` for arrays of ``sizes``: a cfunc's
     address, or (jit off) a key of :data:`_PY`. Made once per process; the cfunc itself
     is loaded from numba's disk cache after the first process (a few ms, against about

@@ -40,9 +40,10 @@ OK, NOT_FINITE_STATE, STATE_BOUND, NOT_FINITE_INPUT, PLANT_FAILURE = (
     base.PLANT_FAILURE)
 #: the function numbers' columns in ``F`` (one row per member)
 F_STEP, F_OUTPUTS, F_APPLIED, F_DRIFT, F_STATE, F_FLAT_OUT, F_FLAT_IN, F_REF = range(8)
-N_FN = 8
+F_CSTART, F_CSTEP = 8, 9     # a user's CompiledController (controllers/compiled.py)
+N_FN = 10
 
-_call = cfuncs.call5
+_call, _call10 = cfuncs.call5, cfuncs.call10
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
 _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
 fl_virtual = jit(fl_tick.fl_virtual)
@@ -64,14 +65,17 @@ def _bad_state(x, bound):
 
 @jit
 def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP, RP,
-                Q, orders, use, O, Z, W, XP, lo_u, hi_u, bound, u_prev, status, ticks,
+                Q, orders, use, user, CP, CS, O, Z, W, XP, lo_u, hi_u, bound, u_prev,
+                status, ticks,
                 fail_t, fail_v, r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref,
                 has_sens, S, SD, has_act, A, r_ucmd):
     """Ticks k0 <= k < k1 of members lo <= b < hi still running (the module's tick).
 
     ``F`` (B, N_FN) the members' function numbers; ``TP`` true records, ``x`` true states;
     ``NP`` nominal records, ``RP`` reference records; ``Q`` (B, n_out, r_max), ``orders``
-    (B, n_out), ``use`` (B,) eq. (18)'s gains and estimate use; ``O`` the BDOArrays,
+    (B, n_out), ``use`` (B,) eq. (18)'s gains and estimate use; ``user`` (B,) whether a
+    member's controller is a user's function pair instead, ``CP``, ``CS`` its params and
+    state; ``O`` the BDOArrays,
     ``Z``, ``W`` (B, k, rho) its state and estimates, ``XP`` (B, n) its last measurement;
     ``S``, ``SD``, ``A`` the sensor, its uniforms, the actuator (mjdob/kernels/perturb).
     A failure stores its code, tick and values in ``status``, ``fail_t``, ``fail_v``."""
@@ -115,13 +119,18 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
                 for a in range(rho):
                     w_raw[i * rho + a] = W[b, i, a]
                     w_use[i * rho + a] = W[b, i, a] if use[b] else 0.0
-            # ---- control: eq. (18) through the nominal model's flat maps
-            _call(fn[F_STATE], NP[b], y, w_raw, xh, xs)
-            _call(fn[F_FLAT_OUT], NP[b], xs, w_use, Y, one)
+            # ---- control: eq. (18) through the nominal model's flat maps, or the user's
             c_t[0] = t
             _call(fn[F_REF], RP[b], c_t, R, one, one)
-            fl_virtual(Q[b], orders[b], Y, R, v)
-            _call(fn[F_FLAT_IN], NP[b], xs, v, w_use, u_cmd)
+            if user[b]:
+                if k == 0:
+                    _call(fn[F_CSTART], CP[b], CS[b], y, w_raw, one)
+                _call10(fn[F_CSTEP], CP[b], CS[b], c_t, y, w_raw, R, u_cmd, one, one, one)
+            else:
+                _call(fn[F_STATE], NP[b], y, w_raw, xh, xs)
+                _call(fn[F_FLAT_OUT], NP[b], xs, w_use, Y, one)
+                fl_virtual(Q[b], orders[b], Y, R, v)
+                _call(fn[F_FLAT_IN], NP[b], xs, v, w_use, u_cmd)
             total = 0.0
             for i in range(m):
                 total += u_cmd[i]
@@ -201,6 +210,7 @@ def unsupported(parts, scenario) -> str | None:
     ticks (``PlantKind.compiled``) with a BDO (any order, form and hold), feedback
     linearization (18) over the plant's flat maps, a reference with a compiled tick, and
     any sensor and actuator model."""
+    from ..controllers.compiled import CompiledController
     from ..controllers.flatness import FeedbackLinearization
     from ..observers.bdo import BDO
     from ..reference_ticks import tick_of
@@ -216,10 +226,13 @@ def unsupported(parts, scenario) -> str | None:
     if type(obs) is not BDO:
         what = "no observer" if obs is None else f"the observer {type(obs).__name__}"
         return f"{what} (the composed loop runs the BDO)"
-    if scenario.controller_type not in cp.controllers or \
+    if type(ctrl) is CompiledController:
+        if ctrl.reference is not parts.reference:
+            return "a compiled controller with a reference of its own"
+    elif scenario.controller_type not in cp.controllers or \
             type(ctrl) is not FeedbackLinearization:
         return f"the controller {scenario.controller_type!r} ({type(ctrl).__name__})"
-    if ctrl.nominal is not parts.nominal or ctrl.reference is not parts.reference \
+    elif ctrl.nominal is not parts.nominal or ctrl.reference is not parts.reference \
             or ctrl.use not in ("none", "continuous"):
         return f"the controller's configuration (use {ctrl.use!r})"
     if tick_of(parts.reference) is None:
@@ -248,6 +261,7 @@ class Group:
     engine = ENGINE
 
     def __init__(self, parts_list, scenarios):
+        from ..controllers.compiled import CompiledController
         from ..reference_ticks import tick_of
         sc0 = scenarios[0]
         B = len(parts_list)
@@ -268,13 +282,23 @@ class Group:
         ref_ticks = [tick_of(pt.reference) for pt in parts_list]
         self.RP = _stack([rec(pt.reference) for (_, rec), pt in zip(ref_ticks, parts_list)])
         ctrls = [pt.controller for pt in parts_list]
-        n_out, r_max = len(ctrls[0].orders), max(max(c.orders) for c in ctrls)
+        self.user = np.array([isinstance(c, CompiledController) for c in ctrls])
+        if self.user.any():   # the group's controller kind is one (batch.group_key)
+            n_out = len(np.atleast_1d(parts_list[0].reference(0.0)))
+            r_max = max(c.order for c in ctrls)
+            self.orders = np.zeros((B, n_out), dtype=np.int64)
+            self.use = np.zeros(B, dtype=np.bool_)
+        else:
+            n_out, r_max = len(ctrls[0].orders), max(max(c.orders) for c in ctrls)
+            self.orders = np.array([c.orders for c in ctrls], dtype=np.int64)
+            self.use = np.array([c.use == "continuous" for c in ctrls])
         self.Q = np.zeros((B, n_out, r_max))
-        self.orders = np.array([c.orders for c in ctrls], dtype=np.int64)
         for b, c in enumerate(ctrls):
-            for i, q in enumerate(c.gains):
+            for i, q in enumerate(getattr(c, "gains", ())):
                 self.Q[b, i, :len(q)] = q
-        self.use = np.array([c.use == "continuous" for c in ctrls])
+        self.CP = _stack([c.params if self.user[b] else () for b, c in enumerate(ctrls)])
+        self.CS = np.zeros((B, max([1] + [c.state_size for b, c in enumerate(ctrls)
+                                          if self.user[b]])))
         self.O = observe.stacked([pt.observer for pt in parts_list], kk, rho, n, self.T)
         self.Z, self.W = np.zeros((B, kk, rho)), np.zeros((B, kk, rho))
         self.XP = np.zeros((B, n))
@@ -318,6 +342,18 @@ class Group:
                                        (n_rp, 1, (r_max + 1) * n_out, 1, 1))
             self.F[b, F_REF] = num
             self.keep.append(keep)
+        for b, c in enumerate(ctrls):   # a user's controller: its two functions
+            if not self.user[b]:
+                continue
+            R_size = (r_max + 1) * n_out
+            for col, role, fn, shape in (
+                    (F_CSTART, "ctrl_start", c.start, (self.CP.shape[1], self.CS.shape[1],
+                                                       p, kr, 1)),
+                    (F_CSTEP, "ctrl_step", c.step_fn, (self.CP.shape[1], self.CS.shape[1],
+                                                       1, p, kr, R_size, m, 1, 1, 1))):
+                num, keep = cfuncs.address(role, fn, shape)
+                self.F[b, col] = num
+                self.keep.append(keep)
         self.failure = cp.truth.failure_text
 
     def run(self, k0, k1, D, N, rec):
@@ -325,7 +361,8 @@ class Group:
         N = np.ascontiguousarray(N, dtype=float)
         a = rec.arrays
         args = (k0, k1, self.n_ticks, self.T, self.h, self.sub, D, N, rec.row_of, self.F,
-                self.TP, self.x, self.NP, self.RP, self.Q, self.orders, self.use, self.O,
+                self.TP, self.x, self.NP, self.RP, self.Q, self.orders, self.use, self.user,
+                self.CP, self.CS, self.O,
                 self.Z, self.W, self.XP, self.lo_u, self.hi_u, self.bound, self.u_prev,
                 self.status, self.ticks, self.fail_t, self.fail_v, a["t"], a["x"], a["y"],
                 a["u"], a["saturated"], a["w"], a["w_hat"], a["z"], a["y_ref"],
