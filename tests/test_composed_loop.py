@@ -48,13 +48,28 @@ def scenario(**fields):
      "noise": 0.001},
     {"observer": {"type": "bdo", "poles": [-20.0], "order": 1, "form": "current"},
      "controller": {"type": "fl", "use_estimate": "none"}},
-], ids=["plain", "delay+rate", "order2+noise", "current+none"])
+    {"sensor": {"bias": [0.01, -0.02], "quantum": [0.001, 0.002], "dropout": [0.1, 0.2],
+                "outlier_prob": [0.05, 0.0], "outlier_size": [0.05, 0.0]},
+     "actuator": {"delay": 0.003, "low": -4.0, "high": 4.0, "rate": 60.0}, "seed": 7},
+], ids=["plain", "delay+rate", "order2+noise", "current+none", "every-sensor+actuator"])
 def test_composed_matches_generic_loop(fields):
     sc = scenario(**fields)
     got, want = mjdob.run(sc), mjdob.run(sc, engine="numpy")
     assert got.engine == "composed" and want.engine == "numpy" and want.ok
     assert_same_run(got, want, sc, "composed loop")
     assert np.ptp(got.arrays["w_hat"]) > 0.5     # the BDO tracked the sine and the step
+
+
+def test_batch_members_each_match_their_generic_run():
+    """20 members differing in mismatch, seed and BDO poles, in one group over two kernel
+    threads: each member as its own generic-loop run."""
+    scs = [scenario(**PERTURBED, seed=i, mismatch={"gain": 0.05 * i},
+                    observer={"type": "bdo", "poles": [-10.0 - i], "order": 1},
+                    horizon=0.5) for i in range(20)]
+    got = mjdob.run_batch(scs)
+    assert {r.engine for r in got} == {"composed"}
+    for g, sc in zip(got, scs):
+        assert_same_run(g, mjdob.run(sc, engine="numpy"), sc, f"member seed {sc.seed}")
 
 
 def test_plant_failure_and_its_words():
