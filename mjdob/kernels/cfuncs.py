@@ -107,7 +107,8 @@ def _first7(f):   # ten pointers (call10)
 #: mjdob/reference_ticks.py
 ROLES = {"step": _truth_step, "outputs": _first4, "applied": _first3, "drift": _first4,
          "state_from": _all5, "flat_outputs": _first4, "flat_input": _all5,
-         "reference": _first3, "ctrl_start": _first4, "ctrl_step": _first7}
+         "reference": _first3, "ctrl_start": _first4, "ctrl_step": _first7,
+         "ext_drift": _first4}
 
 
 def jit_disabled() -> bool:

@@ -27,6 +27,7 @@ here record ``engine = "composed"``.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -41,7 +42,8 @@ OK, NOT_FINITE_STATE, STATE_BOUND, NOT_FINITE_INPUT, PLANT_FAILURE = (
 #: the function numbers' columns in ``F`` (one row per member)
 F_STEP, F_OUTPUTS, F_APPLIED, F_DRIFT, F_STATE, F_FLAT_OUT, F_FLAT_IN, F_REF = range(8)
 F_CSTART, F_CSTEP = 8, 9     # a user's CompiledController (controllers/compiled.py)
-N_FN = 10
+F_EXT = 10                   # g(y, u) of the extended system (22), for the ESO
+N_FN = 11
 
 _call, _call10 = cfuncs.call5, cfuncs.call10
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
@@ -65,9 +67,9 @@ def _bad_state(x, bound):
 
 @jit
 def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP, RP,
-                Q, orders, use, user, CP, CS, O, Z, W, XP, lo_u, hi_u, bound, u_prev,
-                status, ticks,
-                fail_t, fail_v, r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_z, r_yref,
+                Q, orders, use, user, CP, CS, O, Z, W, XP, eso, E, XH, YP, lo_u, hi_u,
+                bound, u_prev, status, ticks,
+                fail_t, fail_v, r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_xhat, r_z, r_yref,
                 has_sens, S, SD, has_act, A, r_ucmd):
     """Ticks k0 <= k < k1 of members lo <= b < hi still running (the module's tick).
 
@@ -77,16 +79,21 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
     member's controller is a user's function pair instead, ``CP``, ``CS`` its params and
     state; ``O`` the BDOArrays,
     ``Z``, ``W`` (B, k, rho) its state and estimates, ``XP`` (B, n) its last measurement;
+    ``eso`` (B,) whether a member's observer is the ESO (23) instead, ``E`` its
+    ESOArrays, ``XH`` (B, N) its estimate (x, w, w', ...), ``YP`` (B, p) its last sample;
     ``S``, ``SD``, ``A`` the sensor, its uniforms, the actuator (mjdob/kernels/perturb).
     A failure stores its code, tick and values in ``status``, ``fail_t``, ``fail_v``."""
     n, m = x.shape[1], u_prev.shape[1]
     p, nz, rho = r_y.shape[2], r_z.shape[2], r_w.shape[2]
     kk, n_out, r_max = W.shape[1], Q.shape[1], Q.shape[2]
-    nd = D.shape[2]
+    nd, n_w, nx, N = D.shape[2], r_what.shape[2], r_xhat.shape[2], XH.shape[1]
+    g0, g1, gm, ev, ep, xn = np.empty(N), np.empty(N), np.empty(N), np.empty(N), \
+        np.empty(N), np.empty(N)
+    ee, ym = np.empty(p), np.empty(p)
     y_true, y, z = np.empty(p), np.empty(p), np.empty(nz)
     f0, f1, s_n, s_rho, s_k = np.empty(n), np.empty(n), np.empty(n), np.empty(rho), \
         np.empty((kk, rho))
-    w_raw, w_use, xs, xh = np.empty(kk * rho), np.empty(kk * rho), np.empty(n), np.empty(1)
+    w_raw, w_use, xs, xh = np.empty(n_w), np.empty(n_w), np.empty(n), np.empty(1)
     Y, R, v = np.empty(n_out * r_max), np.empty((r_max + 1) * n_out), np.empty(n_out)
     u_cmd, u, c_step, c_t = np.empty(m), np.empty(m), np.empty(1 + m), np.empty(1)
     d, w_rec, fail, one = np.empty(nd), np.empty(rho), np.empty(1), np.empty(1)
@@ -108,17 +115,41 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
             if has_sens:
                 _sample(S.outlier_prob[b], S.outlier_size[b], S.quantum[b], S.dropout[b],
                         S.flags[b], S.last[b], SD[b, j], k, y)
-            # ---- observe: the BDO (4) with the last input; the nominal drift at both ends
-            if k == 0:
-                observe.bdo_start(O.L[b], O.w0[b], y, Z[b], W[b], XP[b])
+            # ---- observe with the last input: the ESO (23) on g(y, u) of (22) at the last
+            # sample, this one and their midpoint; or the BDO (4) on the nominal drift
+            if eso[b]:
+                if k == 0:
+                    for i in range(N):
+                        XH[b, i] = E.x0[b, i]
+                else:
+                    for i in range(p):
+                        ym[i] = 0.5 * (YP[b, i] + y[i])
+                    _call(fn[F_EXT], NP[b], YP[b], u_prev[b], g0, one)
+                    _call(fn[F_EXT], NP[b], y, u_prev[b], g1, one)
+                    _call(fn[F_EXT], NP[b], ym, u_prev[b], gm, one)
+                    observe.eso_step(E.form[b], E.Phi[b], E.Gamma[b], E.B1[b], E.L[b],
+                                     E.Lc[b], E.C[b], XH[b], g0, g1, gm, YP[b], y, ev, ep,
+                                     ee, xn)
+                    for i in range(N):
+                        XH[b, i] = xn[i]
+                for i in range(p):
+                    YP[b, i] = y[i]
+                for i in range(n_w):
+                    w_raw[i] = XH[b, nx + i]
+                xe = XH[b, :nx]
             else:
-                _call(fn[F_DRIFT], NP[b], XP[b], u_prev[b], f0, one)
-                _call(fn[F_DRIFT], NP[b], y, u_prev[b], f1, one)
-                observe.bdo_step(O, b, T, y, f0, f1, Z[b], W[b], XP[b], s_n, s_rho, s_k)
-            for i in range(kk):
-                for a in range(rho):
-                    w_raw[i * rho + a] = W[b, i, a]
-                    w_use[i * rho + a] = W[b, i, a] if use[b] else 0.0
+                if k == 0:
+                    observe.bdo_start(O.L[b], O.w0[b], y, Z[b], W[b], XP[b])
+                else:
+                    _call(fn[F_DRIFT], NP[b], XP[b], u_prev[b], f0, one)
+                    _call(fn[F_DRIFT], NP[b], y, u_prev[b], f1, one)
+                    observe.bdo_step(O, b, T, y, f0, f1, Z[b], W[b], XP[b], s_n, s_rho, s_k)
+                for i in range(kk):
+                    for a in range(rho):
+                        w_raw[i * rho + a] = W[b, i, a]
+                xe = xh
+            for i in range(n_w):
+                w_use[i] = w_raw[i] if use[b] else 0.0
             # ---- control: eq. (18) through the nominal model's flat maps, or the user's
             c_t[0] = t
             _call(fn[F_REF], RP[b], c_t, R, one, one)
@@ -127,7 +158,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
                     _call(fn[F_CSTART], CP[b], CS[b], y, w_raw, one)
                 _call10(fn[F_CSTEP], CP[b], CS[b], c_t, y, w_raw, R, u_cmd, one, one, one)
             else:
-                _call(fn[F_STATE], NP[b], y, w_raw, xh, xs)
+                _call(fn[F_STATE], NP[b], y, w_raw, xe, xs)
                 _call(fn[F_FLAT_OUT], NP[b], xs, w_use, Y, one)
                 fl_virtual(Q[b], orders[b], Y, R, v)
                 _call(fn[F_FLAT_IN], NP[b], xs, v, w_use, u_cmd)
@@ -171,8 +202,10 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
                 _call(fn[F_APPLIED], TP[b], d, w_rec, one, one)
                 for i in range(rho):
                     r_w[b, r, i] = w_rec[i]
-                for i in range(kk * rho):
+                for i in range(n_w):
                     r_what[b, r, i] = w_raw[i]
+                for i in range(nx):
+                    r_xhat[b, r, i] = XH[b, i]
                 for i in range(nz):
                     r_z[b, r, i] = z[i]
                 for i in range(nz):
@@ -199,6 +232,48 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
                 break
 
 
+class ESOArrays(NamedTuple):
+    """A group's ESO numbers (observers/eso_tick's shapes), stacked over members: form
+    (B,) eso_tick.KINDS; Phi, Gamma, B1 (B, N, N); L, Lc (B, N, p); C (B, p, N); x0
+    (B, N). Zero rows for members of another observer."""
+
+    form: np.ndarray
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    B1: np.ndarray
+    L: np.ndarray
+    Lc: np.ndarray
+    C: np.ndarray
+    x0: np.ndarray
+
+
+def stacked_eso(observers, T: float, p: int) -> ESOArrays:
+    """The members' ESOArrays (``observers[b]`` an ESO, else inert rows), each ESO
+    discretized for period T in its own form (ESO.discretize)."""
+    from ..observers import eso_tick
+    from ..observers.eso import ESO
+    B = len(observers)
+    N = max([o.sys.A.shape[-1] for o in observers if isinstance(o, ESO)] + [1])
+    form = np.zeros(B, dtype=np.int64)
+    Phi, Gamma, B1 = (np.zeros((B, N, N)) for _ in range(3))
+    L, Lc, C, x0 = np.zeros((B, N, p)), np.zeros((B, N, p)), np.zeros((B, p, N)), \
+        np.zeros((B, N))
+    for b, o in enumerate(observers):
+        if not isinstance(o, ESO):
+            continue
+        o.discretize(T)
+        form[b] = eso_tick.KINDS[(o.form, o.hold)]
+        Phi[b], Gamma[b] = o.Phi, o.Gamma
+        if getattr(o, "B1", None) is not None:
+            B1[b] = o.B1
+        L[b] = np.asarray(o.L, float).reshape(N, p)
+        if o.form == "current":
+            Lc[b] = np.asarray(o.Lc, float).reshape(N, p)
+        C[b] = np.asarray(o.sys.C, float).reshape(p, N)
+        x0[b] = np.asarray(o.x0, float)
+    return ESOArrays(form, Phi, Gamma, B1, L, Lc, C, x0)
+
+
 # ---- protocol ---------------------------------------------------------------------------
 def _kind(scenario):
     from ..registry import PLANTS
@@ -222,10 +297,18 @@ def unsupported(parts, scenario) -> str | None:
                                       "composed loop")
     if reason is not None:
         return reason
+    from ..observers import eso_tick
+    from ..observers.eso import ESO
     obs, ctrl = parts.observer, parts.controller
-    if type(obs) is not BDO:
+    if type(obs) is ESO:
+        if cp.belief.ext_drift is None:
+            return "the ESO (the plant declares no ext_drift tick)"
+        if (obs.form, obs.hold) not in eso_tick.KINDS or obs.sys.model is not parts.nominal \
+                or obs.sys.n != len(parts.nominal.state):
+            return f"the ESO's configuration (form {obs.form!r}, hold {obs.hold!r})"
+    elif type(obs) is not BDO:
         what = "no observer" if obs is None else f"the observer {type(obs).__name__}"
-        return f"{what} (the composed loop runs the BDO)"
+        return f"{what} (the composed loop runs the BDO and the ESO)"
     if type(ctrl) is CompiledController:
         if ctrl.reference is not parts.reference:
             return "a compiled controller with a reference of its own"
@@ -273,8 +356,10 @@ class Group:
         n, m = len(pl0.state_signals), len(pl0.input_signals)
         p, nz = len(pl0.output_signals), len(pl0.controlled_signals)
         nd = sum(len(ch.signals) for ch in pl0.channels)
-        rho, kk = len(nom0.disturbance), obs0.k if hasattr(obs0, "k") else \
-            len(obs0.signals) // len(nom0.disturbance)
+        from ..observers.eso import ESO
+        rho = len(nom0.disturbance)
+        self.eso = np.array([isinstance(pt.observer, ESO) for pt in parts_list])
+        kk = 1 if self.eso.any() else obs0.k
         truth = [cp.truth.record(pt.plant) for pt in parts_list]
         self.TP = _stack([tp for tp, _ in truth])
         self.x = np.ascontiguousarray(np.stack([np.asarray(x0, float) for _, x0 in truth]))
@@ -299,7 +384,10 @@ class Group:
         self.CP = _stack([c.params if self.user[b] else () for b, c in enumerate(ctrls)])
         self.CS = np.zeros((B, max([1] + [c.state_size for b, c in enumerate(ctrls)
                                           if self.user[b]])))
-        self.O = observe.stacked([pt.observer for pt in parts_list], kk, rho, n, self.T)
+        self.O = observe.stacked([None if self.eso[b] else pt.observer
+                                  for b, pt in enumerate(parts_list)], kk, rho, n, self.T)
+        self.E = stacked_eso([pt.observer for pt in parts_list], self.T, p)
+        self.XH, self.YP = np.zeros((B, self.E.x0.shape[1])), np.zeros((B, p))
         self.Z, self.W = np.zeros((B, kk, rho)), np.zeros((B, kk, rho))
         self.XP = np.zeros((B, n))
         self.lo_u = np.stack([np.broadcast_to(np.asarray(pt.plant.input_low, float), (m,))
@@ -318,15 +406,16 @@ class Group:
         self._no_ucmd = np.zeros((B, 1, m))
         self.p = p
         n_tp, n_np, n_rp = self.TP.shape[1], self.NP.shape[1], self.RP.shape[1]
-        kr = kk * rho
+        kr = len(obs0.signals)   # the recorded w_hat: k rho estimates
         sizes = {   # the arrays each role's five pointers see (run_members' scratch)
             "step": ((n_tp, n, 1 + m, nd, 1), cp.truth.step),
             "outputs": ((n_tp, n, p, nz, 1), cp.truth.outputs),
             "applied": ((n_tp, nd, rho, 1, 1), cp.truth.applied),
             "drift": ((n_np, n, m, n, 1), cp.belief.drift),
-            "state_from": ((n_np, p, kr, 1, n), cp.belief.state_from),
             "flat_outputs": ((n_np, n, kr, n_out * r_max, 1), cp.belief.flat_outputs),
-            "flat_input": ((n_np, n, n_out, kr, m), cp.belief.flat_input)}
+            "flat_input": ((n_np, n, n_out, kr, m), cp.belief.flat_input),
+            "state_from": ((n_np, p, kr, max(1, len(obs0.state_signals)), n),
+                           cp.belief.state_from)}
         self.keep = []
         row = []
         for role in ("step", "outputs", "applied", "drift", "state_from", "flat_outputs",
@@ -337,6 +426,11 @@ class Group:
             self.keep.append(keep)
         self.F = np.zeros((B, N_FN), dtype=np.uint64)
         self.F[:, :F_REF] = row
+        if self.eso.any():
+            num, keep = cfuncs.address("ext_drift", cp.belief.ext_drift,
+                                       (n_np, p, m, self.XH.shape[1], 1))
+            self.F[:, F_EXT] = num
+            self.keep.append(keep)
         for b, (tick, _) in enumerate(ref_ticks):   # the reference: per member's class
             num, keep = cfuncs.address("reference", tick,
                                        (n_rp, 1, (r_max + 1) * n_out, 1, 1))
@@ -363,9 +457,9 @@ class Group:
         args = (k0, k1, self.n_ticks, self.T, self.h, self.sub, D, N, rec.row_of, self.F,
                 self.TP, self.x, self.NP, self.RP, self.Q, self.orders, self.use, self.user,
                 self.CP, self.CS, self.O,
-                self.Z, self.W, self.XP, self.lo_u, self.hi_u, self.bound, self.u_prev,
+                self.Z, self.W, self.XP, self.eso, self.E, self.XH, self.YP, self.lo_u, self.hi_u, self.bound, self.u_prev,
                 self.status, self.ticks, self.fail_t, self.fail_v, a["t"], a["x"], a["y"],
-                a["u"], a["saturated"], a["w"], a["w_hat"], a["z"], a["y_ref"],
+                a["u"], a["saturated"], a["w"], a["w_hat"], a["x_hat"], a["z"], a["y_ref"],
                 self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, self.p),
                 self.has_act, self.A, a.get("u_cmd", self._no_ucmd))
         if cfuncs.jit_disabled():   # plain Python, member by member

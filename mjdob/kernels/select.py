@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import os
 
 from . import jitcache
 from .base import kernels_enabled
@@ -32,16 +33,25 @@ def module_for(plant: str):
 
 def kernel_name(kind) -> str | None:
     """The kernel module of a plant kind: its own (``kernel``), else the composed loop
-    where the kind declares its compiled ticks (``compiled``), else None."""
+    where the kind declares its compiled ticks (``compiled``), else None. A kind with
+    both takes the composed loop when ``MJDOB_COMPOSED`` names it (comma-separated
+    plant names: the flag that compares the composed loop with a hand kernel)."""
     if kind is None:
         return None
-    if kind.kernel is None and kind.compiled is not None:
+    if kind.compiled is not None and (kind.kernel is None or kind.name in composed_plants()):
         return COMPOSED
     return kind.kernel
 
 
 #: the loop composed from a plant's declared ticks (mjdob/kernels/composed.py)
 COMPOSED = "mjdob.kernels.composed"
+#: plant kinds with a kernel of their own that run on the composed loop instead
+COMPOSED_ENV = "MJDOB_COMPOSED"
+
+
+def composed_plants() -> set[str]:
+    """The plant names in ``MJDOB_COMPOSED`` (read at every run: tests set it)."""
+    return {n.strip() for n in os.environ.get(COMPOSED_ENV, "").split(",") if n.strip()}
 
 
 def kernel_for(parts, scenario):

@@ -20,6 +20,8 @@ Every tick is a plain Python function in the subset numba compiles (loops, arith
            flat_outputs(np, x, w, Y)      Y[i, j]: the j-th derivative of flat output i
                                           (n_out, r_max), flattened row by row
            flat_input(np, x, v, w, u)     eq. (18)'s input for the flat outputs' v (n_out,)
+           ext_drift(np, y, u, g)         optional: g(y, u) of the extended system (22)
+                                          (N,), for the ESO (23)
 
 ``w`` on the belief side is the estimate (w, w', ..., k rho values, as ``w_hat`` is
 recorded), zeros when the controller does not use it. The records are made in Python
@@ -58,6 +60,8 @@ class BeliefTicks:
     flat_input: Callable
     #: ``belief_record(nominal) -> np``: float array from the nominal model alone
     record: Callable[[Any], Any]
+    #: g(y, u) of the extended system (22) for the ESO, or None (no ESO runs)
+    ext_drift: Callable | None = None
 
 
 def no_limits(plant, nominal) -> str | None:

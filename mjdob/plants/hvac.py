@@ -21,6 +21,7 @@ from ..registry import Component, PlantKind, register_plant
 from ..signals import (Channel, Estimate, ExtendedSystem, NominalModel, Signals, col, cols,
                        stack_last)
 from .base import Plant
+from .hvac_ticks import HVAC_TICKS
 
 HOUR = 3600.0
 
@@ -300,6 +301,7 @@ def _register():
         references={"quintic": Component(HVACQuinticParams, _build_reference,
                                          "rest-to-rest quintic for x2")},
         doc="one-zone HVAC, eq. (21), ODE side model", check=check, view=_view,
+        compiled=HVAC_TICKS,   # the composed loop, with MJDOB_COMPOSED=hvac
         # x2 within 0.5 K: comfort grade
         settling_bands={"x2": 0.5}, kpis=hvac_kpis,
         sampling=SamplingSpec(_sampling_value, 0.5, "last 8 h: max |x1 - 20| < 0.5 K", "K"),
