@@ -205,8 +205,8 @@ def test_unsupported_configurations_take_the_generic_loop(capsys):
     res = mjdob.run(sc)
     assert res.engine == "numpy" and res.ok
     err = capsys.readouterr().err
-    assert "toy_compiled runs with no observer (the composed loop runs the BDO) take the " \
-           "generic loop" in err
+    assert "toy_compiled runs with no observer (the composed loop runs the BDO and the ESO) " \
+           "take the generic loop" in err
     res = mjdob.run(scenario(), controller=lambda t, y, est, ref: [-y[0] - y[1]])
     assert res.engine == "numpy" and res.ok
     assert "runs with the controller 'fl' (" in capsys.readouterr().err
@@ -255,3 +255,22 @@ def test_user_controller_runs_in_the_composed_loop(pd_registered):
     fl = scenario(**PERTURBED)
     want = mjdob.run(fl, engine="numpy")
     assert_same_run(got, want, fl, "user controller against the built-in (18)")
+
+
+# ---- HVAC on the composed loop (MJDOB_COMPOSED=hvac), the ESO (23) -------------------
+@pytest.mark.parametrize("sets", [
+    [],
+    ["observer.form=current", "observer.hold=foh", "sensor.delay=[30.0]",
+     "actuator.rate=[0.0005]"],
+], ids=["paper", "current-foh+delay+rate"])
+def test_hvac_on_the_composed_loop(sets, monkeypatch):
+    """The paper's HVAC (plants/hvac_ticks.py, ESO of (22)-(23), Quintic) on the composed
+    loop against the generic loop, and against the hand kernel (kernels/hvac.py)."""
+    sc = mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"), ["horizon=300", *sets])
+    want, hand = mjdob.run(sc, engine="numpy"), mjdob.run(sc)
+    monkeypatch.setenv("MJDOB_COMPOSED", "hvac")
+    got = mjdob.run(sc)
+    assert (got.engine, hand.engine, want.engine) == ("composed", "kernel", "numpy")
+    assert_same_run(got, want, sc, "HVAC composed vs generic loop")
+    assert_same_run(got, hand, sc, "HVAC composed vs the hand kernel")
+    assert np.ptp(got.arrays["w_hat"]) > 0   # the ESO estimated the load
