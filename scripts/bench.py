@@ -492,6 +492,22 @@ def bench_composed(repeat: int) -> None:
     fl = [cpu_timed(lambda: mjdob.run(sc)) for _ in range(repeat)]
     line("user compiled controller / built-in (18), composed loop, CPU",
          [o / f for o, f in zip(own, fl)], "x")
+    import os
+    hv = mjdob.get_scenario("hvac-paper")
+    steps = (hv.n_ticks + 1) * hv.substeps
+    hand, comp = [], []
+    for _ in range(repeat):
+        hand.append(cpu_timed(lambda: mjdob.run(hv)) / steps * 1e6)
+        os.environ["MJDOB_COMPOSED"] = "hvac"
+        try:
+            assert mjdob.run(hv).engine == "composed"
+            comp.append(cpu_timed(lambda: mjdob.run(hv)) / steps * 1e6)
+        finally:
+            del os.environ["MJDOB_COMPOSED"]
+    print(f"hvac-paper, {hv.n_ticks + 1} ticks, {steps} physics steps")
+    line("hand kernel (kernels/hvac.py), us per physics step", hand, "us")
+    line("composed loop (MJDOB_COMPOSED=hvac), us per physics step", comp, "us")
+    line("composed / hand kernel, CPU time", [c / h for c, h in zip(comp, hand)], "x")
     tests = str(Path(__file__).resolve().parent.parent / "tests")
     code = _COMPOSED_WARM.format(tests=tests)
     subprocess.run([sys.executable, "-c", code], check=True)   # warm the cache
