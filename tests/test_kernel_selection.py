@@ -108,8 +108,17 @@ def test_the_kernel_is_the_plant_kinds_hook(monkeypatch):
     from mjdob.kernels import select
     from mjdob.registry import PLANTS
     assert select.module_for("hvac").__name__ == "mjdob.kernels.hvac"
-    monkeypatch.setitem(PLANTS, "hvac", dataclasses.replace(PLANTS["hvac"], kernel=None))
+    hvac = PLANTS["hvac"]
+    monkeypatch.setitem(PLANTS, "hvac", dataclasses.replace(hvac, kernel=None, compiled=None))
     assert select.module_for("hvac") is None
+    # declared ticks and no kernel of its own: the composed loop (kernels/composed.py)
+    monkeypatch.setitem(PLANTS, "hvac", dataclasses.replace(hvac, kernel=None))
+    assert select.module_for("hvac").__name__ == "mjdob.kernels.composed"
+    monkeypatch.setitem(PLANTS, "hvac", hvac)   # both: its own, unless MJDOB_COMPOSED says
+    monkeypatch.setenv("MJDOB_COMPOSED", "amb, hvac")
+    assert select.module_for("hvac").__name__ == "mjdob.kernels.composed"
+    assert select.module_for("amb").__name__ == "mjdob.kernels.amb"   # declares no ticks
+    monkeypatch.delenv("MJDOB_COMPOSED")
     monkeypatch.setitem(PLANTS, "hvac", dataclasses.replace(PLANTS["hvac"],
                                                             kernel="mjdob.kernels.amb"))
     assert select.module_for("hvac").__name__ == "mjdob.kernels.amb"

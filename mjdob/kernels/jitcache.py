@@ -44,7 +44,10 @@ from ..errors import one_line
 #: 1.1 s of CPU for 20 s of U-CAT, 0.17 against 1.5 s for 0.5 s of AMB, 0.19 against
 #: 139 s for the 24 h of HVAC)
 KERNELS = {"ucat": ("U-CAT", 15, 30), "amb": ("AMB", 15, 10), "hvac": ("HVAC", 5, 700),
-           "filters": ("OU noise filter", 2, 1)}
+           "filters": ("OU noise filter", 2, 1),
+           # the composed loop (kernels/composed.py): 23-28 s cold at load 5-8 here; the
+           # double integrator's generic loop 49-55x its CPU time (scripts/bench.py)
+           "composed": ("composed-loop", 30, 50)}
 #: a first dispatch still running after this long is compiling (a cache load of the
 #: largest kernel takes 0.2 s of CPU, 1 s on a busy machine); only then the notice shows
 NOTICE_AFTER = 2.0
@@ -120,7 +123,8 @@ def _cache_dir(folder: str | None):
 #: the sources compiled kernels are made of: the kernels and the component modules whose
 #: tick functions they call (mjdob/sensors, actuators, drift)
 DEPENDENCIES = ("kernels/*.py", "sensors.py", "actuators.py", "drift.py",
-                "observers/bdo_tick.py", "observers/eso_tick.py", "plants/ucat_flow.py")
+                "observers/bdo_tick.py", "observers/eso_tick.py", "plants/ucat_flow.py",
+                "controllers/fl_tick.py")
 
 
 @functools.cache
