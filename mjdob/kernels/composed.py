@@ -456,8 +456,8 @@ class Group:
         a = rec.arrays
         args = (k0, k1, self.n_ticks, self.T, self.h, self.sub, D, N, rec.row_of, self.F,
                 self.TP, self.x, self.NP, self.RP, self.Q, self.orders, self.use, self.user,
-                self.CP, self.CS, self.O,
-                self.Z, self.W, self.XP, self.eso, self.E, self.XH, self.YP, self.lo_u, self.hi_u, self.bound, self.u_prev,
+                self.CP, self.CS, self.O, self.Z, self.W, self.XP, self.eso, self.E,
+                self.XH, self.YP, self.lo_u, self.hi_u, self.bound, self.u_prev,
                 self.status, self.ticks, self.fail_t, self.fail_v, a["t"], a["x"], a["y"],
                 a["u"], a["saturated"], a["w"], a["w_hat"], a["x_hat"], a["z"], a["y_ref"],
                 self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, self.p),
