@@ -192,3 +192,41 @@ def test_composed_loop_belief_records_come_from_the_nominal_model_alone(monkeypa
     assert len(got) == 1 and got[0] is parts.nominal
     assert not any(isinstance(o, FORBIDDEN) for o in reachable(got[0]))
     assert group.NP[0, 0] == sc.params.gain == 1.0 and group.TP[0, 0] == 1.5
+
+
+def _gain_start(params, state, y, w, xh):
+    w[0] = 0.0
+
+
+def _gain_step(params, state, T, u, y_prev, y, f0, fm, f1, w, xh):
+    w[0] = (y[1] - y_prev[1]) / T - params[0] * u[0]
+
+
+def test_composed_loop_user_observer_gets_only_its_own_nominal_numbers(monkeypatch):
+    """A user's CompiledObserver in the composed loop: its params row is what its builder
+    made from the nominal model (the nominal gain, not the true one under a mismatch), and
+    nothing on the plant side is reachable from it; the drift it is handed is a belief
+    tick's (the spy test in tests/test_composed_loop.py)."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    import toy_plant
+    from mjdob.kernels import composed
+    from mjdob.observers.compiled import CompiledObserver
+    from mjdob.observers.spec import ObserverSpec
+    from mjdob.scenario import from_spec
+
+    def builder(spec, nominal):
+        return CompiledObserver(nominal, _gain_start, _gain_step, [nominal.p.gain],
+                                state_size=1)
+    monkeypatch.setitem(OBSERVERS, "gain_user", Component(ObserverSpec, builder))
+    sc = from_spec(toy_plant.toy_spec(plant="toy_compiled", mismatch={"gain": 0.5},
+                                      observer={"type": "gain_user", "poles": [-20.0]}))
+    parts = build(sc)
+    assert composed.unsupported(parts, sc) is None
+    group = composed.Group([parts], [sc])
+    assert group.uobs[0] and group.UP[0, 0] == 1.0 and group.TP[0, 0] == 1.5
+    data = {k: v for k, v in vars(parts.observer).items() if not callable(v)}  # numba's
+    assert not [type(o).__name__ for o in reachable(data)     # dispatchers are not walked
+                if isinstance(o, FORBIDDEN)]
+    assert "nominal" in data and "params" in data

@@ -205,8 +205,8 @@ def test_unsupported_configurations_take_the_generic_loop(capsys):
     res = mjdob.run(sc)
     assert res.engine == "numpy" and res.ok
     err = capsys.readouterr().err
-    assert "toy_compiled runs with no observer (the composed loop runs the BDO and the ESO) " \
-           "take the generic loop" in err
+    assert "toy_compiled runs with no observer (the composed loop runs the BDO, the ESO and a " \
+           "CompiledObserver) take the generic loop" in err
     res = mjdob.run(scenario(), controller=lambda t, y, est, ref: [-y[0] - y[1]])
     assert res.engine == "numpy" and res.ok
     assert "runs with the controller 'fl' (" in capsys.readouterr().err
@@ -255,6 +255,101 @@ def test_user_controller_runs_in_the_composed_loop(pd_registered):
     fl = scenario(**PERTURBED)
     want = mjdob.run(fl, engine="numpy")
     assert_same_run(got, want, fl, "user controller against the built-in (18)")
+
+
+# ---- a user's observer as a function pair (mjdob/observers/compiled.py) ---------------
+def lp_start(params, state, y, w, xh):
+    """No estimate yet; the state estimate is the first measurement."""
+    state[0] = 0.0
+    w[0] = 0.0
+    xh[0], xh[1] = y[0], y[1]
+
+
+def lp_step(params, state, T, u, y_prev, y, f0, fm, f1, w, xh):
+    """w_hat: the measured acceleration over the period less the nominal drift's
+    (trapezoid), low-passed with params[0] = 1 - e^{-l T}; x_hat: the period's
+    prediction from y_prev with the midpoint drift and the new estimate."""
+    r = (y[1] - y_prev[1]) / T - 0.5 * (f0[1] + f1[1])
+    state[0] = state[0] + params[0] * (r - state[0])
+    w[0] = state[0]
+    xh[0] = y_prev[0] + T * fm[0]
+    xh[1] = y_prev[1] + T * (fm[1] + w[0])
+
+
+def _lp_observer(spec, nominal):
+    import math
+    from mjdob.observers.compiled import CompiledObserver
+    bandwidth = -float(spec.poles[0])
+    return CompiledObserver(nominal, lp_start, lp_step, [0.0], state_size=1, order=1,
+                            x_size=2, on_period=lambda T: [1.0 - math.exp(-bandwidth * T)])
+
+
+@pytest.fixture
+def lp_registered(monkeypatch):
+    from mjdob.observers.spec import ObserverSpec
+    from mjdob.registry import OBSERVERS, Component
+    monkeypatch.setitem(OBSERVERS, "toy_lp", Component(ObserverSpec, _lp_observer))
+
+
+LP = {"observer": {"type": "toy_lp", "poles": [-30.0], "order": 1}}
+
+
+@pytest.mark.parametrize("fields", [LP, {**LP, **PERTURBED, "noise": 0.0005}],
+                         ids=["plain", "delay+rate+noise"])
+def test_user_observer_runs_in_the_composed_loop(fields, lp_registered):
+    """The function pair called by address in the composed loop against the same pair
+    called jitted by CompiledObserver in the generic loop (whose drift is ToyModel's)."""
+    sc = scenario(**fields)
+    got, want = mjdob.run(sc), mjdob.run(sc, engine="numpy")
+    assert got.engine == "composed" and want.engine == "numpy" and want.ok
+    assert_same_run(got, want, sc, "user observer, composed vs generic loop")
+    assert np.ptp(got.arrays["w_hat"]) > 0.5              # it tracked the sine and the step
+    assert got.arrays["x_hat"].shape == got.arrays["x"].shape
+
+
+def test_user_observer_batch_and_python_loop(lp_registered, monkeypatch):
+    """Members with differing bandwidths (params per member) each as their own generic
+    run; then the loop's py_func with the plain adapters, whose drift calls see only the
+    nominal record."""
+    scs = [scenario(**PERTURBED, seed=i, horizon=0.5, mismatch={"gain": 0.1 * i},
+                    observer={"type": "toy_lp", "poles": [-10.0 - 5 * i], "order": 1})
+           for i in range(4)]
+    wants = [mjdob.run(sc, engine="numpy") for sc in scs]
+    for g, w, sc in zip(mjdob.run_batch(scs), wants, scs):
+        assert g.engine == "composed"
+        assert_same_run(g, w, sc, f"user observer member seed {sc.seed}")
+    import toy_plant as tp
+    seen = set()
+
+    def spy_drift(np_, x, u, f):
+        seen.add(float(np_[0]))
+        tp.toy_drift(np_, x, u, f)
+    _swap_tick(monkeypatch, "belief", drift=spy_drift)
+    _python_loop(monkeypatch)
+    plain = mjdob.run(scs[2])
+    assert plain.engine == "composed"
+    assert_same_run(plain, wants[2], scs[2], "py_func loop, user observer")
+    assert seen == {1.0}        # the nominal gain; the true one is 1.2
+
+
+def bug_observer_step(f):
+    """Planted in the observer's call: f0 and fm handed over swapped."""
+    def adapter(p, s, c, yp, y, f0, fm, f1, w, xh):
+        f(p, s, c[0], c[1:], yp, y, fm, f0, f1, w, xh)
+    return adapter
+
+
+def test_planted_observer_call_bug_fails(lp_registered, monkeypatch):
+    """The py_func loop with the observer's call miswired must fail the comparison
+    (fresh, uncached function numbers so the planted adapter is the one called)."""
+    from mjdob.kernels import cfuncs
+    sc = scenario(**LP, **PERTURBED, horizon=0.5)
+    want = mjdob.run(sc, engine="numpy")
+    _python_loop(monkeypatch)
+    monkeypatch.setattr(cfuncs, "address", cfuncs.address.__wrapped__)
+    monkeypatch.setitem(cfuncs.ROLES, "obs_step", bug_observer_step)
+    bad = differences(mjdob.run(sc), want, sc)
+    assert any(b.startswith("x_hat[0]") for b in bad), bad
 
 
 # ---- HVAC on the composed loop (MJDOB_COMPOSED=hvac), the ESO (23) -------------------

@@ -103,12 +103,18 @@ def _first7(f):   # ten pointers (call10)
     return adapter
 
 
-#: role -> adapter maker; the tick signatures of mjdob/plants/compiled.py and
-#: mjdob/reference_ticks.py
+def _observer_step(f):   # ten pointers (call10); c = (T, u_1, ..., u_m)
+    def adapter(p, s, c, yp, y, f0, fm, f1, w, xh):
+        f(p, s, c[0], c[1:], yp, y, f0, fm, f1, w, xh)
+    return adapter
+
+
+#: role -> adapter maker; the tick signatures of mjdob/plants/compiled.py,
+#: mjdob/reference_ticks.py, controllers/compiled.py and observers/compiled.py
 ROLES = {"step": _truth_step, "outputs": _first4, "applied": _first3, "drift": _first4,
          "state_from": _all5, "flat_outputs": _first4, "flat_input": _all5,
          "reference": _first3, "ctrl_start": _first4, "ctrl_step": _first7,
-         "ext_drift": _first4}
+         "ext_drift": _first4, "obs_start": _all5, "obs_step": _observer_step}
 
 
 def jit_disabled() -> bool:
@@ -160,6 +166,17 @@ def _wrapper(role: str, fn: Callable, sizes: tuple[int, ...], tag: int):
                     return
                 fn(carray(p0, s0), carray(p1, s1), carray(p2, s2), carray(p3, s3),
                    carray(p4, s4), carray(p5, s5), carray(p6, s6))
+        elif role == "obs_step":   # a user observer's step: c = (T, u), then seven
+            s5, s6, s7, s8, s9 = sizes[5:10]
+
+            @numba.cfunc(types.void(*[ptr] * 10), nogil=True, cache=cache)
+            def wrapper(p0, p1, p2, p3, p4, p5, p6, p7, p8, p9):
+                if tag == 0:
+                    return
+                c = carray(p2, s2)
+                fn(carray(p0, s0), carray(p1, s1), c[0], c[1:], carray(p3, s3),
+                   carray(p4, s4), carray(p5, s5), carray(p6, s6), carray(p7, s7),
+                   carray(p8, s8), carray(p9, s9))
         elif role == "step":
             @numba.cfunc(sig, nogil=True, cache=cache)
             def wrapper(p0, p1, p2, p3, p4):

@@ -43,7 +43,8 @@ OK, NOT_FINITE_STATE, STATE_BOUND, NOT_FINITE_INPUT, PLANT_FAILURE = (
 F_STEP, F_OUTPUTS, F_APPLIED, F_DRIFT, F_STATE, F_FLAT_OUT, F_FLAT_IN, F_REF = range(8)
 F_CSTART, F_CSTEP = 8, 9     # a user's CompiledController (controllers/compiled.py)
 F_EXT = 10                   # g(y, u) of the extended system (22), for the ESO
-N_FN = 11
+F_OSTART, F_OSTEP = 11, 12   # a user's CompiledObserver (observers/compiled.py)
+N_FN = 13
 
 _call, _call10 = cfuncs.call5, cfuncs.call10
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
@@ -70,7 +71,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
                 Q, orders, use, user, CP, CS, O, Z, W, XP, eso, E, XH, YP, lo_u, hi_u,
                 bound, u_prev, status, ticks,
                 fail_t, fail_v, r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_xhat, r_z, r_yref,
-                has_sens, S, SD, has_act, A, r_ucmd):
+                has_sens, S, SD, has_act, A, r_ucmd, uobs, UP, US, UW, UX):
     """Ticks k0 <= k < k1 of members lo <= b < hi still running (the module's tick).
 
     ``F`` (B, N_FN) the members' function numbers; ``TP`` true records, ``x`` true states;
@@ -81,7 +82,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
     ``Z``, ``W`` (B, k, rho) its state and estimates, ``XP`` (B, n) its last measurement;
     ``eso`` (B,) whether a member's observer is the ESO (23) instead, ``E`` its
     ESOArrays, ``XH`` (B, N) its estimate (x, w, w', ...), ``YP`` (B, p) its last sample;
-    ``S``, ``SD``, ``A`` the sensor, its uniforms, the actuator (mjdob/kernels/perturb).
+    ``S``, ``SD``, ``A`` the sensor, its uniforms, the actuator (mjdob/kernels/perturb);
+    ``uobs`` (B,) whether a member's observer is a user's function pair, ``UP``, ``US``,
+    ``UW``, ``UX`` its params, state, estimates (k rho) and state estimate.
     A failure stores its code, tick and values in ``status``, ``fail_t``, ``fail_v``."""
     n, m = x.shape[1], u_prev.shape[1]
     p, nz, rho = r_y.shape[2], r_z.shape[2], r_w.shape[2]
@@ -97,6 +100,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
     Y, R, v = np.empty(n_out * r_max), np.empty((r_max + 1) * n_out), np.empty(n_out)
     u_cmd, u, c_step, c_t = np.empty(m), np.empty(m), np.empty(1 + m), np.empty(1)
     d, w_rec, fail, one = np.empty(nd), np.empty(rho), np.empty(1), np.empty(1)
+    fm, xm, c_obs = np.empty(n), np.empty(n), np.empty(1 + m)
     for b in range(lo, hi):
         if status[b] != OK:
             continue
@@ -116,8 +120,28 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
                 _sample(S.outlier_prob[b], S.outlier_size[b], S.quantum[b], S.dropout[b],
                         S.flags[b], S.last[b], SD[b, j], k, y)
             # ---- observe with the last input: the ESO (23) on g(y, u) of (22) at the last
-            # sample, this one and their midpoint; or the BDO (4) on the nominal drift
-            if eso[b]:
+            # sample, this one and their midpoint; a user's observer on the nominal drift at
+            # the last and this measurement and their midpoint; or the BDO (4)
+            if uobs[b]:
+                if k == 0:
+                    _call(fn[F_OSTART], UP[b], US[b], y, UW[b], UX[b])
+                else:
+                    for i in range(n):
+                        xm[i] = 0.5 * (XP[b, i] + y[i])
+                    _call(fn[F_DRIFT], NP[b], XP[b], u_prev[b], f0, one)
+                    _call(fn[F_DRIFT], NP[b], xm, u_prev[b], fm, one)
+                    _call(fn[F_DRIFT], NP[b], y, u_prev[b], f1, one)
+                    c_obs[0] = T
+                    for i in range(m):
+                        c_obs[1 + i] = u_prev[b, i]
+                    _call10(fn[F_OSTEP], UP[b], US[b], c_obs, XP[b], y, f0, fm, f1,
+                            UW[b], UX[b])
+                for i in range(n):
+                    XP[b, i] = y[i]
+                for i in range(n_w):
+                    w_raw[i] = UW[b, i]
+                xe = UX[b]
+            elif eso[b]:
                 if k == 0:
                     for i in range(N):
                         XH[b, i] = E.x0[b, i]
@@ -205,7 +229,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
                 for i in range(n_w):
                     r_what[b, r, i] = w_raw[i]
                 for i in range(nx):
-                    r_xhat[b, r, i] = XH[b, i]
+                    r_xhat[b, r, i] = UX[b, i] if uobs[b] else XH[b, i]
                 for i in range(nz):
                     r_z[b, r, i] = z[i]
                 for i in range(nz):
@@ -282,12 +306,14 @@ def _kind(scenario):
 
 def unsupported(parts, scenario) -> str | None:
     """Why the composed loop cannot run this (None: it can): the plant kind's declared
-    ticks (``PlantKind.compiled``) with a BDO (any order, form and hold), feedback
+    ticks (``PlantKind.compiled``) with a BDO (any order, form and hold), the ESO, a
+    user's CompiledObserver (observers/compiled.py), feedback
     linearization (18) over the plant's flat maps, a reference with a compiled tick, and
     any sensor and actuator model."""
     from ..controllers.compiled import CompiledController
     from ..controllers.flatness import FeedbackLinearization
     from ..observers.bdo import BDO
+    from ..observers.compiled import CompiledObserver
     from ..reference_ticks import tick_of
     kind = _kind(scenario)
     cp = kind.compiled if kind is not None else None
@@ -306,9 +332,12 @@ def unsupported(parts, scenario) -> str | None:
         if (obs.form, obs.hold) not in eso_tick.KINDS or obs.sys.model is not parts.nominal \
                 or obs.sys.n != len(parts.nominal.state):
             return f"the ESO's configuration (form {obs.form!r}, hold {obs.hold!r})"
+    elif isinstance(obs, CompiledObserver):
+        if obs.nominal is not parts.nominal or obs.n != len(parts.plant.output_signals):
+            return "a compiled observer of another model or without the full state measured"
     elif type(obs) is not BDO:
         what = "no observer" if obs is None else f"the observer {type(obs).__name__}"
-        return f"{what} (the composed loop runs the BDO and the ESO)"
+        return f"{what} (the composed loop runs the BDO, the ESO and a CompiledObserver)"
     if type(ctrl) is CompiledController:
         if ctrl.reference is not parts.reference:
             return "a compiled controller with a reference of its own"
@@ -358,8 +387,10 @@ class Group:
         nd = sum(len(ch.signals) for ch in pl0.channels)
         from ..observers.eso import ESO
         rho = len(nom0.disturbance)
+        from ..observers.compiled import CompiledObserver
         self.eso = np.array([isinstance(pt.observer, ESO) for pt in parts_list])
-        kk = 1 if self.eso.any() else obs0.k
+        self.uobs = np.array([isinstance(pt.observer, CompiledObserver) for pt in parts_list])
+        kk = 1 if self.eso.any() or self.uobs.any() else obs0.k
         truth = [cp.truth.record(pt.plant) for pt in parts_list]
         self.TP = _stack([tp for tp, _ in truth])
         self.x = np.ascontiguousarray(np.stack([np.asarray(x0, float) for _, x0 in truth]))
@@ -384,7 +415,7 @@ class Group:
         self.CP = _stack([c.params if self.user[b] else () for b, c in enumerate(ctrls)])
         self.CS = np.zeros((B, max([1] + [c.state_size for b, c in enumerate(ctrls)
                                           if self.user[b]])))
-        self.O = observe.stacked([None if self.eso[b] else pt.observer
+        self.O = observe.stacked([None if self.eso[b] or self.uobs[b] else pt.observer
                                   for b, pt in enumerate(parts_list)], kk, rho, n, self.T)
         self.E = stacked_eso([pt.observer for pt in parts_list], self.T, p)
         self.XH, self.YP = np.zeros((B, self.E.x0.shape[1])), np.zeros((B, p))
@@ -404,6 +435,7 @@ class Group:
         self.has_sens, self.S = perturb.stacked_sensors(parts_list, p, self.sub)
         self.has_act, self.A = perturb.stacked_actuators(parts_list, m, self.sub)
         self._no_ucmd = np.zeros((B, 1, m))
+        self._user_observers(parts_list, n, m)
         self.p = p
         n_tp, n_np, n_rp = self.TP.shape[1], self.NP.shape[1], self.RP.shape[1]
         kr = len(obs0.signals)   # the recorded w_hat: k rho estimates
@@ -448,7 +480,30 @@ class Group:
                 num, keep = cfuncs.address(role, fn, shape)
                 self.F[b, col] = num
                 self.keep.append(keep)
+        for b, o in enumerate(pt.observer for pt in parts_list):   # a user's observer
+            if not self.uobs[b]:
+                continue
+            own = (len(self.UP_rows[b]), o.state_size, n, o.k * o.rho, o.x_size)
+            for col, role, shape in (
+                    (F_OSTART, "obs_start", own),
+                    (F_OSTEP, "obs_step", own[:2] + (1 + m, n, n, n, n, n) + own[3:])):
+                num, keep = cfuncs.address(role, o.start if col == F_OSTART else o.step,
+                                           shape)
+                self.F[b, col] = num
+                self.keep.append(keep)
         self.failure = cp.truth.failure_text
+
+    def _user_observers(self, parts_list, n, m):
+        """The members' CompiledObserver numbers (zero rows for other members): params
+        for the period T (``params_for``), state, estimates, state estimate."""
+        obs = [pt.observer if self.uobs[b] else None for b, pt in enumerate(parts_list)]
+        self.UP_rows = [o.params_for(self.T) if o is not None else () for o in obs]
+        self.UP = _stack(self.UP_rows)
+        mine = [o for o in obs if o is not None]
+        B = len(obs)
+        self.US = np.zeros((B, max([1] + [o.state_size for o in mine])))
+        self.UW = np.zeros((B, max([1] + [o.k * o.rho for o in mine])))
+        self.UX = np.zeros((B, max([1] + [o.x_size for o in mine])))
 
     def run(self, k0, k1, D, N, rec):
         D = np.ascontiguousarray(D, dtype=float)
@@ -461,7 +516,8 @@ class Group:
                 self.status, self.ticks, self.fail_t, self.fail_v, a["t"], a["x"], a["y"],
                 a["u"], a["saturated"], a["w"], a["w_hat"], a["x_hat"], a["z"], a["y_ref"],
                 self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, self.p),
-                self.has_act, self.A, a.get("u_cmd", self._no_ucmd))
+                self.has_act, self.A, a.get("u_cmd", self._no_ucmd), self.uobs, self.UP,
+                self.US, self.UW, self.UX)
         if cfuncs.jit_disabled():   # plain Python, member by member
             run_members(0, len(self.status), *args)
             return
