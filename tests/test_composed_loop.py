@@ -352,6 +352,58 @@ def test_planted_observer_call_bug_fails(lp_registered, monkeypatch):
     assert any(b.startswith("x_hat[0]") for b in bad), bad
 
 
+# ---- drift of the true parameters (mjdob/drift.py) -------------------------------------
+DRIFT = [{"param": "gain", "shape": "step", "start": 0.4, "amount": 0.3},
+         {"param": "gain", "shape": "ramp", "start": 0.2, "amount": -0.2, "duration": 0.6},
+         {"param": "gain", "shape": "sine", "start": 0.0, "amount": 0.1, "period": 0.25}]
+
+
+@pytest.mark.parametrize("fields", [{}, {**PERTURBED, **LP}], ids=["bdo", "delay+rate+user"])
+def test_drift_runs_in_the_composed_loop(fields, lp_registered):
+    """The true gain drifts mid-run (step, ramp and sine on one parameter): the composed
+    loop writes p(t_n) into the true record before each physics step, the generic loop
+    calls ToyPlant.set_true_params; the recorded theta is checked against the schedule's
+    formula (docs/DRIFT.md) at the recorded times."""
+    sc = scenario(**fields, drift=DRIFT)
+    got, want = mjdob.run(sc), mjdob.run(sc, engine="numpy")
+    assert got.engine == "composed" and want.engine == "numpy" and want.ok
+    assert_same_run(got, want, sc, "drift, composed vs generic loop")
+    t, g = got.t, 1.2                  # the true gain: nominal 1.0, mismatch 0.2
+    s = 0.3 * (t >= 0.4) - 0.2 * np.clip((t - 0.2) / 0.6, 0, 1) * (t >= 0.2) + \
+        0.1 * np.sin(2 * np.pi * t / 0.25)
+    assert np.allclose(got.arrays["theta"][:, 0], g * (1 + s), rtol=1e-12, atol=0)
+    still = mjdob.run(scenario(**fields))
+    assert np.abs(got.x - still.x).max() > 1e-3      # the drift reached the plant
+
+
+def test_planted_drift_bug_fails(monkeypatch):
+    """The drift applied a physics step late (t_{n-1}) in the py_func loop must fail."""
+    from mjdob.kernels import composed
+    sc = scenario(drift=DRIFT[:1], horizon=0.6)
+    want = mjdob.run(sc, engine="numpy")
+    real = composed.drift_step
+
+    def late(DR, target, b, t, tp, rel, vals):
+        real.py_func(DR, target, b, max(0.0, t - sc.dt_physics), tp, rel, vals)
+    _python_loop(monkeypatch, drift_step=late)
+    bad = differences(mjdob.run(sc), want, sc)
+    assert any(b.startswith("x[") for b in bad), bad
+
+
+def test_drift_outside_the_true_record_takes_the_generic_loop(monkeypatch, capsys):
+    """A drifting parameter the truth ticks do not name (TruthTicks.fields) is refused
+    with its reason, and the run takes the generic loop."""
+    from mjdob.kernels import jitcache
+    jitcache._TOLD.clear()
+    kind = PLANTS["toy_compiled"]
+    _swap_tick(monkeypatch, "truth", fields=("limit",))
+    res = mjdob.run(scenario(drift=DRIFT[:1], horizon=0.2))
+    assert res.engine == "numpy" and res.ok
+    assert "drift of gain (not in the plant's true record, TruthTicks.fields)" in \
+        capsys.readouterr().err
+    assert kind.compiled.truth.fields == ("gain", "limit")
+
+
 # ---- HVAC on the composed loop (MJDOB_COMPOSED=hvac), the ESO (23) -------------------
 @pytest.mark.parametrize("sets", [
     [],
@@ -369,3 +421,20 @@ def test_hvac_on_the_composed_loop(sets, monkeypatch):
     assert_same_run(got, want, sc, "HVAC composed vs generic loop")
     assert_same_run(got, hand, sc, "HVAC composed vs the hand kernel")
     assert np.ptp(got.arrays["w_hat"]) > 0   # the ESO estimated the load
+
+
+def test_hvac_drift_on_the_composed_loop(monkeypatch):
+    """HVAC's drift fields (cp, C1, R) under MJDOB_COMPOSED=hvac against the generic loop
+    and the hand kernel (kernels/hvac.py's drift_step)."""
+    sc = mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"), ["horizon=300"])
+    sc = dataclasses.replace(sc, drift=mjdob.from_spec({**sc.to_dict(), "drift": [
+        {"param": "cp", "shape": "step", "start": 60.0, "amount": 0.2},
+        {"param": "C1", "shape": "ramp", "start": 30.0, "amount": -0.3, "duration": 200.0},
+        {"param": "R", "shape": "sine", "amount": 0.1, "period": 120.0}]}).drift)
+    want, hand = mjdob.run(sc, engine="numpy"), mjdob.run(sc)
+    monkeypatch.setenv("MJDOB_COMPOSED", "hvac")
+    got = mjdob.run(sc)
+    assert (got.engine, hand.engine, want.engine) == ("composed", "kernel", "numpy")
+    assert_same_run(got, want, sc, "HVAC drift, composed vs generic loop")
+    assert_same_run(got, hand, sc, "HVAC drift, composed vs the hand kernel")
+    assert np.ptp(got.arrays["theta"], axis=0).min() > 0

@@ -4,6 +4,7 @@ x1' = x2, x2' = u + w; full state measured; exact zero-order-hold integration, s
 recorded states can be checked against closed-form sampled-data formulas.
 """
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -47,11 +48,16 @@ class ToyPlant(Plant):
     channels = (Channel("force", Signals(("F",), ("N",))),)
 
     def __init__(self, p, dt):
-        self.p, self.dt = p, dt
+        self.p, self.dt, self._p0 = p, dt, p
         self.input_low, self.input_high = np.array([-p.u_max]), np.array([p.u_max])
         self.reset()
 
+    def set_true_params(self, p):
+        """Drift (kind toy_compiled only: ToyParams lists nothing in DRIFTING)."""
+        self.p = p
+
     def reset(self):
+        self.p = self._p0       # the built parameters (drift changes them mid-run)
         self.x = np.array(self.p.x0, float)
         self.k = 0
 
@@ -108,6 +114,13 @@ register_plant(PlantKind("toy", ToyParams, plant=ToyPlant, nominal=ToyModel,
 
 
 # ---- the same plant's compiled ticks (mjdob/plants/compiled.py): kind "toy_compiled" ----
+@dataclass(frozen=True)
+class ToyCompiledParams(ToyParams):
+    """ToyParams whose gain may drift during a run (mjdob/drift.py)."""
+
+    DRIFTING: ClassVar[dict[str, str]] = {"gain": ""}
+
+
 # true record (gain, limit); nominal record (gain,)
 def toy_step(tp, x, u, w, h, fail):
     """ToyPlant.step: exact zero-order hold over h, with the same operations in order."""
@@ -157,13 +170,14 @@ def _failure_text(tp, x, t):
 def compiled_ticks():
     from mjdob.plants.compiled import BeliefTicks, CompiledPlant, TruthTicks
     return CompiledPlant(
-        TruthTicks(toy_step, toy_outputs, toy_applied, _truth_record, _failure_text),
+        TruthTicks(toy_step, toy_outputs, toy_applied, _truth_record, _failure_text,
+                   fields=("gain", "limit")),
         BeliefTicks(toy_drift, toy_state_from, toy_flat_outputs, toy_flat_input,
                     lambda nominal: np.array([nominal.p.gain])),
         controllers=("fl",))
 
 
-register_plant(PlantKind("toy_compiled", ToyParams, plant=ToyPlant, nominal=ToyModel,
+register_plant(PlantKind("toy_compiled", ToyCompiledParams, plant=ToyPlant, nominal=ToyModel,
                          controllers={"fl": Component(ToyControl, _controller)},
                          references={"constant": Component(ToyRef, _reference)},
                          compiled=compiled_ticks()))

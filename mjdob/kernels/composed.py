@@ -50,6 +50,19 @@ _call, _call10 = cfuncs.call5, cfuncs.call10
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
 _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
 fl_virtual = jit(fl_tick.fl_virtual)
+_drift_values = perturb.drift_values
+
+
+@jit
+def drift_step(DR, target, b, t, tp, rel, vals):
+    """Member b's drifting true parameters at time t (drift.drift_values) into ``vals``
+    and into its true record ``tp`` at ``target[b]`` (TruthTicks.fields' indices): what
+    the generic loop's ``set_true_params(p(t_n))`` does before physics step n."""
+    _drift_values(DR.param[b], DR.shape[b], DR.start[b], DR.amount[b], DR.duration[b],
+                  DR.period[b], DR.base[b], t, rel, vals)
+    for i in range(vals.shape[0]):
+        if target[b, i] >= 0:
+            tp[target[b, i]] = vals[i]
 
 
 @jit
@@ -71,7 +84,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
                 Q, orders, use, user, CP, CS, O, Z, W, XP, eso, E, XH, YP, lo_u, hi_u,
                 bound, u_prev, status, ticks,
                 fail_t, fail_v, r_t, r_x, r_y, r_u, r_sat, r_w, r_what, r_xhat, r_z, r_yref,
-                has_sens, S, SD, has_act, A, r_ucmd, uobs, UP, US, UW, UX):
+                has_sens, S, SD, has_act, A, r_ucmd, uobs, UP, US, UW, UX,
+                has_drift, DR, target, r_theta):
     """Ticks k0 <= k < k1 of members lo <= b < hi still running (the module's tick).
 
     ``F`` (B, N_FN) the members' function numbers; ``TP`` true records, ``x`` true states;
@@ -84,7 +98,9 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
     ESOArrays, ``XH`` (B, N) its estimate (x, w, w', ...), ``YP`` (B, p) its last sample;
     ``S``, ``SD``, ``A`` the sensor, its uniforms, the actuator (mjdob/kernels/perturb);
     ``uobs`` (B,) whether a member's observer is a user's function pair, ``UP``, ``US``,
-    ``UW``, ``UX`` its params, state, estimates (k rho) and state estimate.
+    ``UW``, ``UX`` its params, state, estimates (k rho) and state estimate; ``DR`` the
+    drift schedules (mjdob/drift), ``target`` where each drifting parameter sits in the
+    true record ``TP`` (TruthTicks.fields), ``r_theta`` the recorded drifting values.
     A failure stores its code, tick and values in ``status``, ``fail_t``, ``fail_v``."""
     n, m = x.shape[1], u_prev.shape[1]
     p, nz, rho = r_y.shape[2], r_z.shape[2], r_w.shape[2]
@@ -101,6 +117,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
     u_cmd, u, c_step, c_t = np.empty(m), np.empty(m), np.empty(1 + m), np.empty(1)
     d, w_rec, fail, one = np.empty(nd), np.empty(rho), np.empty(1), np.empty(1)
     fm, xm, c_obs = np.empty(n), np.empty(n), np.empty(1 + m)
+    rel, vals = np.empty(DR.base.shape[1]), np.empty(DR.base.shape[1])
     for b in range(lo, hi):
         if status[b] != OK:
             continue
@@ -201,6 +218,8 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
             if has_act:
                 _command(A.low[b], A.high[b], A.step[b], A.back[b], A.hist[b], A.r[b],
                          A.applied[b], A.saturated[b], A.delayed[b], k, u)
+            if has_drift:   # p(t_n) of the tick's first physics step n = k sub (theta)
+                drift_step(DR, target, b, (k * sub) * h, TP[b], rel, vals)
             # ---- check the state, record row k
             code = _bad_state(x[b], bound[b])
             if code != OK:
@@ -234,12 +253,17 @@ def run_members(lo, hi, k0, k1, n_ticks, T, h, sub, D, Nz, row_of, F, TP, x, NP,
                     r_z[b, r, i] = z[i]
                 for i in range(nz):
                     r_yref[b, r, i] = R[i]
+                if has_drift:
+                    for i in range(r_theta.shape[2]):
+                        r_theta[b, r, i] = vals[i]
             ticks[b] = k + 1
             if k == n_ticks - 1:            # nothing after the last tick
                 break
             # ---- plant: substeps with the applied input and each step's disturbance
             c_step[0] = h
             for s in range(sub):
+                if has_drift and s:   # the drift of physics step n = k sub + s
+                    drift_step(DR, target, b, (k * sub + s) * h, TP[b], rel, vals)
                 for i in range(m):
                     c_step[1 + i] = A.applied[b, s, i] if has_act else u[i]
                 for i in range(nd):
@@ -308,8 +332,8 @@ def unsupported(parts, scenario) -> str | None:
     """Why the composed loop cannot run this (None: it can): the plant kind's declared
     ticks (``PlantKind.compiled``) with a BDO (any order, form and hold), the ESO, a
     user's CompiledObserver (observers/compiled.py), feedback
-    linearization (18) over the plant's flat maps, a reference with a compiled tick, and
-    any sensor and actuator model."""
+    linearization (18) over the plant's flat maps, a reference with a compiled tick, any
+    sensor and actuator model, and drift of the parameters in ``TruthTicks.fields``."""
     from ..controllers.compiled import CompiledController
     from ..controllers.flatness import FeedbackLinearization
     from ..observers.bdo import BDO
@@ -319,8 +343,8 @@ def unsupported(parts, scenario) -> str | None:
     cp = kind.compiled if kind is not None else None
     if cp is None:
         return "no compiled ticks declared (PlantKind.compiled)"
-    reason = perturb.live_unsupported(getattr(parts, "live", None), (), "not in the "
-                                      "composed loop")
+    reason = perturb.live_unsupported(getattr(parts, "live", None), cp.truth.fields,
+                                      "not in the plant's true record, TruthTicks.fields")
     if reason is not None:
         return reason
     from ..observers import eso_tick
@@ -436,6 +460,9 @@ class Group:
         self.has_act, self.A = perturb.stacked_actuators(parts_list, m, self.sub)
         self._no_ucmd = np.zeros((B, 1, m))
         self._user_observers(parts_list, n, m)
+        self.has_drift, self.DR, self.target = perturb.stacked_drift(parts_list,
+                                                                     cp.truth.fields)
+        self._no_theta = np.zeros((B, 1, 0))
         self.p = p
         n_tp, n_np, n_rp = self.TP.shape[1], self.NP.shape[1], self.RP.shape[1]
         kr = len(obs0.signals)   # the recorded w_hat: k rho estimates
@@ -517,7 +544,8 @@ class Group:
                 a["u"], a["saturated"], a["w"], a["w_hat"], a["x_hat"], a["z"], a["y_ref"],
                 self.has_sens, self.S, perturb.sensor_draws(self.parts, k1 - k0, self.p),
                 self.has_act, self.A, a.get("u_cmd", self._no_ucmd), self.uobs, self.UP,
-                self.US, self.UW, self.UX)
+                self.US, self.UW, self.UX, self.has_drift, self.DR, self.target,
+                a.get("theta", self._no_theta))
         if cfuncs.jit_disabled():   # plain Python, member by member
             run_members(0, len(self.status), *args)
             return

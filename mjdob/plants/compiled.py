@@ -30,6 +30,12 @@ parameters, as its builder got them) and ``belief_record(nominal) -> np`` (the n
 ones); ``failure_text(tp, x, t)`` words a plant failure as the plant's own step raises it.
 ``check(plant, nominal)`` returns why a built pair is outside what the ticks implement
 (None: inside), e.g. a plant option the step has no code for.
+
+Drift (mjdob/drift.py): ``TruthTicks.fields`` names the true record's leading entries
+(``tp[i]`` is the parameter ``fields[i]``, read raw by the ticks at every call); the
+composed loop writes a drifting parameter's value p(t_n) there before physics step n, as
+the generic loop's ``set_true_params`` does. A drift of a parameter outside ``fields``
+takes the generic loop.
 """
 from __future__ import annotations
 
@@ -48,6 +54,8 @@ class TruthTicks:
     record: Callable[[Any], tuple]
     #: ``failure_text(tp, x, t) -> str``: the plant's own failure, in its words
     failure_text: Callable[..., str]
+    #: the true parameters at ``tp[0], tp[1], ...`` by name: what drift may change
+    fields: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -101,7 +101,8 @@ def _failure_text(tp, x, t):   # HVACPlant.step raises nothing of its own
 
 
 HVAC_TICKS = CompiledPlant(
-    TruthTicks(hvac_step, hvac_outputs, hvac_applied, _truth_record, _failure_text),
+    TruthTicks(hvac_step, hvac_outputs, hvac_applied, _truth_record, _failure_text,
+               fields=FIELDS),
     BeliefTicks(hvac_drift, hvac_state_from, hvac_flat_outputs, hvac_flat_input,
                 lambda nominal: _record(nominal.p), ext_drift=hvac_ext_drift),
     controllers=("flatness",))
