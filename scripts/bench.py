@@ -492,6 +492,21 @@ def bench_composed(repeat: int) -> None:
     fl = [cpu_timed(lambda: mjdob.run(sc)) for _ in range(repeat)]
     line("user compiled controller / built-in (18), composed loop, CPU",
          [o / f for o, f in zip(own, fl)], "x")
+    from mjdob.observers.spec import ObserverSpec
+    from mjdob.registry import OBSERVERS
+    OBSERVERS["toy_lp"] = Component(ObserverSpec, tc._lp_observer)
+    uobs = _toy_compiled(20.0, **tc.LP)
+    drifting = _toy_compiled(20.0, drift=tc.DRIFT)
+    assert {mjdob.run(uobs).engine, mjdob.run(drifting).engine} == {"composed"}
+    own = [cpu_timed(lambda: mjdob.run(uobs)) for _ in range(repeat)]
+    gen = [cpu_timed(lambda: mjdob.run(uobs, engine="numpy")) for _ in range(repeat)]
+    dr = [cpu_timed(lambda: mjdob.run(drifting)) for _ in range(repeat)]
+    line("user CompiledObserver / BDO, composed loop, CPU",
+         [o / f for o, f in zip(own, fl)], "x")
+    line("user CompiledObserver: generic / composed loop, CPU",
+         [g / o for g, o in zip(gen, own)], "x")
+    line("drift (3 terms on the gain) / none, composed loop, CPU",
+         [d / f for d, f in zip(dr, fl)], "x")
     import os
     hv = mjdob.get_scenario("hvac-paper")
     steps = (hv.n_ticks + 1) * hv.substeps
