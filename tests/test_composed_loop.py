@@ -205,8 +205,8 @@ def test_unsupported_configurations_take_the_generic_loop(capsys):
     res = mjdob.run(sc)
     assert res.engine == "numpy" and res.ok
     err = capsys.readouterr().err
-    assert "toy_compiled runs with no observer (the composed loop runs the BDO and the ESO) " \
-           "take the generic loop" in err
+    assert "toy_compiled runs with no observer (the composed loop runs the BDO, the ESO and a " \
+           "CompiledObserver) take the generic loop" in err
     res = mjdob.run(scenario(), controller=lambda t, y, est, ref: [-y[0] - y[1]])
     assert res.engine == "numpy" and res.ok
     assert "runs with the controller 'fl' (" in capsys.readouterr().err
@@ -257,6 +257,153 @@ def test_user_controller_runs_in_the_composed_loop(pd_registered):
     assert_same_run(got, want, fl, "user controller against the built-in (18)")
 
 
+# ---- a user's observer as a function pair (mjdob/observers/compiled.py) ---------------
+def lp_start(params, state, y, w, xh):
+    """No estimate yet; the state estimate is the first measurement."""
+    state[0] = 0.0
+    w[0] = 0.0
+    xh[0], xh[1] = y[0], y[1]
+
+
+def lp_step(params, state, T, u, y_prev, y, f0, fm, f1, w, xh):
+    """w_hat: the measured acceleration over the period less the nominal drift's
+    (trapezoid), low-passed with params[0] = 1 - e^{-l T}; x_hat: the period's
+    prediction from y_prev with the midpoint drift and the new estimate."""
+    r = (y[1] - y_prev[1]) / T - 0.5 * (f0[1] + f1[1])
+    state[0] = state[0] + params[0] * (r - state[0])
+    w[0] = state[0]
+    xh[0] = y_prev[0] + T * fm[0]
+    xh[1] = y_prev[1] + T * (fm[1] + w[0])
+
+
+def _lp_observer(spec, nominal):
+    import math
+    from mjdob.observers.compiled import CompiledObserver
+    bandwidth = -float(spec.poles[0])
+    return CompiledObserver(nominal, lp_start, lp_step, [0.0], state_size=1, order=1,
+                            x_size=2, on_period=lambda T: [1.0 - math.exp(-bandwidth * T)])
+
+
+@pytest.fixture
+def lp_registered(monkeypatch):
+    from mjdob.observers.spec import ObserverSpec
+    from mjdob.registry import OBSERVERS, Component
+    monkeypatch.setitem(OBSERVERS, "toy_lp", Component(ObserverSpec, _lp_observer))
+
+
+LP = {"observer": {"type": "toy_lp", "poles": [-30.0], "order": 1}}
+
+
+@pytest.mark.parametrize("fields", [LP, {**LP, **PERTURBED, "noise": 0.0005}],
+                         ids=["plain", "delay+rate+noise"])
+def test_user_observer_runs_in_the_composed_loop(fields, lp_registered):
+    """The function pair called by address in the composed loop against the same pair
+    called jitted by CompiledObserver in the generic loop (whose drift is ToyModel's)."""
+    sc = scenario(**fields)
+    got, want = mjdob.run(sc), mjdob.run(sc, engine="numpy")
+    assert got.engine == "composed" and want.engine == "numpy" and want.ok
+    assert_same_run(got, want, sc, "user observer, composed vs generic loop")
+    assert np.ptp(got.arrays["w_hat"]) > 0.5              # it tracked the sine and the step
+    assert got.arrays["x_hat"].shape == got.arrays["x"].shape
+
+
+def test_user_observer_batch_and_python_loop(lp_registered, monkeypatch):
+    """Members with differing bandwidths (params per member) each as their own generic
+    run; then the loop's py_func with the plain adapters, whose drift calls see only the
+    nominal record."""
+    scs = [scenario(**PERTURBED, seed=i, horizon=0.5, mismatch={"gain": 0.1 * i},
+                    observer={"type": "toy_lp", "poles": [-10.0 - 5 * i], "order": 1})
+           for i in range(4)]
+    wants = [mjdob.run(sc, engine="numpy") for sc in scs]
+    for g, w, sc in zip(mjdob.run_batch(scs), wants, scs):
+        assert g.engine == "composed"
+        assert_same_run(g, w, sc, f"user observer member seed {sc.seed}")
+    import toy_plant as tp
+    seen = set()
+
+    def spy_drift(np_, x, u, f):
+        seen.add(float(np_[0]))
+        tp.toy_drift(np_, x, u, f)
+    _swap_tick(monkeypatch, "belief", drift=spy_drift)
+    _python_loop(monkeypatch)
+    plain = mjdob.run(scs[2])
+    assert plain.engine == "composed"
+    assert_same_run(plain, wants[2], scs[2], "py_func loop, user observer")
+    assert seen == {1.0}        # the nominal gain; the true one is 1.2
+
+
+def bug_observer_step(f):
+    """Planted in the observer's call: f0 and fm handed over swapped."""
+    def adapter(p, s, c, yp, y, f0, fm, f1, w, xh):
+        f(p, s, c[0], c[1:], yp, y, fm, f0, f1, w, xh)
+    return adapter
+
+
+def test_planted_observer_call_bug_fails(lp_registered, monkeypatch):
+    """The py_func loop with the observer's call miswired must fail the comparison
+    (fresh, uncached function numbers so the planted adapter is the one called)."""
+    from mjdob.kernels import cfuncs
+    sc = scenario(**LP, **PERTURBED, horizon=0.5)
+    want = mjdob.run(sc, engine="numpy")
+    _python_loop(monkeypatch)
+    monkeypatch.setattr(cfuncs, "address", cfuncs.address.__wrapped__)
+    monkeypatch.setitem(cfuncs.ROLES, "obs_step", bug_observer_step)
+    bad = differences(mjdob.run(sc), want, sc)
+    assert any(b.startswith("x_hat[0]") for b in bad), bad
+
+
+# ---- drift of the true parameters (mjdob/drift.py) -------------------------------------
+DRIFT = [{"param": "gain", "shape": "step", "start": 0.4, "amount": 0.3},
+         {"param": "gain", "shape": "ramp", "start": 0.2, "amount": -0.2, "duration": 0.6},
+         {"param": "gain", "shape": "sine", "start": 0.0, "amount": 0.1, "period": 0.25}]
+
+
+@pytest.mark.parametrize("fields", [{}, {**PERTURBED, **LP}], ids=["bdo", "delay+rate+user"])
+def test_drift_runs_in_the_composed_loop(fields, lp_registered):
+    """The true gain drifts mid-run (step, ramp and sine on one parameter): the composed
+    loop writes p(t_n) into the true record before each physics step, the generic loop
+    calls ToyPlant.set_true_params; the recorded theta is checked against the schedule's
+    formula (docs/DRIFT.md) at the recorded times."""
+    sc = scenario(**fields, drift=DRIFT)
+    got, want = mjdob.run(sc), mjdob.run(sc, engine="numpy")
+    assert got.engine == "composed" and want.engine == "numpy" and want.ok
+    assert_same_run(got, want, sc, "drift, composed vs generic loop")
+    t, g = got.t, 1.2                  # the true gain: nominal 1.0, mismatch 0.2
+    s = 0.3 * (t >= 0.4) - 0.2 * np.clip((t - 0.2) / 0.6, 0, 1) * (t >= 0.2) + \
+        0.1 * np.sin(2 * np.pi * t / 0.25)
+    assert np.allclose(got.arrays["theta"][:, 0], g * (1 + s), rtol=1e-12, atol=0)
+    still = mjdob.run(scenario(**fields))
+    assert np.abs(got.x - still.x).max() > 1e-3      # the drift reached the plant
+
+
+def test_planted_drift_bug_fails(monkeypatch):
+    """The drift applied a physics step late (t_{n-1}) in the py_func loop must fail."""
+    from mjdob.kernels import composed
+    sc = scenario(drift=DRIFT[:1], horizon=0.6)
+    want = mjdob.run(sc, engine="numpy")
+    real = composed.drift_step
+
+    def late(DR, target, b, t, tp, rel, vals):
+        real.py_func(DR, target, b, max(0.0, t - sc.dt_physics), tp, rel, vals)
+    _python_loop(monkeypatch, drift_step=late)
+    bad = differences(mjdob.run(sc), want, sc)
+    assert any(b.startswith("x[") for b in bad), bad
+
+
+def test_drift_outside_the_true_record_takes_the_generic_loop(monkeypatch, capsys):
+    """A drifting parameter the truth ticks do not name (TruthTicks.fields) is refused
+    with its reason, and the run takes the generic loop."""
+    from mjdob.kernels import jitcache
+    jitcache._TOLD.clear()
+    kind = PLANTS["toy_compiled"]
+    _swap_tick(monkeypatch, "truth", fields=("limit",))
+    res = mjdob.run(scenario(drift=DRIFT[:1], horizon=0.2))
+    assert res.engine == "numpy" and res.ok
+    assert "drift of gain (not in the plant's true record, TruthTicks.fields)" in \
+        capsys.readouterr().err
+    assert kind.compiled.truth.fields == ("gain", "limit")
+
+
 # ---- HVAC on the composed loop (MJDOB_COMPOSED=hvac), the ESO (23) -------------------
 @pytest.mark.parametrize("sets", [
     [],
@@ -274,3 +421,20 @@ def test_hvac_on_the_composed_loop(sets, monkeypatch):
     assert_same_run(got, want, sc, "HVAC composed vs generic loop")
     assert_same_run(got, hand, sc, "HVAC composed vs the hand kernel")
     assert np.ptp(got.arrays["w_hat"]) > 0   # the ESO estimated the load
+
+
+def test_hvac_drift_on_the_composed_loop(monkeypatch):
+    """HVAC's drift fields (cp, C1, R) under MJDOB_COMPOSED=hvac against the generic loop
+    and the hand kernel (kernels/hvac.py's drift_step)."""
+    sc = mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"), ["horizon=300"])
+    sc = dataclasses.replace(sc, drift=mjdob.from_spec({**sc.to_dict(), "drift": [
+        {"param": "cp", "shape": "step", "start": 60.0, "amount": 0.2},
+        {"param": "C1", "shape": "ramp", "start": 30.0, "amount": -0.3, "duration": 200.0},
+        {"param": "R", "shape": "sine", "amount": 0.1, "period": 120.0}]}).drift)
+    want, hand = mjdob.run(sc, engine="numpy"), mjdob.run(sc)
+    monkeypatch.setenv("MJDOB_COMPOSED", "hvac")
+    got = mjdob.run(sc)
+    assert (got.engine, hand.engine, want.engine) == ("composed", "kernel", "numpy")
+    assert_same_run(got, want, sc, "HVAC drift, composed vs generic loop")
+    assert_same_run(got, hand, sc, "HVAC drift, composed vs the hand kernel")
+    assert np.ptp(got.arrays["theta"], axis=0).min() > 0
