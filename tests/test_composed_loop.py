@@ -346,7 +346,7 @@ def test_planted_observer_call_bug_fails(lp_registered, monkeypatch):
     sc = scenario(**LP, **PERTURBED, horizon=0.5)
     want = mjdob.run(sc, engine="numpy")
     _python_loop(monkeypatch)
-    monkeypatch.setattr(cfuncs, "address", cfuncs.address.__wrapped__)
+    monkeypatch.setattr(cfuncs, "_address", cfuncs._address.__wrapped__)
     monkeypatch.setitem(cfuncs.ROLES, "obs_step", bug_observer_step)
     bad = differences(mjdob.run(sc), want, sc)
     assert any(b.startswith("x_hat[0]") for b in bad), bad
@@ -438,3 +438,16 @@ def test_hvac_drift_on_the_composed_loop(monkeypatch):
     assert_same_run(got, want, sc, "HVAC drift, composed vs generic loop")
     assert_same_run(got, hand, sc, "HVAC drift, composed vs the hand kernel")
     assert np.ptp(got.arrays["theta"], axis=0).min() > 0
+
+
+def test_a_plain_python_function_number_is_never_handed_to_the_compiled_loop(monkeypatch):
+    """cfuncs.address is cached per jit setting: a tick first asked for with the jit off
+    (a plain-Python key of cfuncs._PY) is a real cfunc address once the jit is on again."""
+    from mjdob.kernels import cfuncs
+    from toy_plant import toy_outputs as tick
+    shape = (1, 1, 1, 1, 1)
+    monkeypatch.setattr(cfuncs, "jit_disabled", lambda: True)
+    key, _ = cfuncs.address("outputs", tick, shape)
+    monkeypatch.setattr(cfuncs, "jit_disabled", lambda: False)
+    num, wrapper = cfuncs.address("outputs", tick, shape)
+    assert num != key and num == wrapper.address

@@ -207,15 +207,20 @@ def _wrapper(role: str, fn: Callable, sizes: tuple[int, ...], tag: int):
     return wrapper
 
 
-@functools.lru_cache(maxsize=256)
 def address(role: str, fn: Callable, sizes: tuple[int, ...]):
     """(number, keep-alive) of tick ``fn`` in ``role`` for arrays of ``sizes``: a cfunc's
-    address, or (jit off) a key of :data:`_PY`. Made once per process; the cfunc itself
-    is loaded from numba's disk cache after the first process (a few ms, against about
-    0.2 s to compile one)."""
+    address, or (jit off) a key of :data:`_PY`. Made once per process and jit setting (a
+    plain-Python key handed to a compiled loop would be a jump to a bogus address); the
+    cfunc itself is loaded from numba's disk cache after the first process (a few ms,
+    against about 0.2 s to compile one)."""
+    return _address(role, fn, sizes, jit_disabled())
+
+
+@functools.lru_cache(maxsize=256)
+def _address(role: str, fn: Callable, sizes: tuple[int, ...], plain_python: bool):
     fn = _plain(fn)
     plain = ROLES[role](fn)
-    if jit_disabled():
+    if plain_python:
         key = next(_KEYS)
         _PY[key] = plain
         return key, plain
