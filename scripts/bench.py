@@ -453,10 +453,107 @@ def bench_step(repeat: int) -> None:
          [e / b for e, b in zip(fn, loop)], "x")
 
 
+def _toy_compiled(horizon: float, **fields):
+    """The composed loop's plant (tests/toy_plant.py, kind toy_compiled) with a BDO,
+    feedback linearization, a delayed sensor and a rate-limited actuator."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    from toy_plant import toy_spec
+
+    from mjdob.scenario import from_spec
+    spec = toy_spec(plant="toy_compiled", horizon=horizon, mismatch={"gain": 0.2},
+                    sensor={"delay": [0.004, 0.002]}, actuator={"rate": 40.0},
+                    disturbances=[{"kind": "sine", "channel": "force", "amplitude": 1.0,
+                                   "frequency": 2.0}])
+    spec.update(fields)
+    return from_spec(spec)
+
+
+_COMPOSED_WARM = ("import sys; sys.path.insert(0, {tests!r}); import mjdob, toy_plant; "
+                  "from mjdob.scenario import from_spec; r = mjdob.run(from_spec("
+                  "toy_plant.toy_spec(plant='toy_compiled', horizon=0.1))); "
+                  "assert r.engine == 'composed'")
+
+
+def bench_composed(repeat: int) -> None:
+    """The composed loop (mjdob/kernels/composed.py) on the double integrator, perturbed
+    (sensor delay, actuator rate limit): CPU time per physics step against the generic
+    loop on the same run, single and B = 64; and a fresh process's wall time (warm cache)."""
+    import mjdob
+    sc = _toy_compiled(20.0)
+    assert mjdob.run(sc).engine == "composed"
+    steps = (sc.n_ticks + 1) * sc.substeps
+    comp, gen = [], []
+    for _ in range(repeat):
+        comp.append(cpu_timed(lambda: mjdob.run(sc)) / steps * 1e6)
+        gen.append(cpu_timed(lambda: mjdob.run(sc, engine="numpy")) / steps * 1e6)
+    print(f"toy_compiled 20 s, {sc.substeps} physics steps per tick, delay + rate limit")
+    line("composed loop, us per physics step", comp, "us")
+    line("generic loop, us per physics step", gen, "us")
+    line("generic / composed, CPU time", [g / c for g, c in zip(gen, comp)], "x")
+    members = [_toy_compiled(5.0, seed=i, mismatch={"gain": 0.1 + 0.005 * i})
+               for i in range(64)]
+    steps = 64 * (members[0].n_ticks + 1) * members[0].substeps
+    batch = [cpu_timed(lambda: mjdob.run_batch(members, metrics_only=True)) / steps * 1e6
+             for _ in range(repeat)]
+    line("composed loop, B = 64, us per member-step", batch, "us")
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    import dataclasses
+
+    import test_composed_loop as tc
+    from mjdob.registry import PLANTS, Component
+    kind = PLANTS["toy_compiled"]
+    PLANTS["toy_compiled"] = dataclasses.replace(kind, controllers={
+        **kind.controllers, "pd_user": Component(tc.PDParams, tc._pd)})
+    user = _toy_compiled(20.0, controller={"type": "pd_user"})
+    assert mjdob.run(user).engine == "composed"
+    own = [cpu_timed(lambda: mjdob.run(user)) for _ in range(repeat)]
+    fl = [cpu_timed(lambda: mjdob.run(sc)) for _ in range(repeat)]
+    line("user compiled controller / built-in (18), composed loop, CPU",
+         [o / f for o, f in zip(own, fl)], "x")
+    from mjdob.observers.spec import ObserverSpec
+    from mjdob.registry import OBSERVERS
+    OBSERVERS["toy_lp"] = Component(ObserverSpec, tc._lp_observer)
+    uobs = _toy_compiled(20.0, **tc.LP)
+    drifting = _toy_compiled(20.0, drift=tc.DRIFT)
+    assert {mjdob.run(uobs).engine, mjdob.run(drifting).engine} == {"composed"}
+    own = [cpu_timed(lambda: mjdob.run(uobs)) for _ in range(repeat)]
+    gen = [cpu_timed(lambda: mjdob.run(uobs, engine="numpy")) for _ in range(repeat)]
+    dr = [cpu_timed(lambda: mjdob.run(drifting)) for _ in range(repeat)]
+    line("user CompiledObserver / BDO, composed loop, CPU",
+         [o / f for o, f in zip(own, fl)], "x")
+    line("user CompiledObserver: generic / composed loop, CPU",
+         [g / o for g, o in zip(gen, own)], "x")
+    line("drift (3 terms on the gain) / none, composed loop, CPU",
+         [d / f for d, f in zip(dr, fl)], "x")
+    import os
+    hv = mjdob.get_scenario("hvac-paper")
+    steps = (hv.n_ticks + 1) * hv.substeps
+    hand, comp = [], []
+    for _ in range(repeat):
+        hand.append(cpu_timed(lambda: mjdob.run(hv)) / steps * 1e6)
+        os.environ["MJDOB_COMPOSED"] = "hvac"
+        try:
+            assert mjdob.run(hv).engine == "composed"
+            comp.append(cpu_timed(lambda: mjdob.run(hv)) / steps * 1e6)
+        finally:
+            del os.environ["MJDOB_COMPOSED"]
+    print(f"hvac-paper, {hv.n_ticks + 1} ticks, {steps} physics steps")
+    line("hand kernel (kernels/hvac.py), us per physics step", hand, "us")
+    line("composed loop (MJDOB_COMPOSED=hvac), us per physics step", comp, "us")
+    line("composed / hand kernel, CPU time", [c / h for c, h in zip(comp, hand)], "x")
+    tests = str(Path(__file__).resolve().parent.parent / "tests")
+    code = _COMPOSED_WARM.format(tests=tests)
+    subprocess.run([sys.executable, "-c", code], check=True)   # warm the cache
+    vals = [_subprocess_s([sys.executable, "-c", code]) for _ in range(repeat)]
+    line("fresh process, warm cache, a 0.1-s run, wall", vals, "s")
+
+
 SECTIONS = {"import": bench_import, "warm": bench_warm, "hvac": bench_hvac,
             "ucat": bench_ucat, "amb": bench_amb, "memory": bench_memory,
-            "perturbed": bench_perturbed, "levels": bench_levels, "user": bench_user, "reproduce": bench_reproduce, "sensors": bench_sensors,
-            "sweep": bench_sweep, "step": bench_step}
+            "perturbed": bench_perturbed, "levels": bench_levels, "user": bench_user,
+            "reproduce": bench_reproduce, "sensors": bench_sensors,
+            "sweep": bench_sweep, "step": bench_step,
+            "composed": bench_composed}
 
 
 def main(argv: list[str] | None = None) -> int:
