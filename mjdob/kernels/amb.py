@@ -30,10 +30,13 @@ _as_ptr = base.as_ptr()
 _delay_bias, _sample = perturb.sensor_delay_bias, perturb.sensor_sample
 _store, _wants, _command = perturb.sensor_store, perturb.sensor_wants, perturb.actuator_command
 _drift_values = perturb.drift_values
-#: the true parameters eq. (24)'s constants are made of, the kernel's order; m lives in
-#: the MuJoCo rotor too (the member's own model copy, kernels/mjconst); the unbalance and
-#: the spin take the generic loop
-DRIFT_FIELDS = ("s0", "R", "N", "mu0", "A", "kf", "m")
+#: the true parameters the kernel drifts, in its order: eq. (24)'s constants; m, the
+#: unbalance's mass and radius live in the MuJoCo rotor too (the member's own model copy,
+#: kernels/mjconst), the spin speed in the spin drive's set point (ctrl[0])
+DRIFT_FIELDS = ("s0", "R", "N", "mu0", "A", "kf", "m", "unbalance_mass", "unbalance_radius",
+                "spin_speed")
+#: the ones written into the MuJoCo model
+MODEL_FIELDS = ("m", "unbalance_mass", "unbalance_radius")
 
 # ---- packed columns ----------------------------------------------------------------------
 # true plant (both engines; unused columns stay 0)
@@ -43,18 +46,19 @@ N_P = 12
 # nominal model (24): theta1..3, m, N
 NOM_TH1, NOM_TH2, NOM_TH3, NOM_M, NOM_N = range(5)
 # controller (18), (25)-(26): gains, setpoints, guard, estimate use
+# and C_FLUX: (25) also cancels the flux-channel estimates e3, e4 (controller.flux_estimate)
 (C_Q10, C_Q11, C_Q12, C_Q20, C_R1, C_R2, C_X4MIN, C_GUARD, C_GUARD_INDEX,
- C_USE) = range(10)
-N_C = 10
+ C_USE, C_FLUX) = range(11)
+N_C = 11
 # float member state: fluxes of magnet 1 and 2, magnetic force of the last step, guard
 # sign, input applied over the last period (u1, u2)
 S_PHI1, S_PHI2, S_FORCE, S_SIGN, S_U1, S_U2 = range(6)
 # integer member state: physics steps taken, touchdowns, steps in contact, in contact now
 I_STEPS, I_TOUCHDOWNS, I_CONTACT_STEPS, I_IN_CONTACT = range(4)
 # MuJoCo addresses per member: mj_step arguments and the MjData buffers viewed
-A_MODEL, A_DATA, A_QPOS, A_QVEL, A_QACC, A_QFRC, A_XFRC = range(7)
+A_MODEL, A_DATA, A_QPOS, A_QVEL, A_QACC, A_QFRC, A_XFRC, A_CTRL = range(8)
 # MuJoCo indices per member: qpos/dof of x1 and spin, rotor body, buffer sizes
-J_QX, J_VX, J_QS, J_VS, J_ROTOR, J_NQ, J_NV, J_NBODY = range(8)
+J_QX, J_VX, J_QS, J_VS, J_ROTOR, J_NQ, J_NV, J_NBODY, J_NU = range(9)
 # recorded extras (mjdob.plants.amb.EXTRA)
 E_SPIN, E_SPIN_RATE, E_FMAG, E_CONTACT, E_TOUCHDOWNS, E_TOUCHDOWN_TIME = range(6)
 
@@ -68,23 +72,30 @@ def rhs24(th1, th2, th3, m, N, x1, x2, x3, x4, u1, u2, w):
 
 
 @jit
-def drift_step(DR, target, b, t, pv, rel, vals, pp, rb, set_const, model, mi):
+def drift_step(DR, target, b, t, pv, rel, vals, pp, rb, set_const, model, mi, ctrl):
     """Member b's drifting true parameters at time t (drift.drift_values) into its
     parameter vector ``pv`` (DRIFT_FIELDS order) and eq. (24)'s constants in its row
-    (as AMBParams.theta1..3 and the plant compute them). A new m also goes into the
-    MuJoCo rotor's own model copy as m - unbalance_mass (``rb``: its kernels/mjconst
-    row, zero for the ODE engine; ``mi``: scratch of 1), as AMBRotorPlant.set_true_params
-    does."""
+    (as AMBParams.theta1..3 and the plant compute them). A new m, unbalance mass or
+    radius also goes into the MuJoCo rotor's own model copy as the rotor's mass
+    m - unbalance_mass, the unbalance's mass and its x position (``rb``: its
+    kernels/mjconst row, zero for the ODE engine; ``mi``: scratch of 3), and the spin
+    speed into the spin drive's set point ``ctrl[0]`` (None for the ODE engine), as
+    AMBRotorPlant.set_true_params does."""
     _drift_values(DR.param[b], DR.shape[b], DR.start[b], DR.amount[b], DR.duration[b],
                   DR.period[b], DR.base[b], t, rel, vals)
-    m_old = pv[6]
+    m_old, mu_old, ru_old = pv[6], pv[7], pv[8]
     for i in range(vals.shape[0]):
         if target[b, i] >= 0:
             pv[target[b, i]] = vals[i]
     pp[P_M] = pv[6]
-    if pv[6] != m_old and rb[mjconst.SCRATCH] != 0:
-        mi[0] = pv[6] - pp[P_UNB_MASS]
+    pp[P_UNB_MASS] = pv[7]
+    pp[P_MUE] = pv[7] * pv[8]
+    pp[P_HAS_UNB] = 0.0 if pv[7] == 0 else 1.0
+    if (pv[6] != m_old or pv[7] != mu_old or pv[8] != ru_old) and rb[mjconst.SCRATCH] != 0:
+        mi[0], mi[1], mi[2] = pv[6] - pv[7], pv[7], pv[8]
         mjconst.write_and_refresh(rb, mi, set_const, model)
+    if ctrl.shape[0] > 0:
+        ctrl[0] = pv[9]
     s0, R, N, mu0, A, kf, m = pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6]
     pp[P_KFORCE] = kf / (mu0 * A)
     pp[P_TH1] = kf / (mu0 * m * A)
@@ -215,7 +226,9 @@ def control_tick(k, t, x, y, fs, z, w_hat, x_prev, O, b, has_obs, nom_obs, nom_c
                  cp, lo, hi, bound, T, u, sat, f0, f1, s_n, s_rho, s_k):
     """Measurement y (noise added) -> observer -> guarded controller -> input check ->
     clip -> state check, in the order of sim._loop. Writes u and the saturated flags;
-    returns a failure code of :mod:`.base` (0: go on)."""
+    returns a failure code of :mod:`.base` (0: go on). The BDO has rho = 1 channel (the
+    force, (27)) or 3 (force, e3, e4: observer.lumped = "flux", docs/FLUX_OBSERVER.md);
+    the force's estimate and rate are column 0 either way."""
     if has_obs:                  # BDO (4): reset / update (observers/bdo_tick)
         if k == 0:
             observe.bdo_start(O.L[b], O.w0[b], y, z, w_hat, x_prev)
@@ -235,6 +248,9 @@ def control_tick(k, t, x, y, fs, z, w_hat, x_prev, O, b, has_obs, nom_obs, nom_c
         if w_hat.shape[0] > 1:
             w_dot = w_hat[1, 0]
     uc1, uc2 = flatness_input(nom_ctrl, cp, y, w, w_dot)
+    if cp[C_FLUX] != 0.0 and cp[C_USE] != 0.0 and has_obs:   # AMBFluxModel.flat_input
+        uc1 = uc1 - nom_ctrl[NOM_N] * w_hat[0, 1]
+        uc2 = uc2 - nom_ctrl[NOM_N] * w_hat[0, 2]
     if not math.isfinite(uc1 + uc2):
         u[0] = uc1
         u[1] = uc2
@@ -266,8 +282,10 @@ def record_row(r, b, t, x, y, u, sat, w, w_hat, zr, yr, extra, rec_t, rec_x, rec
     rec_z[b, r, 0] = x[0]
     rec_z[b, r, 1] = x[3]
     rec_w[b, r, 0] = w
-    for i in range(rec_w_hat.shape[2]):
-        rec_w_hat[b, r, i] = w_hat[i, 0]
+    rho = w_hat.shape[1]
+    for i in range(rec_w_hat.shape[2] // rho):   # (w, w', ..) per order, channels inside
+        for a in range(rho):
+            rec_w_hat[b, r, i * rho + a] = w_hat[i, a]
     for i in range(6):
         rec_extra[b, r, i] = extra[i]
 
@@ -305,10 +323,12 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
     y = np.empty(4)
     u = np.empty(2)
     sat = np.zeros(2, dtype=np.uint8)
-    f0, f1, s_n, s_rho, mi = np.empty(4), np.empty(4), np.empty(4), np.empty(1), np.empty(1)
-    s_k = np.empty((max(z.shape[1], 1), 1))
+    rho = z.shape[2]
+    f0, f1, s_n, s_rho, mi = np.empty(4), np.empty(4), np.empty(4), np.empty(rho), np.empty(3)
+    s_k = np.empty((max(z.shape[1], 1), rho))
     extra = np.empty(6)
-    nobs = z.shape[1]
+    no_ctrl = np.empty(0)
+    nobs = z.shape[1] * rho
     for b in range(lo_b, hi_b):
         if status[b] != base.OK:
             continue
@@ -318,8 +338,10 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
             qacc = numba.carray(_as_ptr(addr[b, A_QACC]), jidx[b, J_NV])
             qfrc = numba.carray(_as_ptr(addr[b, A_QFRC]), jidx[b, J_NV])
             xfrc = numba.carray(_as_ptr(addr[b, A_XFRC]), 6 * jidx[b, J_NBODY])
+            ctrl = numba.carray(_as_ptr(addr[b, A_CTRL]), jidx[b, J_NU])
         else:  # never read for the ODE plant; typed like the views above
             qpos = qvel = qacc = qfrc = xfrc = xode[b]
+            ctrl = no_ctrl
         model, data = addr[b, A_MODEL], addr[b, A_DATA]
         qx, vx, qs, vs = jidx[b, J_QX], jidx[b, J_VX], jidx[b, J_QS], jidx[b, J_VS]
         xfrc_x = 6 * jidx[b, J_ROTOR]
@@ -342,9 +364,10 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
                     y[i] = x[i] + N[b, k - k0, i] if noisy[b] else x[i]
             if k == 0:
                 y0[b, :] = y
-            for i in range(nobs):
-                fail_pre[b, i] = z[b, i, 0]
-                fail_pre[b, nobs + i] = w_hat[b, i, 0]
+            for i in range(z.shape[1]):
+                for a in range(rho):
+                    fail_pre[b, i * rho + a] = z[b, i, a]
+                    fail_pre[b, nobs + i * rho + a] = w_hat[b, i, a]
             for i in range(4):
                 fail_pre[b, 2 * nobs + i] = x_prev[b, i]
             fail_pre[b, 2 * nobs + 4] = fsb[S_U1]
@@ -359,7 +382,7 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
             d0 = D[b, j0, 0]  # held over the tick's first physics step
             if has_drift:                                # the drift of physics step k sub
                 drift_step(DR, target, b, k * sub * pb[P_H], PV[b], rel, vals, pb, RB[b],
-                           set_const, model, mi)
+                           set_const, model, mi, ctrl)
             if has_act:                                  # range, rate, delay
                 _command(A.low[b], A.high[b], A.step[b], A.back[b], A.hist[b], A.r[b], a_app,
                          a_sat, A.delayed[b], k, u)
@@ -396,7 +419,7 @@ def run_members(lo_b, hi_b, ode, k0, k1, n_last, sub, T, step_fn, D, N, noisy, r
             for j in range(sub):
                 if has_drift and j:
                     drift_step(DR, target, b, (k * sub + j) * pb[P_H], PV[b], rel, vals, pb,
-                               RB[b], set_const, model, mi)
+                               RB[b], set_const, model, mi, ctrl)
                 p1, p2 = (a_app[j, 0], a_app[j, 1]) if has_act else (u1, u2)
                 if ode:
                     ode_physics_step(xode[b], pb, istb, p1, p2, D[b, j0 + j, 0])
@@ -436,10 +459,10 @@ def _guard_of(ctrl):
 
 
 def _is_amb_flatness(inner) -> bool:
-    from ..plants.amb import AMBModel
+    from ..plants.amb import AMBFluxModel, AMBModel
     if type(inner).__name__ != "FeedbackLinearization":
         return False
-    if type(getattr(inner, "nominal", None)) is not AMBModel:
+    if type(getattr(inner, "nominal", None)) not in (AMBModel, AMBFluxModel):
         return False
     if getattr(inner, "use", None) not in ("none", "continuous"):
         return False
@@ -461,31 +484,36 @@ def supports(parts, scenario) -> bool:
 
 def unsupported(parts, scenario) -> str | None:
     """Why the kernel cannot run this (None: it can). It runs AMBPlant / AMBODEPlant, no
-    observer or a BDO on the AMB model (either form and hold), the (guarded) feedback
-    linearization (25)-(26), the setpoint reference, and any sensor and actuator model
-    (mjdob/sensors, actuators)."""
+    observer or a BDO on the AMB model (either form and hold) or on its flux-channel form
+    (observer.lumped = "flux", AMBFluxModel), the (guarded) feedback linearization
+    (25)-(26), with the flux estimates cancelled or not (controller.flux_estimate), the
+    setpoint reference, and any sensor and actuator model (mjdob/sensors, actuators)."""
     from ..observers.bdo import BDO
-    from ..plants.amb import AMBModel, AMBODEPlant, AMBPlant
+    from ..plants.amb import AMBFluxModel, AMBModel, AMBODEPlant, AMBPlant
     plant, obs = parts.plant, parts.observer
-    in_kernel = DRIFT_FIELDS if mjconst.available() else DRIFT_FIELDS[:6]
+    in_kernel = DRIFT_FIELDS if mjconst.available() else \
+        tuple(f for f in DRIFT_FIELDS if f not in MODEL_FIELDS)
     reason = perturb.live_unsupported(getattr(parts, "live", None), in_kernel,
-                                      "the MuJoCo rotor's unbalance and spin")
+                                      "MuJoCo's stat.meaninertia not found")
     if reason is not None:
         return reason
     if type(plant) not in (AMBPlant, AMBODEPlant) or type(parts.nominal) is not AMBModel:
         return f"the plant {type(plant).__name__} / model {type(parts.nominal).__name__}"
     if plant.input_low.shape != (2,) or plant.input_high.shape != (2,):
         return "input limits of another size"
-    if scenario.observer.lumped:
-        return f"observer.lumped {scenario.observer.lumped!r} (the flux-channel BDO)"
-    if getattr(scenario.controller, "flux_estimate", False):
-        return "controller.flux_estimate (the flux errors cancelled in (25))"
+    if scenario.observer.lumped not in ("", "flux"):
+        return f"observer.lumped {scenario.observer.lumped!r}"
     if obs is not None:
-        if type(obs) is not BDO or type(obs.nominal) is not AMBModel:
+        model, rho = ((AMBFluxModel, 3) if scenario.observer.lumped else (AMBModel, 1))
+        if type(obs) is not BDO or type(obs.nominal) is not model:
             return f"the observer {type(obs).__name__}"
-        if obs.g2.shape != (4, 1) or np.asarray(obs.L).shape != (obs.k, 1, 4):
+        if obs.g2.shape != (4, rho) or np.asarray(obs.L).shape != (obs.k, rho, 4):
             return "a BDO of another shape"
     inner, index, _ = _guard_of(parts.controller)
+    if getattr(scenario.controller, "flux_estimate", False) and (
+            obs is None or obs.rho != 3 or type(getattr(inner, "nominal", None)) is not
+            AMBFluxModel):
+        return "controller.flux_estimate without the flux-channel BDO"
     if index is not None and not 0 <= index < 4:
         return "a guard on another signal"
     if not _is_amb_flatness(inner):
@@ -530,16 +558,17 @@ class Group:
         self.has_obs = obs0 is not None
         k = obs0.k if self.has_obs else 0
         self.k_obs = k
+        self.rho = obs0.rho if self.has_obs else 1   # 3 with the flux channels
         self.status = np.zeros(B, dtype=np.int64)
         self.ticks = np.zeros(B, dtype=np.int64)
         self.pp = np.zeros((B, N_P))
         self.fs = np.zeros((B, 6))
         self.ist = np.zeros((B, 4), dtype=np.int64)
         self.xode = np.zeros((B, 4))
-        self.addr = np.zeros((B, 7), dtype=np.int64)
-        self.jidx = np.zeros((B, 8), dtype=np.int64)
+        self.addr = np.zeros((B, 8), dtype=np.int64)
+        self.jidx = np.zeros((B, 9), dtype=np.int64)
         # the BDO's numbers (observers/bdo_tick.BDOArrays), or inert zero rows
-        self.O = observe.stacked([pt.observer for pt in parts_list], max(k, 1), 1, 4,
+        self.O = observe.stacked([pt.observer for pt in parts_list], max(k, 1), self.rho, 4,
                                  self.T)
         self.nom_obs = np.zeros((B, 5))
         self.nom_ctrl = np.zeros((B, 5))
@@ -549,16 +578,16 @@ class Group:
         self.bound = np.full((B, 4), np.inf)
         self.yref = np.zeros((B, 2))
         self.noisy = np.zeros(B, dtype=np.bool_)
-        self.z = np.zeros((B, k, 1))
-        self.w_hat = np.zeros((B, k, 1))
+        self.z = np.zeros((B, k, self.rho))
+        self.w_hat = np.zeros((B, k, self.rho))
         self.x_prev = np.zeros((B, 4))
-        self.fail_pre = np.zeros((B, 2 * k + 6))
+        self.fail_pre = np.zeros((B, 2 * k * self.rho + 6))
         self.fail_x = np.zeros((B, 4))
         self.fail_y = np.zeros((B, 4))
         self.fail_u = np.zeros((B, 2))
         self.y0 = np.zeros((B, 4))
         for pt in parts_list:   # a drifting mass writes into the member's own model copy
-            if not self.ode and "m" in perturb.drifting(pt):
+            if not self.ode and perturb.drifting(pt) & set(MODEL_FIELDS):
                 drift.writable_model(pt.plant)
         for b, (pt, sc) in enumerate(zip(parts_list, scenarios)):
             plant, obs = pt.plant, pt.observer
@@ -586,10 +615,11 @@ class Group:
                 js = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "spin")
                 rotor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "rotor")
                 self.jidx[b] = (m.jnt_qposadr[jx], m.jnt_dofadr[jx], m.jnt_qposadr[js],
-                                m.jnt_dofadr[js], rotor, m.nq, m.nv, m.nbody)
+                                m.jnt_dofadr[js], rotor, m.nq, m.nv, m.nbody, m.nu)
                 self.addr[b] = (m._address, d._address, d.qpos.ctypes.data,
                                 d.qvel.ctypes.data, d.qacc.ctypes.data,
-                                d.qfrc_applied.ctypes.data, d.xfrc_applied.ctypes.data)
+                                d.qfrc_applied.ctypes.data, d.xfrc_applied.ctypes.data,
+                                d.ctrl.ctypes.data)
             if obs is not None:
                 self.nom_obs[b] = _nominal_row(obs.nominal)
             inner, index, threshold = _guard_of(pt.controller)
@@ -601,6 +631,7 @@ class Group:
             c[C_GUARD_INDEX] = 3 if index is None else index
             c[C_X4MIN] = 0.0 if threshold is None else threshold
             c[C_USE] = 1.0 if inner.use == "continuous" else 0.0
+            c[C_FLUX] = 1.0 if type(inner.nominal).__name__ == "AMBFluxModel" else 0.0
             self.nom_ctrl[b] = _nominal_row(inner.nominal)
             self.lim_lo[b], self.lim_hi[b] = plant.input_low, plant.input_high
             if plant.state_bound is not None:
@@ -620,7 +651,10 @@ class Group:
         self.RB = np.zeros((self.B, mjconst.WIDTH), dtype=np.int64)
         for b, pt in enumerate(parts_list):
             if getattr(pt.plant, "_own_model", False):
-                self.RB[b] = mjconst.row_of(pt.plant, [("body_mass", pt.plant._rotor, 0)])
+                pl = pt.plant
+                self.RB[b] = mjconst.row_of(pl, [("body_mass", pl._rotor, 0),
+                                                 ("body_mass", pl._unbalance, 0),
+                                                 ("body_pos", pl._unbalance, 0)])
         self.set_const = mjconst.set_const_address(self.RB)
 
     def run(self, k0, k1, D, N, rec):
@@ -660,10 +694,11 @@ class Group:
         from ..loop_parts import check_state as _check_state
         pt, k = self.parts[b], int(self.ticks[b])
         t = k * self.T
-        obs, ctrl, kk = pt.observer, pt.controller, self.k_obs
+        obs, ctrl, kk, rho = pt.observer, pt.controller, self.k_obs, self.rho
         y, x = self.fail_y[b].copy(), self.fail_x[b].copy()
         pre = self.fail_pre[b]
-        u_prev = pre[2 * kk + 4:2 * kk + 6].copy()
+        kr = kk * rho
+        u_prev = pre[2 * kr + 4:2 * kr + 6].copy()
         with np.errstate(all="raise"):
             try:
                 if obs is None:
@@ -672,9 +707,9 @@ class Group:
                     obs.reset(y, np.zeros(2))
                     est = obs.estimate()
                 else:
-                    obs.z = pre[:kk].reshape(kk, 1).copy()
-                    obs.w_hat = pre[kk:2 * kk].reshape(kk, 1).copy()
-                    obs.x_prev = pre[2 * kk:2 * kk + 4].copy()
+                    obs.z = pre[:kr].reshape(kk, rho).copy()
+                    obs.w_hat = pre[kr:2 * kr].reshape(kk, rho).copy()
+                    obs.x_prev = pre[2 * kr:2 * kr + 4].copy()
                     obs.update(y, u_prev, self.T)
                     est = obs.estimate()
                 ctrl.reset(0.0, y if k == 0 else self.y0[b].copy(), est)
@@ -703,9 +738,12 @@ class Group:
 
     def close(self) -> None:
         """The plants belong to the caller; a member's own model copy gets its built rotor
-        mass back (the kernel drifted it there; plant.p holds the built values)."""
+        and unbalance back (the kernel drifted them there; plant.p holds the built
+        values)."""
         for pt in self.parts:
             pl = pt.plant
             if getattr(pl, "_own_model", False):
                 pl.model.body_mass[pl._rotor] = pl.p.m - pl.p.unbalance_mass
+                pl.model.body_mass[pl._unbalance] = pl.p.unbalance_mass
+                pl.model.body_pos[pl._unbalance, 0] = pl.p.unbalance_radius
                 drift.refresh_constants(pl)
