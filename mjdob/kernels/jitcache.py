@@ -124,7 +124,7 @@ def _cache_dir(folder: str | None):
 #: tick functions they call (mjdob/sensors, actuators, drift)
 DEPENDENCIES = ("kernels/*.py", "sensors.py", "actuators.py", "drift.py",
                 "observers/bdo_tick.py", "observers/eso_tick.py", "plants/ucat_flow.py",
-                "reference_tick.py", "controllers/conditioning_tick.py",
+                "pose_reference_tick.py", "controllers/conditioning_tick.py",
                 "controllers/fl_tick.py")
 
 

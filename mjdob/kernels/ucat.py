@@ -34,7 +34,7 @@ import numpy as np
 from ..observers.compiled import CompiledObserver
 from .. import drift
 from ..plants import ucat_flow
-from .. import reference_tick
+from .. import pose_reference_tick
 from . import base, mjconst, observe, perturb, user
 from .ticks import condition_command as _condition, pose_rows as _pose_rows
 from .base import NOT_FINITE_INPUT, NOT_FINITE_STATE, OK, PLANT_FAILURE, STATE_BOUND
@@ -433,7 +433,7 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of, next_row, ctrl_k
     water currents (``n_cur[b]`` of them), added into ``D`` in place before each step;
     ``user_obs``: the members' observers are compiled user observers (kernels/user: params
     ``UP``, states ``US``, state estimates ``UX``, start / step addresses ``UA``). ``PR``:
-    the references (reference_tick.PoseReference); ``Kd`` the design's decay rates, ``K``,
+    the references (pose_reference_tick.PoseReference); ``Kd`` the design's decay rates, ``K``,
     ``powK`` the plan in force's; ``limit``, ``ulim``: limited replans and their nominal
     limits; ``cond``, ``CU``, ``CD``, ``crate``: observer conditioning and its nominal
     range, rate and whether any rate is finite (controllers/conditioning_tick)."""
@@ -640,7 +640,7 @@ def unsupported(parts, scenario) -> str | None:
     BDO (any order, either form and hold), a user's CompiledObserver or no observer,
     EventFlatness (any estimate use and minimum dwell, limited replans, under observer
     conditioning or not) or FeedbackLinearization (18), the circle or transfer reference
-    (mjdob/reference_tick), and any sensor and actuator model (mjdob/sensors, actuators)."""
+    (mjdob/pose_reference_tick), and any sensor and actuator model (mjdob/sensors, actuators)."""
     plant, nominal, obs, ctrl, ref = (parts.plant, parts.nominal, parts.observer,
                                       parts.controller, parts.reference)
     in_kernel = DRIFT_FIELDS if mjconst.available() else DRIFT_FIELDS[2:]
@@ -667,7 +667,7 @@ def unsupported(parts, scenario) -> str | None:
             return f"the observer {_name(obs)}"
     else:
         return f"observer.type {scenario.observer.type!r}"
-    if not reference_tick.supported(ref):
+    if not pose_reference_tick.supported(ref):
         return f"the reference {_name(ref)}"
     if _name(ctrl) == "Conditioned":
         inner = ctrl.inner
@@ -798,7 +798,7 @@ class Group:
                 self.q[b] = np.stack([np.asarray(g, float) for g in c.gains])
         self.comb = np.array([[float(comb(j, l)) for l in range(3)] for j in range(3)])
         self.fact = np.array([float(factorial(j)) for j in range(3)])
-        self.PR = reference_tick.pack([pt.reference for pt in parts_list])
+        self.PR = pose_reference_tick.pack([pt.reference for pt in parts_list])
         self.Kd = self.K.copy()    # the design's; self.K: the plan in force's
         self._pack_limits(ctrls, sent)
         # running state

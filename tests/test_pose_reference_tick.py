@@ -1,6 +1,6 @@
 """The shared ticks of issue 24 for references and conditioning, as plain Python and
 jitted, against the numpy classes they were packed from: the pose references' rows
-(mjdob/reference_tick.py) against references.Transfer and references.Circle at times in
+(mjdob/pose_reference_tick.py) against references.Transfer and references.Circle at times in
 every piece (before, inside and after each quintic, on the circle), and observer
 conditioning (controllers/conditioning_tick.py) against Conditioned.condition. Both are
 the same operations in the same order, so the comparison is exact."""
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from mjdob import reference_tick
+from mjdob import pose_reference_tick
 from mjdob.controllers import conditioning_tick
 from mjdob.controllers.conditioning import Conditioned
 from mjdob.references import Circle, CircleParams, Transfer, TransferParams
@@ -28,7 +28,7 @@ def _times(duration):
 
 
 def _pose_rows():
-    yield "plain", reference_tick.pose_rows
+    yield "plain", pose_reference_tick.pose_rows
     pytest.importorskip("numba")
     from mjdob.kernels import ticks
     yield "jitted", ticks.pose_rows
@@ -40,7 +40,7 @@ def test_pose_rows_are_the_references_rows(how):
     if how not in rows:
         pytest.skip("numba not installed")
     refs = [Transfer(p) for p in TRANSFERS] + [Circle(p) for p in CIRCLES]
-    P = reference_tick.pack(refs)
+    P = pose_reference_tick.pack(refs)
     R = np.empty((3, 3))
     for b, ref in enumerate(refs):
         horizon = getattr(ref.p, "duration", getattr(ref.p, "psi_duration", 0.0))
