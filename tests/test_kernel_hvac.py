@@ -358,3 +358,18 @@ def test_a_batch_of_members_in_different_forms():
            short("hvac-paper", 3600.0, "observer.form='current'", "mismatch.R=0.1"),
            short("hvac-paper", 3600.0, "observer.form='current'", "observer.hold='foh'")]
     assert_matches_generic(scs)
+
+
+def test_the_designs_input_gain_matches_the_generic_loop():
+    """controller.gain_scale and min_dT (HVACModel.input_gain) in the kernel: the zone
+    starts 1 K above the supply air, so min_dT = 2 K is active at first and lets go as the
+    zone warms; a batch mixes them with the paper's map. The test can fail: the same
+    member without the settings gives other inputs."""
+    base = short("hvac-paper", 600.0, *PAPER, "params.x0=[18.0, 19.0]",
+                 "observer.x0=[18.0, 19.0, 0.0]", "mismatch.Ts=-0.1", "mismatch.cp=0.15")
+    scs = [mjdob.apply_overrides(base, ["controller.gain_scale=1.7", "controller.min_dT=2.0"]),
+           base, mjdob.apply_overrides(base, ["controller.gain_scale=0.6"]),
+           mjdob.apply_overrides(base, ["controller.min_dT=0.5", "seed=3", "noise=[0.02]"])]
+    got, want = assert_matches_generic(scs)
+    assert all(r.ok for r in got)
+    assert not np.array_equal(got[0].u, got[1].u) and not np.array_equal(got[2].u, got[1].u)

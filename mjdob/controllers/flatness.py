@@ -101,7 +101,12 @@ class FeedbackLinearization(Batchable, Controller):
         else:
             v = stack_last(*(R[..., r, i] - _dot(q, ys[i][..., :r] - R[..., :r, i])
                              for i, (q, r) in enumerate(zip(self.gains, self.orders))))
-        return ControlOutput(self.nominal.flat_input(x, v, w))
+        return ControlOutput(self.flat_input(x, v, w))
+
+    def flat_input(self, x, v, est: Estimate):
+        """The input of the flatness map (the nominal model's; a plant's own controller may
+        pass design settings of the map)."""
+        return self.nominal.flat_input(x, v, est)
 
 
 def _dot(q: np.ndarray, e: np.ndarray) -> np.ndarray:

@@ -45,9 +45,11 @@ DRIFT_FIELDS = ("cp", "C1", "C2", "R", "Ro")
 P_CP_C1, P_C1R, P_C1RO, P_C2R, P_TS, P_TO, P_H, P_LO, P_HI, P_B1, P_B2 = range(11)
 N_PLANT = 11
 # nominal model: the ESO's g(y, u) of (22) and the flatness maps of (18); gains q0, q1;
-# use of the load estimate (1: continuous, 0: none)
-M_CP_C1, M_C1R, M_C1RO, M_C2R, M_TS, M_TO, M_G_B, M_Q0, M_Q1, M_USE = range(10)
-N_MODEL = 10
+# use of the load estimate (1: continuous, 0: none); the design's input gain of (18)
+# (HVACFlatnessParams.gain_scale, min_dT)
+M_CP_C1, M_C1R, M_C1RO, M_C2R, M_TS, M_TO, M_G_B, M_Q0, M_Q1, M_USE, M_KAPPA, M_MIN_DT = \
+    range(12)
+N_MODEL = 12
 # quintic reference: duration, end, then the coefficients of r, r', r'' (6 + 5 + 4)
 R_DUR, R_END, R_C0, R_C1, R_C2 = 0, 1, 2, 8, 13
 N_REF = 17
@@ -168,13 +170,19 @@ def quintic_r(Rf, b, t):
 def flatness_input(M, b, r0, r1, r2, y1, x2_hat, w_hat):
     """u_cmd of eq. (18): state (y, x2_hat), flat outputs (x2, x2'), v = r'' - q0 (x2 - r)
     - q1 (x2' - r'), then (21) solved for u (HVACModel.flat_input, with its small-gain
-    guard); ``w_hat`` is the load estimate (0 when the estimate is not used)."""
+    guard, and the design's gain of HVACModel.input_gain); ``w_hat`` is the load estimate
+    (0 when the estimate is not used)."""
     x1, x2 = y1, x2_hat
     dy = (x1 - x2) / M[b, M_C2R]
     v = r2 - (M[b, M_Q0] * (x2 - r0) + M[b, M_Q1] * (dy - r1))
     dx1 = M[b, M_C2R] * v + dy
     rest = (x2 - x1) / M[b, M_C1R] + (M[b, M_TO] - x1) / M[b, M_C1RO] + w_hat
-    gain = M[b, M_CP_C1] * (M[b, M_TS] - x1)
+    d = M[b, M_TS] - x1
+    if M[b, M_MIN_DT] > 0.0:
+        d = min(d, -M[b, M_MIN_DT])
+    gain = M[b, M_CP_C1] * d
+    if M[b, M_KAPPA] != 1.0:
+        gain = gain * M[b, M_KAPPA]
     if abs(gain) < 1e-9:
         gain = -1e-9
     return (dx1 - rest) / gain
@@ -324,11 +332,10 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
 
 # ---- protocol ---------------------------------------------------------------------------
 def _components():
-    from ..controllers.flatness import FeedbackLinearization
     from ..observers.eso import ESO
     from ..plants import hvac
     from ..references import Quintic
-    return hvac, ESO, FeedbackLinearization, Quintic
+    return hvac, ESO, hvac.HVACFlatness, Quintic
 
 
 def supports(parts, scenario) -> bool:
@@ -387,6 +394,7 @@ def _pack_model(nominal, ctrl) -> np.ndarray:
     row[M_TS], row[M_TO], row[M_G_B] = p.Ts, p.To, p.To / (p.C1 * p.Ro)
     row[M_Q0], row[M_Q1] = ctrl.gains[0]
     row[M_USE] = 1.0 if ctrl.use == "continuous" else 0.0
+    row[M_KAPPA], row[M_MIN_DT] = ctrl.gain_scale, ctrl.min_dT
     return row
 
 

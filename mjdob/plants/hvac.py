@@ -10,12 +10,14 @@ Flat output ``y = x2`` (eq. (18) controls it; ``x1 = y + C2 R y'``).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
 from ..errors import ConfigError
+from ..controllers.flatness import FeedbackLinearization
 from ..integrate import rk4_step
 from ..registry import Component, PlantKind, register_plant
 from ..signals import (Channel, Estimate, ExtendedSystem, NominalModel, Signals, col, cols,
@@ -135,11 +137,31 @@ class HVACModel(NominalModel):
         x1, x2 = cols(x)
         return [stack_last(x2, (x1 - x2) / (p.C2 * p.R))]
 
-    def flat_input(self, x, v, est: Estimate):
+    def input_gain(self, x1, gain_scale=1.0, min_dT=0.0):
+        """The input gain b of (21) that the flatness map divides by: ``cp / C1 (Ts - x1)``
+        (1/(kg s) K), or with the controller's design settings (HVACFlatnessParams)
+        ``gain_scale cp / C1 min(Ts - x1, -min_dT)`` where ``min_dT > 0``: at least
+        ``min_dT`` K of cooling difference is assumed, so that b keeps its sign when the
+        zone air nears the believed supply temperature (the true one may be colder).
+        ``gain_scale``, ``min_dT``: floats or ``(B,)`` arrays; the defaults give the
+        paper's map bit for bit."""
+        p = self.p
+        d = p.Ts - x1
+        if np.any(np.asarray(min_dT) > 0):
+            d = np.where(np.asarray(min_dT) > 0, np.minimum(d, -np.asarray(min_dT)), d)
+            d = float(d) if np.ndim(d) == 0 else d
+        gain = p.cp / p.C1 * d
+        if np.any(np.asarray(gain_scale) != 1.0):
+            gain = gain * gain_scale
+            gain = float(gain) if np.ndim(gain) == 0 else gain
+        return gain
+
+    def flat_input(self, x, v, est: Estimate, gain_scale=1.0, min_dT=0.0):
         """u with y'' = v: x1' = C2 R v + y' (from x1 = y + C2 R y'), then solve (21) for u.
 
         Near ``x1 = Ts`` the supply air has no effect; the divisor is kept from crossing
-        zero (the actuator limits then decide).
+        zero (the actuator limits then decide). ``gain_scale``, ``min_dT``: the design's
+        input gain (:meth:`input_gain`).
 
         Parameters
         ----------
@@ -160,7 +182,7 @@ class HVACModel(NominalModel):
         dy = (x1 - x2) / (p.C2 * p.R)
         dx1 = p.C2 * p.R * col(v, 0) + dy
         rest = (x2 - x1) / (p.C1 * p.R) + (p.To - x1) / (p.C1 * p.Ro) + col(est.w, 0)
-        gain = p.cp / p.C1 * (p.Ts - x1)
+        gain = self.input_gain(x1, gain_scale, min_dT)
         if isinstance(gain, float):
             if abs(gain) < 1e-9:
                 gain = -1e-9
@@ -233,11 +255,41 @@ class HVACFlatnessParams:
 
     poles: tuple[float, ...] = (-2.0 / HOUR, -2.0 / HOUR)
     use_estimate: str = "continuous"
+    #: the design's input-gain factor: (18) divides by gain_scale cp/C1 (Ts - x1). Above 1
+    #: the map assumes more cooling per kg than the nominal model (the ESO's load estimate
+    #: takes up the rest); a true gain above twice the assumed one makes an ESO-based loop
+    #: oscillate between the input limits
+    gain_scale: float = 1.0
+    #: the least supply-to-zone temperature difference the map assumes, K (0: none, the
+    #: paper's map): near x1 = Ts the nominal gain vanishes and changes sign, although a
+    #: colder true supply air still cools
+    min_dT: float = 0.0
 
     def validate(self, where):
         if len(self.poles) != 2:
             raise ConfigError(f"{where}.poles: y = x2 has relative degree 2, so 2 poles are "
                               f"needed, got {len(self.poles)}")
+        if not (math.isfinite(self.gain_scale) and self.gain_scale > 0):
+            raise ConfigError(f"{where}.gain_scale: must be a finite number > 0, got "
+                              f"{self.gain_scale}")
+        if not (math.isfinite(self.min_dT) and self.min_dT >= 0):
+            raise ConfigError(f"{where}.min_dT: must be a finite number >= 0 K, got "
+                              f"{self.min_dT}")
+
+
+class HVACFlatness(FeedbackLinearization):
+    """Feedback linearization (18) on y = x2 with the design's input gain
+    (HVACFlatnessParams.gain_scale, min_dT; :meth:`HVACModel.input_gain`)."""
+
+    _batched = FeedbackLinearization._batched + ("gain_scale", "min_dT")
+
+    def __init__(self, nominal, reference, gains, use_estimate, state_from,
+                 gain_scale=1.0, min_dT=0.0):
+        super().__init__(nominal, reference, gains, use_estimate, state_from)
+        self.gain_scale, self.min_dT = gain_scale, min_dT
+
+    def flat_input(self, x, v, est):
+        return self.nominal.flat_input(x, v, est, self.gain_scale, self.min_dT)
 
 
 @dataclass(frozen=True)
@@ -259,9 +311,10 @@ def _state_from(y, est: Estimate):
 
 
 def _build_controller(params, nominal, reference):
-    from ..controllers.flatness import FeedbackLinearization, gains_from_poles
+    from ..controllers.flatness import gains_from_poles
     q = gains_from_poles("controller.poles", params.poles)
-    return FeedbackLinearization(nominal, reference, [q], params.use_estimate, _state_from)
+    return HVACFlatness(nominal, reference, [q], params.use_estimate, _state_from,
+                        params.gain_scale, params.min_dT)
 
 
 def _build_reference(params):
