@@ -413,6 +413,28 @@ def test_hvac_controller_takes_x2_from_the_stacked_eso_estimate(rng):
         close(u[b], c.step(100.0, Y[b], ests[b]).u)
 
 
+
+def test_hvac_design_gains_per_member_in_a_stacked_controller(rng):
+    """HVACFlatness's gain_scale / min_dT stacked as (B,) arrays: each member's input is
+    its own, with min_dT active for some members (zone 0.5 ... 1.5 K above Ts) and not
+    for others."""
+    settings = [(1.0, 0.0), (1.7, 2.0), (0.6, 0.5)]
+    models = [HVACModel(vary(HVACParams(), i, ("C2", "R"))) for i in range(3)]
+    ref = Quintic(27.0, 20.0, 36000.0)
+    ctrls = [hvac.HVACFlatness(m, ref, [gains_from_poles("p", (-2 / 3600, -2.5 / 3600))],
+                               "continuous", hvac._state_from, k, d)
+             for m, (k, d) in zip(models, settings)]
+    batch = hvac.HVACFlatness.stack(ctrls)
+    ests = estimates(rng, 1, n_x=2, scale=1e-3)
+    for e in ests:
+        e.x[:] = 18.0 + e.x
+    Y = np.array([[17.5], [18.0], [18.5]])
+    u = batch.step(100.0, Y, Estimate.stack(ests[:3])).u
+    for b, c in enumerate(ctrls):
+        close(u[b], c.step(100.0, Y[b], ests[b]).u, f"member {b}")
+    plain = hvac.HVACFlatness(models[1], ref, ctrls[1].gains, "continuous", hvac._state_from)
+    assert differs(u[1], plain.step(100.0, Y[1], ests[1]).u)
+
 def amb_guarded(i, use="continuous"):
     p = vary(AMBParams(), i, ("m", "N"))
     inner = FeedbackLinearization(AMBModel(p), Stack((Constant((0.0,)), Constant((1e-3,)))),

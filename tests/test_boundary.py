@@ -137,7 +137,12 @@ def test_the_reachability_check_can_fail():
 
 @pytest.mark.parametrize("name", names())
 def test_replay_from_measurements_alone_reproduces_estimates_and_inputs(name):
-    sc = short_scenario(name)
+    assert_replays(short_scenario(name))
+
+
+def assert_replays(sc):
+    """Observer and controller rebuilt and fed the recorded measurements alone give the
+    run's estimates and inputs bit for bit."""
     # the generic loop: bit for bit (the compiled kernels sum in their own order, so they
     # agree to 1e-12 instead; tests/test_kernel_*.py check them against this loop)
     res = run(sc, engine="numpy")
@@ -163,3 +168,22 @@ def test_replay_from_measurements_alone_reproduces_estimates_and_inputs(name):
         # with an actuator spec the plant got u and the loop's side the command u_cmd
         assert np.array_equal(u, res.arrays.get("u_cmd", res.u)[k]), f"input differs at tick {k}"
         u_prev = u
+
+
+def test_the_hvac_designs_input_gain_stays_on_the_belief_side(monkeypatch):
+    """controller.gain_scale / min_dT (HVACFlatness, issue 21) with the supply air
+    mismatched: the builders get no true parameter, nothing plant-side is reachable, and
+    the replay from the measurements alone gives the loop's inputs."""
+    sc = mjdob.apply_overrides(short_scenario("hvac-paper"), [
+        "controller.gain_scale=1.7", "controller.min_dT=2.0", "mismatch.Ts=-0.1",
+        "params.x0=[18.0, 19.0]", "observer.x0=[18.0, 19.0, 0.0]"])
+    calls = []
+    guard_builders(monkeypatch, sc, calls)
+    parts = build(sc)
+    parts.plant.close()
+    assert sorted(calls) == ["controller", "nominal", "observer", "reference"]
+    assert type(parts.controller).__name__ == "HVACFlatness"
+    bad = [type(o).__name__ for o in reachable(parts.controller) if isinstance(o, FORBIDDEN)]
+    assert not bad
+    monkeypatch.undo()
+    assert_replays(sc)

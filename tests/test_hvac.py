@@ -165,3 +165,37 @@ def test_twenty_percent_model_error_with_the_estimate(param, rel):
     assert res.ok and nodob.ok
     assert np.max(_last8h_error(res)) < 2.0
     assert np.mean(_last8h_error(res)) < np.mean(_last8h_error(nodob))
+
+
+def test_the_designs_input_gain_in_closed_form():
+    """HVACModel.input_gain / flat_input with controller.gain_scale and min_dT: the
+    divisor is gain_scale cp/C1 min(Ts - x1, -min_dT), by hand; the defaults are the
+    paper's cp/C1 (Ts - x1) bit for bit; u scales as 1 / gain_scale."""
+    p = HVACParams()
+    m = HVACModel(p)
+    a = p.cp / p.C1
+    assert m.input_gain(22.0) == a * (17.0 - 22.0)
+    assert m.input_gain(18.0, 1.0, 2.0) == pytest.approx(-2.0 * a, rel=1e-15)   # active
+    assert m.input_gain(22.0, 1.0, 2.0) == a * (17.0 - 22.0)                    # not
+    assert m.input_gain(16.0, 1.5, 0.5) == pytest.approx(-0.75 * a, rel=1e-15)  # x1 < Ts
+    x, v = np.array([21.0, 22.0]), np.array([1e-7])
+    est = Estimate(np.array([0.02]), (), None)
+    u1 = m.flat_input(x, v, est)
+    assert np.array_equal(u1, m.flat_input(x, v, est, 1.0, 0.0))
+    np.testing.assert_allclose(m.flat_input(x, v, est, 2.5, 0.0), u1 / 2.5, rtol=1e-14)
+    # batched settings (a stacked controller): member by member
+    X = np.array([[21.0, 22.0], [17.5, 22.0]])
+    got = m.flat_input(X, np.full((2, 1), 1e-7), Estimate(np.full((2, 1), 0.02), (), None),
+                       np.array([1.0, 2.0]), np.array([0.0, 1.0]))
+    assert got[0, 0] == m.flat_input(X[0], v, est)[0]
+    assert got[1, 0] == m.flat_input(X[1], v, est, 2.0, 1.0)[0]
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("gain_scale", "0.0", "controller.gain_scale: must be a finite number > 0, got 0.0"),
+    ("min_dT", "-1.0", "controller.min_dT: must be a finite number >= 0 K, got -1.0")])
+def test_bad_design_gain_is_refused_by_name(field, value, words):
+    from mjdob.errors import ConfigError
+    with pytest.raises(ConfigError) as err:
+        mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"), [f"controller.{field}={value}"])
+    assert str(err.value) == words
