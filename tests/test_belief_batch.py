@@ -20,6 +20,7 @@ from mjdob.errors import PlantFailure
 from mjdob.observers.bdo import BDO
 from mjdob.observers.eso import ESO
 from mjdob.observers.gains import bdo_error_matrix, bdo_gains
+from mjdob.controllers.hvac_flatness import HVACFlatness
 from mjdob.plants import hvac
 from mjdob.plants.amb import AMBModel, AMBParams
 from mjdob.plants.hvac import HVACModel, HVACParams
@@ -421,10 +422,10 @@ def test_hvac_design_gains_per_member_in_a_stacked_controller(rng):
     settings = [(1.0, 0.0), (1.7, 2.0), (0.6, 0.5)]
     models = [HVACModel(vary(HVACParams(), i, ("C2", "R"))) for i in range(3)]
     ref = Quintic(27.0, 20.0, 36000.0)
-    ctrls = [hvac.HVACFlatness(m, ref, [gains_from_poles("p", (-2 / 3600, -2.5 / 3600))],
+    ctrls = [HVACFlatness(m, ref, [gains_from_poles("p", (-2 / 3600, -2.5 / 3600))],
                                "continuous", hvac._state_from, k, d)
              for m, (k, d) in zip(models, settings)]
-    batch = hvac.HVACFlatness.stack(ctrls)
+    batch = HVACFlatness.stack(ctrls)
     ests = estimates(rng, 1, n_x=2, scale=1e-3)
     for e in ests:
         e.x[:] = 18.0 + e.x
@@ -432,7 +433,7 @@ def test_hvac_design_gains_per_member_in_a_stacked_controller(rng):
     u = batch.step(100.0, Y, Estimate.stack(ests[:3])).u
     for b, c in enumerate(ctrls):
         close(u[b], c.step(100.0, Y[b], ests[b]).u, f"member {b}")
-    plain = hvac.HVACFlatness(models[1], ref, ctrls[1].gains, "continuous", hvac._state_from)
+    plain = HVACFlatness(models[1], ref, ctrls[1].gains, "continuous", hvac._state_from)
     assert differs(u[1], plain.step(100.0, Y[1], ests[1]).u)
 
 def amb_guarded(i, use="continuous"):

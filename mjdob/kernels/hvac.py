@@ -332,10 +332,11 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
 
 # ---- protocol ---------------------------------------------------------------------------
 def _components():
+    from ..controllers.hvac_flatness import HVACFlatness
     from ..observers.eso import ESO
     from ..plants import hvac
     from ..references import Quintic
-    return hvac, ESO, hvac.HVACFlatness, Quintic
+    return hvac, ESO, HVACFlatness, Quintic
 
 
 def supports(parts, scenario) -> bool:

@@ -17,7 +17,6 @@ from typing import ClassVar
 import numpy as np
 
 from ..errors import ConfigError
-from ..controllers.flatness import FeedbackLinearization
 from ..integrate import rk4_step
 from ..registry import Component, PlantKind, register_plant
 from ..signals import (Channel, Estimate, ExtendedSystem, NominalModel, Signals, col, cols,
@@ -257,8 +256,8 @@ class HVACFlatnessParams:
     use_estimate: str = "continuous"
     #: the design's input-gain factor: (18) divides by gain_scale cp/C1 (Ts - x1). Above 1
     #: the map assumes more cooling per kg than the nominal model (the ESO's load estimate
-    #: takes up the rest); a true gain above twice the assumed one makes an ESO-based loop
-    #: oscillate between the input limits
+    #: takes up the rest); with a fast ESO, a true gain above about twice the assumed one
+    #: makes the loop oscillate between the input limits (docs/TUNING.md)
     gain_scale: float = 1.0
     #: the least supply-to-zone temperature difference the map assumes, K (0: none, the
     #: paper's map): near x1 = Ts the nominal gain vanishes and changes sign, although a
@@ -275,21 +274,6 @@ class HVACFlatnessParams:
         if not (math.isfinite(self.min_dT) and self.min_dT >= 0):
             raise ConfigError(f"{where}.min_dT: must be a finite number >= 0 K, got "
                               f"{self.min_dT}")
-
-
-class HVACFlatness(FeedbackLinearization):
-    """Feedback linearization (18) on y = x2 with the design's input gain
-    (HVACFlatnessParams.gain_scale, min_dT; :meth:`HVACModel.input_gain`)."""
-
-    _batched = FeedbackLinearization._batched + ("gain_scale", "min_dT")
-
-    def __init__(self, nominal, reference, gains, use_estimate, state_from,
-                 gain_scale=1.0, min_dT=0.0):
-        super().__init__(nominal, reference, gains, use_estimate, state_from)
-        self.gain_scale, self.min_dT = gain_scale, min_dT
-
-    def flat_input(self, x, v, est):
-        return self.nominal.flat_input(x, v, est, self.gain_scale, self.min_dT)
 
 
 @dataclass(frozen=True)
@@ -312,6 +296,7 @@ def _state_from(y, est: Estimate):
 
 def _build_controller(params, nominal, reference):
     from ..controllers.flatness import gains_from_poles
+    from ..controllers.hvac_flatness import HVACFlatness
     q = gains_from_poles("controller.poles", params.poles)
     return HVACFlatness(nominal, reference, [q], params.use_estimate, _state_from,
                         params.gain_scale, params.min_dT)
