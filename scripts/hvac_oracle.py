@@ -111,15 +111,17 @@ def draw_scenarios(spec, base, n: int):
 
 
 def holdable(spec, n: int) -> tuple[np.ndarray, list[dict]]:
-    """Per validation draw: whether full cooling holds it (a necessary condition for any
-    controller), and its bound."""
+    """Per validation draw: False where no admissible input holds it (full cooling leaves
+    the band and the bound applies: x1 > Ts along it), True otherwise (a draw where the
+    zone air falls below the supply air is not claimed infeasible), and its bound."""
     from mjdob import tune
     (req,) = [r for r in spec.sweep.requirements if r.label == "x2"]
     if req.metric != "steady_max_tracking_error":
         raise SystemExit(f"hvac_oracle: the bound is for steady_max_tracking_error on x2, "
                          f"got {req.metric}")
     rows = [bound(sc, req) for sc in draw_scenarios(spec, tune.base_scenario(spec), n)]
-    return np.array([b["excess"] <= 0.0 for b in rows]), rows
+    return np.array([not (b["excess"] > 0.0 and b["min_x1_minus_Ts"] > 0.0)
+                     for b in rows]), rows
 
 
 def design_failures(spec, designs: list[dict], n: int) -> list[np.ndarray]:
@@ -146,10 +148,12 @@ def main(argv=None) -> int:
     n = a.validate or spec.tune.validate
     ok, rows = holdable(spec, n)
     worst = min(b["min_x1_minus_Ts"] for b in rows)
+    loose = sum(b["min_x1_minus_Ts"] <= 0.0 for b in rows)
     print(f"{n} validation draws: {int((~ok).sum())} no admissible input holds "
           f"(full cooling from t = 0 leaves x2 above the bound in the window); "
-          f"{int(ok.sum())} holdable. Bound valid: min (x1 - Ts) on full cooling = "
-          f"{worst:.3f} K {'> 0' if worst > 0 else '<= 0: NOT VALID'}")
+          f"{int(ok.sum())} holdable. The bound applies where x1 > Ts on full cooling: "
+          f"min (x1 - Ts) = {worst:.3f} K; {loose} draw(s) where it does not are counted "
+          f"holdable")
     out = {"n": n, "holdable": ok.tolist(), "bounds": rows}
     if not a.no_runs:
         cert = json.loads(Path(a.certificate).read_text())

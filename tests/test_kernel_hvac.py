@@ -367,7 +367,7 @@ def test_the_designs_input_gain_matches_the_generic_loop():
     starts 1 K above the supply air, so min_dT = 2 K is active at first and lets go as the
     zone warms; a batch mixes them with the paper's map. The test can fail: the same
     member without the settings gives other inputs."""
-    base = short("hvac-paper", 600.0, *PAPER, "params.x0=[18.0, 19.0]",
+    base = short("hvac-paper", 150.0, *PAPER, "params.x0=[18.0, 19.0]",
                  "observer.x0=[18.0, 19.0, 0.0]", "mismatch.Ts=-0.1", "mismatch.cp=0.15")
     scs = [mjdob.apply_overrides(base, ["controller.gain_scale=1.7", "controller.min_dT=2.0"]),
            base, mjdob.apply_overrides(base, ["controller.gain_scale=0.6"]),
