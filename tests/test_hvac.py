@@ -199,3 +199,21 @@ def test_bad_design_gain_is_refused_by_name(field, value, words):
     with pytest.raises(ConfigError) as err:
         mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"), [f"controller.{field}={value}"])
     assert str(err.value) == words
+
+
+def test_the_design_gain_runs_on_the_hand_kernel_and_the_composed_loop_says_why_not():
+    """The paper's map (defaults) is the plain FeedbackLinearization, which both compiled
+    loops run; with controller.gain_scale / min_dT the HVAC kernel runs it and the
+    composed loop (whose flat map is the nominal one) names the controller it refuses."""
+    from mjdob.kernels import composed
+    from mjdob.kernels import hvac as K
+    from mjdob.sim import build
+    for over, want in (([], None), (["controller.gain_scale=1.5"],
+                                    "the controller 'flatness' (HVACFlatness)")):
+        sc = mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"), over)
+        parts = build(sc)
+        try:
+            assert K.unsupported(parts, sc) is None
+            assert composed.unsupported(parts, sc) == want
+        finally:
+            parts.plant.close()

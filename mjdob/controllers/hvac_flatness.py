@@ -3,7 +3,8 @@
 Feedback linearization on y = x2 (:class:`~mjdob.controllers.flatness.FeedbackLinearization`)
 whose last step, (21) solved for u, divides by the input gain the DESIGN assumes:
 ``gain_scale cp/C1 min(Ts - x1, -min_dT)`` (``HVACModel.input_gain``; HVACFlatnessParams
-gain_scale, min_dT, nominal numbers only). The defaults 1 and 0 K give the paper's map.
+gain_scale, min_dT, nominal numbers only). With the defaults 1 and 0 K the HVAC builder
+makes the plain FeedbackLinearization (the paper's map; the composed loop runs only that).
 """
 from __future__ import annotations
 

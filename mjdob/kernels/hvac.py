@@ -332,11 +332,12 @@ def run_members(lo, hi, k0, k1, n_ticks, T, sub, D, Nz, row_of,
 
 # ---- protocol ---------------------------------------------------------------------------
 def _components():
+    from ..controllers.flatness import FeedbackLinearization
     from ..controllers.hvac_flatness import HVACFlatness
     from ..observers.eso import ESO
     from ..plants import hvac
     from ..references import Quintic
-    return hvac, ESO, HVACFlatness, Quintic
+    return hvac, ESO, (FeedbackLinearization, HVACFlatness), Quintic
 
 
 def supports(parts, scenario) -> bool:
@@ -356,7 +357,7 @@ def unsupported(parts, scenario) -> str | None:
     for have, want, what in ((parts.plant, hvac.HVACPlant, "plant"),
                              (parts.nominal, hvac.HVACModel, "model"), (obs, ESO, "observer"),
                              (ctrl, FL, "controller"), (parts.reference, Quintic, "reference")):
-        if type(have) is not want:
+        if type(have) not in (want if isinstance(want, tuple) else (want,)):
             return f"the {what} {type(have).__name__}"
     if (getattr(obs, "form", None), getattr(obs, "hold", None)) not in eso_tick.KINDS:
         return f"observer.form {obs.form!r} / hold {obs.hold!r}"
@@ -395,7 +396,9 @@ def _pack_model(nominal, ctrl) -> np.ndarray:
     row[M_TS], row[M_TO], row[M_G_B] = p.Ts, p.To, p.To / (p.C1 * p.Ro)
     row[M_Q0], row[M_Q1] = ctrl.gains[0]
     row[M_USE] = 1.0 if ctrl.use == "continuous" else 0.0
-    row[M_KAPPA], row[M_MIN_DT] = ctrl.gain_scale, ctrl.min_dT
+    # HVACFlatness's design gain; the paper's map (FeedbackLinearization): 1, 0 K
+    row[M_KAPPA] = getattr(ctrl, "gain_scale", 1.0)
+    row[M_MIN_DT] = getattr(ctrl, "min_dT", 0.0)
     return row
 
 

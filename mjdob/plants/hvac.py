@@ -296,9 +296,11 @@ def _state_from(y, est: Estimate):
 
 
 def _build_controller(params, nominal, reference):
-    from ..controllers.flatness import gains_from_poles
+    from ..controllers.flatness import FeedbackLinearization, gains_from_poles
     from ..controllers.hvac_flatness import HVACFlatness
     q = gains_from_poles("controller.poles", params.poles)
+    if params.gain_scale == 1.0 and params.min_dT == 0.0:   # the paper's map
+        return FeedbackLinearization(nominal, reference, [q], params.use_estimate, _state_from)
     return HVACFlatness(nominal, reference, [q], params.use_estimate, _state_from,
                         params.gain_scale, params.min_dT)
 
