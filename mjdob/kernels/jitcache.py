@@ -239,6 +239,31 @@ def _kinds(args: tuple) -> tuple:
     return tuple(out)
 
 
+def _drop_stale_index(dispatcher) -> bool:
+    """Remove the unreadable cache indexes beside ``dispatcher``'s: numba unpickles an
+    index (its signatures name the argument types' modules, e.g. a record type's) before
+    it compares the source stamp, so a module renamed since an index was written raises
+    instead of recompiling (the kernel's own index or a callee's). False where none was
+    removed."""
+    import pickle
+    try:
+        folder = Path(dispatcher._cache._cache_file._index_path).parent
+    except AttributeError:
+        return False
+    dropped = False
+    for path in folder.glob("*.nbi"):
+        try:
+            with open(path, "rb") as f:
+                pickle.load(f)            # numba's version
+                pickle.loads(f.read())    # (stamp, overloads): the types' modules
+        except (ImportError, AttributeError, pickle.UnpicklingError, EOFError):
+            path.unlink(missing_ok=True)
+            dropped = True
+        except OSError:
+            continue
+    return dropped
+
+
 def compiled(fn, args: tuple, kernel: str) -> None:
     """Compile ``fn`` (a :func:`jit` function) for ``args``, or load it from the cache,
     before it is called with them; say so first when that takes long (a compile, not a
@@ -265,7 +290,12 @@ def compiled(fn, args: tuple, kernel: str) -> None:
     timer.daemon = True
     timer.start()
     try:
-        fn.compile(sig)
+        try:
+            fn.compile(sig)
+        except (ImportError, AttributeError):
+            if not _drop_stale_index(fn):
+                raise
+            fn.compile(sig)       # a fresh compile, which writes a fresh index
     except Exception as err:   # numba's typing, lowering, LLVM, cache I/O
         raise KernelUnavailable(f"compiling the {label} kernel failed: {why(err)}") from err
     finally:
