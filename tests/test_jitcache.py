@@ -256,3 +256,29 @@ def test_a_cached_kernel_is_recompiled_when_a_dependency_changes(monkeypatch, tm
     monkeypatch.setattr(jitcache, "dependency_stamp", lambda: edited)
     after = jitcache.jit(_add)
     assert after(1, 2) == 3 and not after.stats.cache_hits and after.stats.cache_misses
+
+
+def test_an_index_naming_a_renamed_module_is_dropped(tmp_path, monkeypatch):
+    """numba unpickles a cache index before it compares stamps: an index whose signatures
+    name a module that no longer exists (a record type's, after a rename) is removed so
+    the kernel compiles fresh; a readable index beside it stays."""
+    import pickle
+    import sys
+    import types
+    from types import SimpleNamespace
+
+    from mjdob.kernels import jitcache
+    mod = types.ModuleType("mjdob_renamed_since")
+    Rec = type("Rec", (), {"__module__": mod.__name__})
+    mod.Rec = Rec
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    stale = pickle.dumps(("stamp", {(Rec,): "f.nbc"}))
+    fresh = pickle.dumps(("stamp", {(1.0,): "g.nbc"}))
+    monkeypatch.delitem(sys.modules, mod.__name__)
+    for name, data in (("stale.nbi", stale), ("fresh.nbi", fresh)):
+        (tmp_path / name).write_bytes(pickle.dumps("0.60") + data)
+    cache_file = SimpleNamespace(_index_path=str(tmp_path / "kernel.nbi"))
+    dispatcher = SimpleNamespace(_cache=SimpleNamespace(_cache_file=cache_file))
+    assert jitcache._drop_stale_index(dispatcher) is True
+    assert not (tmp_path / "stale.nbi").exists() and (tmp_path / "fresh.nbi").exists()
+    assert jitcache._drop_stale_index(dispatcher) is False   # nothing left to drop
