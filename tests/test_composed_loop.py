@@ -206,7 +206,7 @@ def test_unsupported_configurations_take_the_generic_loop(capsys):
     assert res.engine == "numpy" and res.ok
     err = capsys.readouterr().err
     assert "toy_compiled runs with no observer (the composed loop runs the BDO, the ESO and a " \
-           "CompiledObserver) take the generic loop" in err
+           "CompiledObserver) take the generic loop, about 50x slower" in err  # its figure
     res = mjdob.run(scenario(), controller=lambda t, y, est, ref: [-y[0] - y[1]])
     assert res.engine == "numpy" and res.ok
     assert "runs with the controller 'fl' (" in capsys.readouterr().err

@@ -196,14 +196,15 @@ def _compile_notice(text: str) -> None:
 _TOLD: set[str] = set()
 
 
-def generic_loop(kernel: str, reason: str) -> None:
+def generic_loop(kernel: str, reason: str, like: str | None = None) -> None:
     """Say once per kernel, reason and process that runs leave the compiled loop, why,
     and what that costs (off with ``compile_notices``, the command line's --quiet; the
-    engine is in every Result and summary.json either way)."""
+    engine is in every Result and summary.json either way). A plant without figures of
+    its own is quoted with those of the loop ``like`` it (the composed loop)."""
     key = f"{kernel}: {reason}"
     if compile_notices and key not in _TOLD:
         _TOLD.add(key)
-        label, _, slower = KERNELS.get(kernel, (kernel, 0, 10))
+        label, _, slower = KERNELS.get(kernel) or (kernel, 0, KERNELS[like][2] if like else 10)
         _say(f"mjdob: {label} runs with {reason} take the generic loop, about {slower}x "
              "slower than the compiled one")
 

@@ -69,6 +69,6 @@ def kernel_for(parts, scenario):
         return None
     reason = module.unsupported(parts, scenario)
     if reason is not None:
-        jitcache.generic_loop(scenario.plant, reason)
+        jitcache.generic_loop(scenario.plant, reason, "composed" if name == COMPOSED else None)
         return None
     return module
