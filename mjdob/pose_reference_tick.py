@@ -1,5 +1,5 @@
 """The planar pose references' rows r, r', r'' of (X, Y, psi) for compiled loops, written
-once: :class:`mjdob.references.Circle` (and U-CAT's ``CircleReference``) and
+once: :class:`mjdob.references.Circle` and
 :class:`mjdob.references.Transfer` (issue 20: turn on the spot, quintic onto the circle,
 then the circle).
 
@@ -109,12 +109,18 @@ def pose_rows(P, b, t, R):
 
 # ---- packing (Python side) ---------------------------------------------------------------
 def supported(ref) -> bool:
-    """Whether :func:`pack` knows this reference."""
-    name = type(ref).__name__
-    if name == "Transfer":
+    """Whether :func:`pack` knows this reference: exactly a Transfer, or exactly a Circle
+    whose heading is a Quintic (a subclass may change what the rows are)."""
+    from .references import Circle, Quintic, Transfer
+    if type(ref) is Transfer:
         return True
-    return name in ("Circle", "CircleReference") and hasattr(ref, "p") and \
-        type(getattr(ref, "psi", None)).__name__ == "Quintic"
+    return type(ref) is Circle and type(getattr(ref, "psi", None)) is Quintic
+
+
+def kind_of(ref) -> int:
+    """TRANSFER or CIRCLE: the record's kind of a :func:`supported` reference."""
+    from .references import Transfer
+    return TRANSFER if type(ref) is Transfer else CIRCLE
 
 
 def _dc_table(dcs) -> np.ndarray:
@@ -134,14 +140,14 @@ def pack(refs) -> PoseReference:
                       np.zeros(B, np.int64), f(MAX_PIECES), f(MAX_PIECES), f(MAX_PIECES),
                       np.zeros((B, MAX_PIECES), np.int64), f(MAX_PIECES, 6, 6))
     for b, ref in enumerate(refs):
-        if type(ref).__name__ == "Transfer":
+        if kind_of(ref) == TRANSFER:
             p = ref.p
             P.kind[b] = TRANSFER
             P.th0[b], P.omega[b], P.t0[b] = p.join_angle, p.omega, p.duration
-            radius, P.heading[b], P.wrap[b] = p.radius, p.heading_offset, ref._wrap
+            radius, P.heading[b], P.wrap[b] = p.radius, p.heading_offset, ref.wrap
             P.center[b], P.start[b] = p.center, p.start
-            P.n_pieces[b] = len(ref._pieces)
-            for j, (t0, t1, i, dc) in enumerate(ref._pieces):
+            P.n_pieces[b] = len(ref.pieces)
+            for j, (t0, t1, i, dc) in enumerate(ref.pieces):
                 P.t_begin[b, j], P.t_end[b, j], P.out[b, j] = t0, t1, i
                 P.held[b, j] = _horner(dc[0], t1 - t0)
                 P.dc[b, j] = _dc_table(dc)
@@ -154,7 +160,7 @@ def pack(refs) -> PoseReference:
             P.n_pieces[b] = 1
             P.t_begin[b, 0], P.t_end[b, 0], P.held[b, 0], P.out[b, 0] = \
                 0.0, psi.duration, psi.end, 2
-            dcs = getattr(psi, "_dc", None) or derivative_coefficients(
+            dcs = derivative_coefficients(   # as Quintic computes its own
                 quintic_coefficients(psi.start, psi.end, psi.duration), 5)
             P.dc[b, 0] = _dc_table(dcs)
         for k in range(3):   # as circle_rows computes them

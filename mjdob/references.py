@@ -373,6 +373,16 @@ class Transfer(Reference):
             (p.move_start, p.duration, 1, hermite_quintic((p.start[1], 0, 0), end[:, 1], tb))]
         self._pieces = [(a, b, i, derivative_coefficients(c, 5)) for a, b, i, c in self._pieces]
 
+    @property
+    def wrap(self) -> float:
+        """The multiple of 2 pi added to the circle's heading after the join (rad)."""
+        return self._wrap
+
+    @property
+    def pieces(self) -> list:
+        """The quintic pieces before the join: (t0, t1, output, derivative coefficients)."""
+        return list(self._pieces)
+
     def _circle(self, t: float, order: int) -> np.ndarray:
         p = self.p
         th = p.join_angle + p.omega * (t - p.duration)

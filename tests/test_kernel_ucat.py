@@ -199,10 +199,12 @@ def test_supports_only_what_the_kernel_implements():
     sc = mjdob.get_scenario("ucat-paper")
     parts = build(sc)
     ref_class = type(parts.reference)
-    parts.reference.__class__ = type("Circle", (ref_class,), {})  # its new name
+    # the class itself, not its name: a subclass may change the rows, whatever it is called
+    for name in ("Circle", "Spiral"):
+        parts.reference.__class__ = type(name, (ref_class,), {})
+        assert not kernel.supports(parts, sc)
+    parts.reference.__class__ = ref_class
     assert kernel.supports(parts, sc)
-    parts.reference.__class__ = type("Spiral", (ref_class,), {})  # another reference
-    assert not kernel.supports(parts, sc)
     hvac = mjdob.get_scenario("hvac-paper")
     assert not kernel.supports(build(hvac), hvac)
     assert kernel.group_key(sc) == ()
