@@ -405,6 +405,18 @@ def test_drift_outside_the_true_record_takes_the_generic_loop(monkeypatch, capsy
 
 
 # ---- HVAC on the composed loop (MJDOB_COMPOSED=hvac), the ESO (23) -------------------
+def hvac_three_ways(sc, monkeypatch, what):
+    """``sc`` on the composed loop (MJDOB_COMPOSED=hvac), held to the generic loop and to
+    the hand kernel (kernels/hvac.py) within the derived tolerance; the composed run."""
+    want, hand = mjdob.run(sc, engine="numpy"), mjdob.run(sc)
+    monkeypatch.setenv("MJDOB_COMPOSED", "hvac")
+    got = mjdob.run(sc)
+    assert (got.engine, hand.engine, want.engine) == ("composed", "kernel", "numpy")
+    assert_same_run(got, want, sc, f"{what}, composed vs generic loop")
+    assert_same_run(got, hand, sc, f"{what}, composed vs the hand kernel")
+    return got
+
+
 @pytest.mark.parametrize("sets", [
     [],
     ["observer.form=current", "observer.hold=foh", "sensor.delay=[30.0]",
@@ -414,12 +426,7 @@ def test_hvac_on_the_composed_loop(sets, monkeypatch):
     """The paper's HVAC (plants/hvac_ticks.py, ESO of (22)-(23), Quintic) on the composed
     loop against the generic loop, and against the hand kernel (kernels/hvac.py)."""
     sc = mjdob.apply_overrides(mjdob.get_scenario("hvac-paper"), ["horizon=300", *sets])
-    want, hand = mjdob.run(sc, engine="numpy"), mjdob.run(sc)
-    monkeypatch.setenv("MJDOB_COMPOSED", "hvac")
-    got = mjdob.run(sc)
-    assert (got.engine, hand.engine, want.engine) == ("composed", "kernel", "numpy")
-    assert_same_run(got, want, sc, "HVAC composed vs generic loop")
-    assert_same_run(got, hand, sc, "HVAC composed vs the hand kernel")
+    got = hvac_three_ways(sc, monkeypatch, "HVAC")
     assert np.ptp(got.arrays["w_hat"]) > 0   # the ESO estimated the load
 
 
@@ -431,12 +438,7 @@ def test_hvac_drift_on_the_composed_loop(monkeypatch):
         {"param": "cp", "shape": "step", "start": 60.0, "amount": 0.2},
         {"param": "C1", "shape": "ramp", "start": 30.0, "amount": -0.3, "duration": 200.0},
         {"param": "R", "shape": "sine", "amount": 0.1, "period": 120.0}]}).drift)
-    want, hand = mjdob.run(sc, engine="numpy"), mjdob.run(sc)
-    monkeypatch.setenv("MJDOB_COMPOSED", "hvac")
-    got = mjdob.run(sc)
-    assert (got.engine, hand.engine, want.engine) == ("composed", "kernel", "numpy")
-    assert_same_run(got, want, sc, "HVAC drift, composed vs generic loop")
-    assert_same_run(got, hand, sc, "HVAC drift, composed vs the hand kernel")
+    got = hvac_three_ways(sc, monkeypatch, "HVAC drift")
     assert np.ptp(got.arrays["theta"], axis=0).min() > 0
 
 

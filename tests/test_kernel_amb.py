@@ -270,19 +270,24 @@ def test_drift_of_the_unbalance_and_spin_matches_the_generic_loop(generic, sets)
     m - unbalance_mass, mj_setConst: kernels/mjconst) and the spin drive's set point, as
     AMBRotorPlant.set_true_params does; the copy gets its built values back."""
     sc = scenario("amb-unbalance", 0.04, *sets)
-    parts = sim.build(sc)
-    assert amb.unsupported(parts, sc) is None
-    got, = kernel([sc], parts=[parts])
-    ref = generic(sc)
-    assert ref.ok and got.engine == "kernel"
-    assert_matches(got, ref, sc, str(sets))
-    assert np.ptp(got.arrays["theta"], axis=0).min() > 0
+    parts, ref = sim.build(sc), generic(sc)
+    assert_drift_matches(parts, ref, sc, str(sets))
     # the drift reached the rotor: the unbalance's force is not the undrifted run's
     still = generic(scenario("amb-unbalance", 0.04))
     assert np.max(np.abs(ref.w - still.w)) > 1e-3 * np.max(np.abs(still.w))
     pl = parts.plant
     assert pl.model.body_mass[pl._unbalance] == pl.p.unbalance_mass
     assert pl.model.body_pos[pl._unbalance, 0] == pl.p.unbalance_radius
+
+
+def assert_drift_matches(parts, ref, sc, what):
+    """The kernel takes the drifting run, matches the generic loop's ``ref`` within the
+    derived tolerance, and the drift moved theta."""
+    assert amb.unsupported(parts, sc) is None
+    got, = kernel([sc], parts=[parts])
+    assert ref.ok and got.engine == "kernel"
+    assert_matches(got, ref, sc, what)
+    assert np.ptp(got.arrays["theta"], axis=0).min() > 0
 
 
 @pytest.mark.parametrize("name, sets", [
@@ -298,13 +303,8 @@ def test_drift_of_the_rotor_mass_matches_the_generic_loop(generic, name, sets):
     stat.meaninertia from compiled code: kernels/mjconst) and in eq. (24)'s theta1; the
     copy gets its built mass back after the run."""
     sc = scenario(name, 0.04, *sets)
-    parts = sim.build(sc)
-    assert amb.unsupported(parts, sc) is None
-    got, = kernel([sc], parts=[parts])
-    ref = generic(sc)
-    assert ref.ok and got.engine == "kernel"
-    assert_matches(got, ref, sc, str(sets))
-    assert np.ptp(got.arrays["theta"], axis=0).min() > 0
+    parts, ref = sim.build(sc), generic(sc)
+    assert_drift_matches(parts, ref, sc, str(sets))
     if sc.params.engine != "ode":
         pl = parts.plant
         assert pl.model.body_mass[pl._rotor] == pl.p.m - pl.p.unbalance_mass
