@@ -20,7 +20,7 @@ import math
 import numba
 import numpy as np
 
-from ..plants.amb import SPIN_ANGLE0  # the ODE plant's constant spin angle
+from ..plants.amb import SPIN_ANGLE0, AMBFluxModel  # the ODE plant's spin angle
 from .. import drift
 from . import base, mjconst, observe, perturb
 from .jitcache import jit
@@ -631,7 +631,7 @@ class Group:
             c[C_GUARD_INDEX] = 3 if index is None else index
             c[C_X4MIN] = 0.0 if threshold is None else threshold
             c[C_USE] = 1.0 if inner.use == "continuous" else 0.0
-            c[C_FLUX] = 1.0 if type(inner.nominal).__name__ == "AMBFluxModel" else 0.0
+            c[C_FLUX] = 1.0 if type(inner.nominal) is AMBFluxModel else 0.0
             self.nom_ctrl[b] = _nominal_row(inner.nominal)
             self.lim_lo[b], self.lim_hi[b] = plant.input_low, plant.input_high
             if plant.state_bound is not None:
